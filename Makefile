@@ -1,0 +1,23 @@
+# The two commands of the README: `make demo` and `make test`.
+VENV ?= .venv
+CORES ?= all
+
+.PHONY: setup demo test lint clean
+
+setup:
+	bash tools/setup.sh
+
+# Build the demo campaign and run every stage on it.
+demo: setup
+	$(VENV)/bin/snakemake --cores $(CORES)
+
+# Unit tests of the library and workflow tests (dry run, a small real run, lint).
+test: setup
+	$(VENV)/bin/python -m pytest
+
+lint: setup
+	$(VENV)/bin/snakefmt --check Snakefile workflow/rules
+	$(VENV)/bin/snakemake --lint
+
+clean:
+	rm -rf results logs .snakemake

@@ -1,0 +1,23 @@
+# facade3d: georeferenced, textured 3D facade models from photos and a survey.
+from snakemake.utils import min_version, validate
+
+min_version("9.0")
+
+
+configfile: "config/config.yaml"
+
+
+validate(config, "config/schemas/config.schema.yaml")
+
+
+include: "workflow/rules/common.smk"
+include: "workflow/rules/synth.smk"
+include: "workflow/rules/inputs.smk"
+
+
+rule all:
+    default_target: True
+    input:
+        campaign_outputs(),
+        training_set_outputs(),
+        expand("results/{facade}/inputs.json", facade=samples.index),

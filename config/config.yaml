@@ -1,0 +1,40 @@
+# facade3d configuration. The defaults run the bundled synthetic demo campaign.
+# Every key is described (type, default, limits) in config/schemas/config.schema.yaml;
+# a misspelt or unknown key stops the run.
+
+# Sample sheet: one row per facade view (columns: config/README.md).
+samples: config/samples.tsv
+
+# Campaign CRS of the survey and control points: an EPSG code or a PROJ string.
+# The paper and the demo use GGRS87 / Greek Grid.
+crs: "EPSG:2100"
+
+# Real labelled facades (CMP, LabelMeFacade, RueMonge) used to train and evaluate
+# the networks; relative to the working directory unless absolute.
+data_root: ../shared/data
+
+# Seed of every random choice (synthetic scenes, noise, splits, training).
+seed: 2100
+
+# The synthetic demo campaign with exact ground truth, built under results/campaign/.
+# Turn off for a real campaign.
+synthetic_campaign:
+  enabled: true
+  # What to build (scenes, walls, openings, cameras); the version is in the file name.
+  recipe: resources/demo_campaign.v1.yaml
+  # Photo size in pixels. Changing it moves the corners: then copy the generated
+  # results/campaign/samples.tsv into config/samples.tsv (the run says so).
+  width: 2048
+  height: 1536
+  # Rays per pixel along each axis for the photos (1 = none, 2 = 4x antialiasing).
+  supersample: 1
+
+# Randomized training facades (exact depth and labels) for the networks,
+# built under results/training/synthetic/.
+training_set:
+  enabled: true
+  # Number of facades; more trains better networks and costs ~0.1 s each.
+  count: 200
+  # Render size; the depth network reads 304x228 and the segmentation 256x256.
+  width: 320
+  height: 240

@@ -1,0 +1,71 @@
+"""Coordinate reference systems and local origins; every CRS step goes through pyproj.
+
+Survey coordinates in a national grid are around 10^6 m: float32 keeps only
+~0.1 m there. Wherever coordinates are stored as float32 they are relative to a
+:class:`LocalOrigin`, which is recorded beside them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pyproj import CRS, Transformer
+from pyproj.exceptions import CRSError
+
+#: The CRS of the paper and of the demo campaign: GGRS87 / Greek Grid.
+DEFAULT_CRS = "EPSG:2100"
+
+
+def parse_crs(text: str) -> CRS:
+    """CRS from an ``EPSG:nnnn`` code, a PROJ string or WKT; ValueError when pyproj does not know it."""
+    text = str(text).strip()
+    if not text:
+        raise ValueError("empty CRS")
+    try:
+        return CRS.from_user_input(text)
+    except CRSError as exc:
+        raise ValueError(f"unknown CRS {text!r} (pyproj: {exc})") from None
+
+
+def crs_label(crs: CRS) -> str:
+    """``EPSG:nnnn`` when the CRS has an EPSG code, else its PROJ string."""
+    code = crs.to_epsg()
+    return f"EPSG:{code}" if code is not None else crs.to_proj4()
+
+
+def geographic_position(crs: CRS, easting: float, northing: float) -> tuple[float, float]:
+    """(longitude, latitude) in degrees (WGS 84) of a point given in projected ``crs``."""
+    to_wgs84 = Transformer.from_crs(crs, "EPSG:4326", always_xy=True)
+    lon, lat = to_wgs84.transform(easting, northing)
+    return float(lon), float(lat)
+
+
+@dataclass(frozen=True)
+class LocalOrigin:
+    """Offset subtracted from campaign coordinates (E, N, H) before storing them as float32.
+
+    ``offset`` : (3,) float, metres in the campaign CRS.
+    """
+
+    offset: tuple[float, float, float]
+
+    @classmethod
+    def around(cls, points: np.ndarray, step: float = 100.0) -> "LocalOrigin":
+        """Origin at the points' minimum rounded down to ``step`` metres (readable offsets)."""
+        points = np.asarray(points, dtype=np.float64)
+        if points.ndim != 2 or points.shape[1] != 3 or len(points) == 0:
+            raise ValueError(f"points must be (n, 3) with n > 0, got {points.shape}")
+        low = np.floor(points.min(axis=0) / step) * step
+        return cls(tuple(float(v) for v in low))
+
+    def to_local(self, points: np.ndarray) -> np.ndarray:
+        """Campaign coordinates (n, 3) float64 -> local coordinates (n, 3) float64."""
+        return np.asarray(points, dtype=np.float64) - np.asarray(self.offset)
+
+    def to_campaign(self, points: np.ndarray) -> np.ndarray:
+        """Local coordinates (n, 3) -> campaign coordinates (n, 3) float64."""
+        return np.asarray(points, dtype=np.float64) + np.asarray(self.offset)
+
+    def as_dict(self) -> dict[str, float]:
+        return {"E": self.offset[0], "N": self.offset[1], "H": self.offset[2]}

@@ -1,0 +1,106 @@
+"""Writers for files other tools open: binary PLY (plyfile), PNG/JPEG images, JSON.
+
+Every writer writes to a temporary file beside the target and renames it, so
+a failure never leaves a finished-looking, half-written output.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
+from os import PathLike
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+
+@contextmanager
+def atomic_path(path: str | PathLike[str]) -> Iterator[Path]:
+    """Yield a temporary path beside ``path``; rename it onto ``path`` on success, delete it on error."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix)
+    os.close(handle)
+    os.chmod(temporary, 0o666 & ~_umask())
+    try:
+        yield Path(temporary)
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def write_json(path: str | PathLike[str], data: dict) -> None:
+    """Pretty, key-sorted JSON (stable bytes for the same data)."""
+    with atomic_path(path) as tmp:
+        tmp.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n", encoding="utf-8")
+
+
+def write_png(path: str | PathLike[str], image: np.ndarray) -> None:
+    """uint8 (h, w) or (h, w, 3) array -> PNG."""
+    image = np.asarray(image)
+    if image.dtype != np.uint8:
+        raise ValueError(f"PNG writer expects uint8, got {image.dtype}")
+    with atomic_path(path) as tmp:
+        Image.fromarray(image).save(tmp, format="PNG")
+
+
+def write_jpeg(path: str | PathLike[str], image: np.ndarray, focal_px: float | None = None, quality: int = 95) -> None:
+    """uint8 (h, w, 3) -> JPEG; with ``focal_px``, EXIF FocalLength for a 36 mm-wide sensor."""
+    picture = Image.fromarray(np.asarray(image, dtype=np.uint8))
+    exif = Image.Exif()
+    exif[0x010F] = "facade3d"
+    exif[0x0110] = "synthetic pinhole"
+    if focal_px is not None:
+        focal_mm = focal_px * 36.0 / picture.width
+        details = exif.get_ifd(0x8769)
+        details[0x920A] = round(focal_mm, 3)
+        details[0xA405] = int(round(focal_mm))
+    with atomic_path(path) as tmp:
+        picture.save(tmp, format="JPEG", quality=quality, exif=exif)
+
+
+def write_npy(path: str | PathLike[str], array: np.ndarray) -> None:
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as handle:
+            np.save(handle, array)
+
+
+def write_labelled_mesh_ply(
+    path: str | PathLike[str],
+    vertices: np.ndarray,
+    triangles: np.ndarray,
+    classes: np.ndarray,
+    comments: list[str] = (),
+) -> None:
+    """Binary PLY: double x, y, z vertices and faces with a uchar ``class`` property.
+
+    vertices : (n, 3) float64 (campaign coordinates may be ~10^6 m: kept in double)
+    triangles : (m, 3) int; classes : (m,) uint8 class index.
+    """
+    from plyfile import PlyData, PlyElement
+
+    vertices = np.asarray(vertices, dtype=np.float64)
+    triangles = np.asarray(triangles)
+    if vertices.ndim != 2 or vertices.shape[1] != 3:
+        raise ValueError(f"vertices must be (n, 3), got {vertices.shape}")
+    if triangles.ndim != 2 or triangles.shape[1] != 3 or len(classes) != len(triangles):
+        raise ValueError(f"triangles must be (m, 3) with m classes, got {triangles.shape} and {len(classes)}")
+    vertex = np.empty(len(vertices), dtype=[("x", "f8"), ("y", "f8"), ("z", "f8")])
+    vertex["x"], vertex["y"], vertex["z"] = vertices.T
+    face = np.empty(len(triangles), dtype=[("vertex_indices", "i4", (3,)), ("class", "u1")])
+    face["vertex_indices"] = triangles
+    face["class"] = classes
+    data = PlyData([PlyElement.describe(vertex, "vertex"), PlyElement.describe(face, "face")], text=False, comments=list(comments))
+    with atomic_path(path) as tmp:
+        data.write(str(tmp))

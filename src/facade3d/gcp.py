@@ -1,0 +1,114 @@
+"""Ground control points in OpenDroneMap's ``gcp_list.txt`` convention.
+
+Format: the first non-comment line is the CRS (``EPSG:2100`` or a PROJ string);
+then one point per line, whitespace separated::
+
+    geo_x geo_y geo_z im_x im_y image_name [gcp_name] [role]
+
+Pixel coordinates are in the original photo. ``role`` is our extension (ODM
+ignores extra columns): ``control`` (the default when absent) or ``check``.
+Check points are never used for fitting, only for the accuracy report.
+Lines starting with ``#`` and blank lines are ignored.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from os import PathLike
+
+import numpy as np
+from pyproj import CRS
+
+from .crs import crs_label, parse_crs
+from .errors import InputError
+
+ROLES = ("control", "check")
+MIN_CONTROL_POINTS = 3
+
+
+@dataclass(frozen=True)
+class GroundControlPoint:
+    """One observation of a control point in one image (geo in metres, pixels in the original photo)."""
+
+    name: str
+    geo: tuple[float, float, float]
+    pixel: tuple[float, float]
+    image: str
+    role: str = "control"
+
+
+@dataclass(frozen=True)
+class GcpList:
+    """A parsed ``gcp_list.txt``."""
+
+    crs: CRS
+    points: tuple[GroundControlPoint, ...]
+
+    def for_image(self, image_name: str) -> tuple[GroundControlPoint, ...]:
+        return tuple(p for p in self.points if p.image == image_name)
+
+    def controls(self, image_name: str | None = None) -> tuple[GroundControlPoint, ...]:
+        points = self.points if image_name is None else self.for_image(image_name)
+        return tuple(p for p in points if p.role == "control")
+
+    def checks(self, image_name: str | None = None) -> tuple[GroundControlPoint, ...]:
+        points = self.points if image_name is None else self.for_image(image_name)
+        return tuple(p for p in points if p.role == "check")
+
+
+def read_gcp_list(path: str | PathLike[str]) -> GcpList:
+    """Parse and check a ``gcp_list.txt``; :class:`InputError` names the line and the problem."""
+    try:
+        with open(path, encoding="utf-8") as handle:
+            lines = handle.read().splitlines()
+    except FileNotFoundError:
+        raise InputError(path, "control point file not found") from None
+    except UnicodeDecodeError:
+        raise InputError(path, "not a UTF-8 text file") from None
+    numbered = [(i + 1, line.strip()) for i, line in enumerate(lines)]
+    numbered = [(n, line) for n, line in numbered if line and not line.startswith("#")]
+    if not numbered:
+        raise InputError(path, "empty file; the first line must be the CRS, e.g. EPSG:2100")
+    header_line, header = numbered[0]
+    try:
+        crs = parse_crs(header)
+    except ValueError as exc:
+        raise InputError(path, f"bad header: {exc}; the first line must be the CRS, e.g. EPSG:2100", row=f"line {header_line}") from None
+    points = []
+    seen: set[tuple[str, str]] = set()
+    for number, line in numbered[1:]:
+        where = f"line {number}"
+        fields = line.split()
+        if len(fields) < 6:
+            raise InputError(path, f"expected 'geo_x geo_y geo_z im_x im_y image_name [gcp_name] [role]', got {len(fields)} field(s)", row=where)
+        try:
+            values = [float(v) for v in fields[:5]]
+        except ValueError:
+            raise InputError(path, f"non-numeric coordinate in {' '.join(fields[:5])!r}", row=where) from None
+        if not all(np.isfinite(values)):
+            raise InputError(path, "coordinates must be finite", row=where)
+        name = fields[6] if len(fields) > 6 else f"line{number}"
+        role = fields[7].lower() if len(fields) > 7 else "control"
+        if role not in ROLES:
+            raise InputError(path, f"role {fields[7]!r} is not one of {', '.join(ROLES)}", row=where)
+        key = (name, fields[5])
+        if key in seen:
+            raise InputError(path, f"point {name!r} listed twice for image {fields[5]!r}", row=where)
+        seen.add(key)
+        points.append(GroundControlPoint(name, tuple(values[:3]), tuple(values[3:5]), fields[5], role))
+    controls = [p for p in points if p.role == "control"]
+    if len(controls) < MIN_CONTROL_POINTS:
+        raise InputError(path, f"{len(controls)} control point(s); at least {MIN_CONTROL_POINTS} are needed (check points do not count)")
+    return GcpList(crs, tuple(points))
+
+
+def write_gcp_list(path: str | PathLike[str], gcps: GcpList) -> None:
+    """Write ``gcps`` in the ODM convention (millimetres for geo, 1/100 px for pixels)."""
+    lines = [crs_label(gcps.crs)]
+    for p in gcps.points:
+        fields = [f"{p.geo[0]:.4f}", f"{p.geo[1]:.4f}", f"{p.geo[2]:.4f}", f"{p.pixel[0]:.2f}", f"{p.pixel[1]:.2f}", p.image, p.name]
+        if p.role != "control":
+            fields.append(p.role)
+        lines.append(" ".join(fields))
+    with open(path, "w", encoding="utf-8", newline="\n") as handle:
+        handle.write("\n".join(lines) + "\n")

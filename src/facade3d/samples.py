@@ -1,0 +1,244 @@
+"""The sample sheet (``config/samples.tsv``) and the checks run before any job.
+
+One row per facade view; columns are documented in ``config/README.md``.
+Paths are relative to the working directory unless absolute.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Collection
+from os import PathLike
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from PIL import Image, UnidentifiedImageError
+
+from .crs import parse_crs
+from .errors import InputError, InputErrors
+from .gcp import MIN_CONTROL_POINTS, read_gcp_list
+from .survey import read_survey
+
+REQUIRED_COLUMNS = ("facade", "image", "corners", "survey", "gcp")
+OPTIONAL_COLUMNS = ("width_m", "height_m", "focal_px", "cx_px", "cy_px", "stereo_image", "stereo_baseline_m")
+NUMERIC_COLUMNS = ("width_m", "height_m", "focal_px", "cx_px", "cy_px", "stereo_baseline_m")
+FACADE_ID = re.compile(r"^[A-Za-z0-9_-]+$")
+#: Ids that would collide with campaign-wide folders under ``results/``.
+RESERVED_IDS = ("campaign", "training")
+
+
+def parse_corners(text: str) -> np.ndarray | None:
+    """``x1,y1;x2,y2;x3,y3;x4,y4`` -> (4, 2) float, or None for an empty field.
+
+    The corners must be clockwise from top-left in image coordinates (y down),
+    form a convex quadrilateral that does not cross itself, and enclose an area.
+    Raises ValueError saying what is wrong.
+    """
+    text = (text or "").strip()
+    if not text:
+        return None
+    parts = [p for p in text.split(";")]
+    if len(parts) != 4:
+        raise ValueError(f"expected 4 points 'x1,y1;x2,y2;x3,y3;x4,y4', got {len(parts)}")
+    try:
+        corners = np.array([[float(v) for v in p.split(",")] for p in parts], dtype=np.float64)
+    except ValueError:
+        raise ValueError(f"non-numeric corner in {text!r}") from None
+    if corners.shape != (4, 2):
+        raise ValueError(f"each corner needs exactly 2 numbers 'x,y', got {text!r}")
+    if not np.isfinite(corners).all():
+        raise ValueError("corners must be finite")
+    edges = np.roll(corners, -1, axis=0) - corners
+    turns = edges[:, 0] * np.roll(edges, -1, axis=0)[:, 1] - edges[:, 1] * np.roll(edges, -1, axis=0)[:, 0]
+    area = 0.5 * np.sum(corners[:, 0] * np.roll(corners[:, 1], -1) - np.roll(corners[:, 0], -1) * corners[:, 1])
+    if abs(area) < 1.0:
+        raise ValueError("corners are degenerate (the quadrilateral has no area)")
+    if (turns > 0).any() and (turns < 0).any():
+        raise ValueError("corners form a self-intersecting or non-convex quadrilateral; list them clockwise from top-left")
+    if area < 0:
+        raise ValueError("corners are counter-clockwise; list them clockwise from top-left (TL;TR;BR;BL)")
+    top_left = np.argmin(corners.sum(axis=1))
+    if top_left != 0:
+        raise ValueError(f"the first corner must be the top-left one; point {top_left + 1} is further top-left")
+    return corners
+
+
+def read_sample_sheet(path: str | PathLike[str]) -> pd.DataFrame:
+    """Read the sample sheet and check its structure (columns, ids, numbers, corners).
+
+    Returns a DataFrame indexed by ``facade`` (``drop=False``); empty optional
+    cells are NaN for numbers and "" for text. Raises :class:`InputErrors`
+    listing every problem with its row.
+    """
+    try:
+        sheet = pd.read_csv(path, sep="\t", dtype=str, keep_default_na=False, comment=None)
+    except FileNotFoundError:
+        raise InputErrors([InputError(path, "sample sheet not found")]) from None
+    except (pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+        raise InputErrors([InputError(path, f"not a readable tab-separated file ({exc})")]) from None
+    sheet.columns = [c.strip() for c in sheet.columns]
+    missing = [c for c in REQUIRED_COLUMNS if c not in sheet.columns]
+    unknown = [c for c in sheet.columns if c not in REQUIRED_COLUMNS + OPTIONAL_COLUMNS]
+    problems = []
+    if missing:
+        problems.append(InputError(path, f"missing column(s): {', '.join(missing)}"))
+    if unknown:
+        problems.append(InputError(path, f"unknown column(s): {', '.join(unknown)}; known: {', '.join(REQUIRED_COLUMNS + OPTIONAL_COLUMNS)}"))
+    if problems:
+        raise InputErrors(problems)
+    if sheet.empty:
+        raise InputErrors([InputError(path, "no rows")])
+    for column in OPTIONAL_COLUMNS:
+        if column not in sheet.columns:
+            sheet[column] = ""
+    sheet = sheet.apply(lambda col: col.str.strip())
+    seen: dict[str, int] = {}
+    for i, row in sheet.iterrows():
+        where = f"row {i + 1}"
+        facade = row["facade"]
+        if not FACADE_ID.match(facade):
+            problems.append(InputError(path, f"facade id {facade!r} must match [A-Za-z0-9_-]+", row=where))
+        elif facade in RESERVED_IDS:
+            problems.append(InputError(path, f"facade id {facade!r} is reserved (results/{facade}/ is a campaign folder)", row=where))
+        elif facade in seen:
+            problems.append(InputError(path, f"facade id {facade!r} duplicates row {seen[facade]}", row=where))
+        seen.setdefault(facade, i + 1)
+        where = f"row {i + 1} (facade {facade!r})"
+        for column in ("image", "survey", "gcp"):
+            if not row[column]:
+                problems.append(InputError(path, f"empty {column}", row=where))
+        for column in NUMERIC_COLUMNS:
+            if row[column]:
+                try:
+                    value = float(row[column])
+                except ValueError:
+                    problems.append(InputError(path, f"{column} {row[column]!r} is not a number", row=where))
+                    continue
+                if not np.isfinite(value) or (column != "cx_px" and column != "cy_px" and value <= 0):
+                    problems.append(InputError(path, f"{column} must be a positive number, got {row[column]}", row=where))
+        try:
+            parse_corners(row["corners"])
+        except ValueError as exc:
+            problems.append(InputError(path, f"corners: {exc}", row=where))
+        if bool(row["width_m"]) != bool(row["height_m"]):
+            problems.append(InputError(path, "give both width_m and height_m or neither", row=where))
+        if row["stereo_image"] and not row["stereo_baseline_m"]:
+            problems.append(InputError(path, "stereo_image needs stereo_baseline_m", row=where))
+    if problems:
+        raise InputErrors(problems)
+    for column in NUMERIC_COLUMNS:
+        sheet[column] = pd.to_numeric(sheet[column].replace("", np.nan))
+    return sheet.set_index("facade", drop=False)
+
+
+def image_size(path: str | PathLike[str]) -> tuple[int, int]:
+    """(width, height) of an image from its header; ValueError when it is not an image."""
+    try:
+        with Image.open(path) as image:
+            return image.size
+    except (UnidentifiedImageError, OSError) as exc:
+        raise ValueError(f"not a readable image ({exc})") from None
+
+
+def check_campaign(
+    sheet: pd.DataFrame,
+    sheet_path: str | PathLike[str],
+    crs: str,
+    pending: Collection[str | PathLike[str]] = (),
+) -> None:
+    """Check every input a campaign needs before any job runs.
+
+    ``pending`` lists files the workflow itself will make (the synthetic demo
+    campaign); they are checked by the rule that writes them, not here.
+    Raises :class:`InputErrors` listing every problem (file, row, problem).
+    """
+    pending_paths = {Path(p).resolve() for p in pending}
+    problems: list[InputError] = []
+    try:
+        parse_crs(crs)
+    except ValueError as exc:
+        problems.append(InputError("config", f"crs: {exc}"))
+    checked: dict[Path, Exception | object] = {}
+
+    def existing(path: str, row: str, what: str) -> Path | None:
+        resolved = Path(path).resolve()
+        if resolved in pending_paths:
+            return None
+        if not resolved.is_file():
+            problems.append(InputError(sheet_path, f"{what} file {path} does not exist", row=row))
+            return None
+        return resolved
+
+    def parsed(resolved: Path, reader):
+        if resolved not in checked:
+            try:
+                checked[resolved] = reader(resolved)
+            except InputError as exc:
+                checked[resolved] = exc
+                problems.append(exc)
+        result = checked[resolved]
+        return None if isinstance(result, Exception) else result
+
+    for number, (facade, row) in enumerate(sheet.iterrows(), start=1):
+        where = f"row {number} (facade {facade!r})"
+        image = existing(row["image"], where, "image")
+        if image is not None:
+            try:
+                width, height = image_size(image)
+            except ValueError as exc:
+                problems.append(InputError(row["image"], str(exc)))
+            else:
+                corners = parse_corners(row["corners"])
+                if corners is not None:
+                    outside = (corners[:, 0] < -0.5) | (corners[:, 0] > width - 0.5) | (corners[:, 1] < -0.5) | (corners[:, 1] > height - 0.5)
+                    if outside.any():
+                        problems.append(InputError(sheet_path, f"corners: point(s) {', '.join(str(i + 1) for i in np.flatnonzero(outside))} outside the {width}x{height} image", row=where))
+        if row["stereo_image"]:
+            existing(row["stereo_image"], where, "stereo_image")
+        survey = existing(row["survey"], where, "survey")
+        if survey is not None:
+            parsed(survey, read_survey)
+        gcp = existing(row["gcp"], where, "gcp")
+        if gcp is not None:
+            gcps = parsed(gcp, read_gcp_list)
+            if gcps is not None:
+                name = Path(row["image"]).name
+                controls = gcps.controls(name)
+                if len(controls) < MIN_CONTROL_POINTS:
+                    problems.append(InputError(row["gcp"], f"{len(controls)} control point(s) for image {name}; at least {MIN_CONTROL_POINTS} are needed", row=where))
+    if problems:
+        raise InputErrors(problems)
+
+
+def input_summary(row: pd.Series, crs: str) -> dict:
+    """What a checked sample row holds: image size, corners, survey and control points."""
+    from .gcp import read_gcp_list
+
+    width, height = image_size(row["image"])
+    survey = read_survey(row["survey"])
+    gcps = read_gcp_list(row["gcp"])
+    name = Path(row["image"]).name
+    corners = parse_corners(row["corners"])
+    return {
+        "facade": row["facade"],
+        "crs": crs,
+        "image": {"path": row["image"], "width": width, "height": height},
+        "corners": None if corners is None else corners.tolist(),
+        "size_m": None if pd.isna(row["width_m"]) else [float(row["width_m"]), float(row["height_m"])],
+        "focal_px": None if pd.isna(row["focal_px"]) else float(row["focal_px"]),
+        "survey": {
+            "path": row["survey"],
+            "points": len(survey),
+            "by_code": {str(k): int(v) for k, v in survey["code"].value_counts().sort_index().items()},
+            "bounds_min": survey[["E", "N", "H"]].min().round(4).tolist(),
+            "bounds_max": survey[["E", "N", "H"]].max().round(4).tolist(),
+        },
+        "gcp": {
+            "path": row["gcp"],
+            "crs": gcps.crs.to_string(),
+            "control": len(gcps.controls(name)),
+            "check": len(gcps.checks(name)),
+        },
+        "stereo": None if not row["stereo_image"] else {"image": row["stereo_image"], "baseline_m": float(row["stereo_baseline_m"])},
+    }

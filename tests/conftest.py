@@ -1,0 +1,24 @@
+"""Shared fixtures: a small synthetic campaign generated once per test session."""
+
+from pathlib import Path
+
+import pytest
+
+from facade3d.synth.campaign import CampaignSettings, generate_campaign, load_recipe
+
+REPO = Path(__file__).resolve().parents[1]
+RECIPE = REPO / "resources" / "demo_campaign.v1.yaml"
+SMALL = CampaignSettings(width=480, height=360, seed=2100)
+
+
+@pytest.fixture(scope="session")
+def recipe():
+    return load_recipe(RECIPE)
+
+
+@pytest.fixture(scope="session")
+def small_campaign(tmp_path_factory):
+    """(outdir, manifest) of the demo campaign rendered at 480x360."""
+    outdir = tmp_path_factory.mktemp("campaign")
+    manifest = generate_campaign(RECIPE, outdir, SMALL)
+    return outdir, manifest

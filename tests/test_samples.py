@@ -1,0 +1,143 @@
+"""Sample sheet and campaign checks: each bad input stops with file, row and problem."""
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from facade3d.errors import InputErrors
+from facade3d.samples import check_campaign, parse_corners, read_sample_sheet
+
+HEADER = "facade\timage\tcorners\twidth_m\theight_m\tsurvey\tgcp\tfocal_px\n"
+CORNERS = "10,10;190,12;188,90;12,88"
+
+
+@pytest.fixture
+def campaign(tmp_path):
+    """A minimal valid campaign on disk; returns a function writing a sheet of given rows."""
+    Image.new("RGB", (200, 100)).save(tmp_path / "photo.jpg")
+    (tmp_path / "survey.csv").write_text("id,E,N,H,code\nP1,502000,3931000,4,wall\n")
+    (tmp_path / "gcp_list.txt").write_text(
+        "EPSG:2100\n" + "".join(f"50200{i} 3931000 4 {20 * i} 50 photo.jpg G{i}\n" for i in range(1, 5))
+    )
+
+    def sheet(*rows, header=HEADER):
+        path = tmp_path / "samples.tsv"
+        path.write_text(header + "".join(rows))
+        return path
+
+    return tmp_path, sheet
+
+
+def row(tmp_path, facade="f1", image="photo.jpg", corners=CORNERS, survey="survey.csv", gcp="gcp_list.txt", size="14\t9", focal="1200"):
+    return f"{facade}\t{tmp_path / image}\t{corners}\t{size}\t{tmp_path / survey}\t{tmp_path / gcp}\t{focal}\n"
+
+
+def problems(sheet_path, crs="EPSG:2100"):
+    with pytest.raises(InputErrors) as info:
+        check_campaign(read_sample_sheet(sheet_path), sheet_path, crs)
+    return str(info.value)
+
+
+def test_valid_campaign_passes(campaign):
+    tmp, sheet = campaign
+    path = sheet(row(tmp), row(tmp, facade="f2", corners=""))
+    samples = read_sample_sheet(path)
+    check_campaign(samples, path, "EPSG:2100")
+    assert list(samples.index) == ["f1", "f2"]
+    assert samples.loc["f1", "width_m"] == 14.0
+    assert np.isnan(samples.loc["f1", "cx_px"])
+
+
+def test_missing_column(campaign):
+    tmp, sheet = campaign
+    path = sheet("f1\tphoto.jpg\n", header="facade\timage\n")
+    with pytest.raises(InputErrors, match=r"samples.tsv: missing column\(s\): corners, survey, gcp"):
+        read_sample_sheet(path)
+
+
+def test_unknown_column(campaign):
+    tmp, sheet = campaign
+    path = sheet(row(tmp).rstrip("\n") + "\tx\n", header=HEADER.rstrip("\n") + "\tfocal_mm\n")
+    with pytest.raises(InputErrors, match="unknown column"):
+        read_sample_sheet(path)
+
+
+@pytest.mark.parametrize(
+    "facade, message",
+    [("bad id", "facade id 'bad id' must match"), ("campaign", "facade id .campaign. is reserved")],
+)
+def test_malformed_facade_id(campaign, facade, message):
+    tmp, sheet = campaign
+    with pytest.raises(InputErrors, match=f"row 1: {message}"):
+        read_sample_sheet(sheet(row(tmp, facade=facade)))
+
+
+def test_duplicated_facade_id(campaign):
+    tmp, sheet = campaign
+    with pytest.raises(InputErrors, match="row 2: facade id 'f1' duplicates row 1"):
+        read_sample_sheet(sheet(row(tmp), row(tmp)))
+
+
+@pytest.mark.parametrize(
+    "corners, message",
+    [
+        ("10,10;190,12;188,90", "expected 4 points"),
+        ("10,10;190,12;12,88;188,90", "self-intersecting"),
+        ("10,10;12,88;188,90;190,12", "counter-clockwise"),
+        ("10,10;10,10;10,10;10,10", "degenerate"),
+        ("10,10;190,x;188,90;12,88", "non-numeric"),
+        ("190,12;188,90;12,88;10,10", "first corner must be the top-left"),
+    ],
+)
+def test_malformed_corners(campaign, corners, message):
+    tmp, sheet = campaign
+    with pytest.raises(InputErrors, match=f"row 1 \\(facade 'f1'\\): corners: .*{message}"):
+        read_sample_sheet(sheet(row(tmp, corners=corners)))
+
+
+def test_corners_outside_image(campaign):
+    tmp, sheet = campaign
+    message = problems(sheet(row(tmp, corners="10,10;250,12;188,90;12,88")))
+    assert "row 1 (facade 'f1'): corners: point(s) 2 outside the 200x100 image" in message
+
+
+@pytest.mark.parametrize("column", ["image", "survey", "gcp"])
+def test_missing_file(campaign, column):
+    tmp, sheet = campaign
+    message = problems(sheet(row(tmp, **{column: "nowhere.txt"})))
+    assert f"row 1 (facade 'f1'): {column} file {tmp / 'nowhere.txt'} does not exist" in message
+
+
+def test_unknown_crs(campaign):
+    tmp, sheet = campaign
+    assert "crs: unknown CRS 'EPSG:0'" in problems(sheet(row(tmp)), crs="EPSG:0")
+
+
+def test_bad_survey_named(campaign):
+    tmp, sheet = campaign
+    (tmp / "bad.csv").write_text("id,E,N,H,code\nP1,502000,,4,wall\n")
+    assert "bad.csv, line 2 (id 'P1'): missing N coordinate" in problems(sheet(row(tmp, survey="bad.csv")))
+
+
+def test_too_few_gcps_for_image(campaign):
+    tmp, sheet = campaign
+    (tmp / "other.txt").write_text("EPSG:2100\n" + "".join(f"1 2 3 4 5 other.jpg G{i}\n" for i in range(3)))
+    assert "0 control point(s) for image photo.jpg" in problems(sheet(row(tmp, gcp="other.txt")))
+
+
+def test_bad_gcp_header(campaign):
+    tmp, sheet = campaign
+    (tmp / "bad.txt").write_text("WGS99\n1 2 3 4 5 photo.jpg\n")
+    assert "bad.txt, line 1: bad header" in problems(sheet(row(tmp, gcp="bad.txt")))
+
+
+def test_all_problems_reported_together(campaign):
+    tmp, sheet = campaign
+    message = problems(sheet(row(tmp, image="no.jpg"), row(tmp, facade="f2", survey="no.csv")), crs="EPSG:0")
+    assert message.startswith("4 input problem(s)")  # crs, image, survey, no GCPs for no.jpg
+
+
+def test_parse_corners_order():
+    corners = parse_corners(CORNERS)
+    assert corners.shape == (4, 2)
+    assert parse_corners("") is None

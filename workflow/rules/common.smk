@@ -1,0 +1,48 @@
+# The sample sheet, the checks run before any job, and the input functions.
+import os
+import re
+
+from facade3d.samples import check_campaign, read_sample_sheet
+from facade3d.synth.campaign import campaign_files, load_recipe
+
+CAMPAIGN_DIR = "results/campaign"
+TRAINING_DIR = "results/training/synthetic"
+
+samples = read_sample_sheet(config["samples"])
+validate(samples, "../../config/schemas/samples.schema.yaml", set_default=False)
+
+if config["synthetic_campaign"]["enabled"]:
+    CAMPAIGN_FILES = [
+        f"{CAMPAIGN_DIR}/{name}"
+        for name in campaign_files(load_recipe(config["synthetic_campaign"]["recipe"]))
+    ]
+else:
+    CAMPAIGN_FILES = []
+
+# Files the synthetic campaign writes are checked by its rule; all others now.
+check_campaign(samples, config["samples"], config["crs"], pending=CAMPAIGN_FILES)
+
+
+wildcard_constraints:
+    facade="|".join(re.escape(facade) for facade in samples.index),
+
+
+def campaign_outputs():
+    return CAMPAIGN_FILES
+
+
+def training_set_outputs():
+    if config["training_set"]["enabled"]:
+        return [f"{TRAINING_DIR}/index.csv"]
+    return []
+
+
+def facade_inputs(wildcards):
+    """The files a facade row names (photo, survey, control points, stereo partner)."""
+    row = samples.loc[wildcards.facade]
+    files = {"image": row["image"], "survey": row["survey"], "gcp": row["gcp"]}
+    if row["stereo_image"]:
+        files["stereo_image"] = row["stereo_image"]
+    if row["image"] in CAMPAIGN_FILES:
+        files["campaign_sheet"] = f"{CAMPAIGN_DIR}/samples.tsv"
+    return files

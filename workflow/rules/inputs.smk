@@ -1,0 +1,20 @@
+# Per facade: the checked inputs and what they hold (image size, corners, survey and control points).
+rule inputs:
+    input:
+        unpack(facade_inputs),
+    output:
+        summary="results/{facade}/inputs.json",
+    log:
+        "logs/inputs/{facade}.log",
+    conda:
+        "../../environment.yml"
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    params:
+        row=lambda wildcards: samples.loc[[wildcards.facade]],
+        sheet=config["samples"],
+        crs=config["crs"],
+    script:
+        "../scripts/check_inputs.py"

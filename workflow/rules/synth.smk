@@ -1,0 +1,50 @@
+# The synthetic demo campaign: photos, exact depth and labels, survey, control points, truth.
+rule synth_campaign:
+    input:
+        recipe=config["synthetic_campaign"]["recipe"],
+    output:
+        CAMPAIGN_FILES,
+    log:
+        "logs/synth_campaign/campaign.log",
+    benchmark:
+        "logs/synth_campaign/campaign.benchmark.tsv"
+    conda:
+        "../../environment.yml"
+    threads: 2
+    resources:
+        mem_mb=4000,
+        runtime=20,
+    params:
+        outdir=lambda wildcards, output: os.path.dirname(output[0]),
+        crs=config["crs"],
+        seed=config["seed"],
+        width=config["synthetic_campaign"]["width"],
+        height=config["synthetic_campaign"]["height"],
+        supersample=config["synthetic_campaign"]["supersample"],
+    script:
+        "../scripts/synth_campaign.py"
+
+
+# Randomized training facades with exact depth and labels for the networks.
+rule synth_training_set:
+    output:
+        index=f"{TRAINING_DIR}/index.csv",
+        images=directory(f"{TRAINING_DIR}/images"),
+        depth=directory(f"{TRAINING_DIR}/depth"),
+        labels=directory(f"{TRAINING_DIR}/labels"),
+    log:
+        "logs/synth_training_set/training_set.log",
+    conda:
+        "../../environment.yml"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=30,
+    params:
+        outdir=lambda wildcards, output: os.path.dirname(output.index),
+        facades=config["training_set"]["count"],
+        width=config["training_set"]["width"],
+        height=config["training_set"]["height"],
+        seed=config["seed"],
+    script:
+        "../scripts/synth_training_set.py"

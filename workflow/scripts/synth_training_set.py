@@ -1,0 +1,14 @@
+"""Render the randomized training facades (rule synth_training_set)."""
+
+from facade3d.logs import log_to
+from facade3d.synth.training import generate_training_set
+
+log_to(snakemake.log[0])
+
+generate_training_set(
+    snakemake.params.outdir,
+    count=snakemake.params.facades,
+    width=snakemake.params.width,
+    height=snakemake.params.height,
+    seed=snakemake.params.seed,
+)
