@@ -21,7 +21,7 @@ dependencies:
       - open3d==0.20.0; sys_platform != 'linux' or platform_machine != 'x86_64'
       - pymeshlab==2025.7.post1
       - torch==2.13.0
-      - snakemake==9.27.1
+      - snakemake[reports]==9.27.1
       - pyyaml==6.0.4
       - jsonschema==4.26.0
       - plyfile==1.1.5

@@ -61,6 +61,9 @@ def test_small_real_run(workdir, recipe):
     assert len(list((workdir / "results" / "training" / "synthetic" / "images").glob("*.png"))) == 3
     again = snakemake(workdir, "--configfile", str(config), "-n")
     assert "Nothing to be done" in again.stdout + again.stderr
+    report = snakemake(workdir, "--report", "report.html", "--configfile", str(config))
+    assert report.returncode == 0, report.stderr[-2000:]
+    assert "Demo campaign" in (workdir / "report.html").read_text(errors="replace")
 
 
 def test_sheet_from_other_settings_fails_in_the_inputs_rule(workdir, recipe):

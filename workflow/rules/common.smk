@@ -31,6 +31,30 @@ def campaign_outputs():
     return CAMPAIGN_FILES
 
 
+def campaign_report_outputs():
+    """The campaign's files, photos and label previews marked for the HTML report."""
+    marked = []
+    for path in CAMPAIGN_FILES:
+        name = os.path.basename(path)
+        scene = os.path.basename(os.path.dirname(path))
+        if name.endswith(".jpg") and not name.endswith("_right.jpg"):
+            path = report(
+                path,
+                caption="../report/campaign_photo.rst",
+                category="Demo campaign",
+                labels={"scene": scene, "file": name},
+            )
+        elif name.endswith("_labels_rgb.png"):
+            path = report(
+                path,
+                caption="../report/campaign_labels.rst",
+                category="Demo campaign",
+                labels={"scene": scene, "file": name},
+            )
+        marked.append(path)
+    return marked
+
+
 def training_set_outputs():
     if config["training_set"]["enabled"]:
         return [f"{TRAINING_DIR}/index.csv"]

@@ -3,7 +3,7 @@ rule synth_campaign:
     input:
         recipe=config["synthetic_campaign"]["recipe"],
     output:
-        CAMPAIGN_FILES,
+        campaign_report_outputs(),
     log:
         "logs/synth_campaign/campaign.log",
     benchmark:
