@@ -4,6 +4,7 @@ import json
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 import yaml
@@ -107,7 +108,8 @@ def test_misspelt_config_key_is_refused(workdir, tmp_path):
 
 
 def test_snakefmt_and_lint():
-    formatted = subprocess.run([shutil.which("snakefmt") or "snakefmt", "--check", "Snakefile", "workflow/rules"], cwd=REPO, capture_output=True, text=True)
+    snakefmt = Path(sys.executable).parent / "snakefmt"
+    formatted = subprocess.run([str(snakefmt), "--check", "Snakefile", "workflow/rules"], cwd=REPO, capture_output=True, text=True)
     assert formatted.returncode == 0, formatted.stderr
     lint = subprocess.run([sys.executable, "-m", "snakemake", "--lint"], cwd=REPO, capture_output=True, text=True)
     assert lint.returncode == 0, lint.stdout + lint.stderr
