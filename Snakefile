@@ -16,6 +16,7 @@ report: "workflow/report/workflow.rst"
 include: "workflow/rules/common.smk"
 include: "workflow/rules/synth.smk"
 include: "workflow/rules/inputs.smk"
+include: "workflow/rules/rectify.smk"
 
 
 rule all:
@@ -24,3 +25,4 @@ rule all:
         campaign_outputs(),
         training_set_outputs(),
         expand("results/{facade}/inputs.json", facade=samples.index),
+        expand("results/{facade}/rectified.png", facade=samples.index),

@@ -29,6 +29,14 @@ synthetic_campaign:
   # Rays per pixel along each axis for the photos (1 = none, 2 = 4x antialiasing).
   supersample: 1
 
+# Rectification of each facade view (rectified.png, rectify.json).
+rectify:
+  # Largest side of the rectified image in pixels; smaller photos keep their resolution.
+  max_size: 2048
+  # Automatic rectification (rows with empty corners) stops below this confidence
+  # and asks for corners instead of producing a skewed facade.
+  auto_min_confidence: 0.5
+
 # Randomized training facades (exact depth and labels) for the networks,
 # built under results/training/synthetic/.
 training_set:

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from PIL import Image
 
 from facade3d.synth.campaign import CampaignSettings, sample_sheet
 
@@ -55,11 +56,15 @@ def test_small_real_run(workdir, recipe):
     result = snakemake(workdir, "--configfile", str(config))
     assert result.returncode == 0, result.stderr[-3000:]
     summary = json.loads((workdir / "results" / "historic_side" / "inputs.json").read_text())
-    assert summary["image"]["width"] == 320
+    assert summary["images"][0]["width"] == 320
     assert summary["gcp"]["control"] >= 4 and summary["gcp"]["check"] >= 1
     assert summary["survey"]["by_code"]["ledge"] > 0
     assert (workdir / "logs" / "synth_campaign" / "campaign.log").is_file()
     assert len(list((workdir / "results" / "training" / "synthetic" / "images").glob("*.png"))) == 3
+    for facade in ("historic_front", "historic_side", "modern_front", "modern_side"):
+        rectify = json.loads((workdir / "results" / facade / "rectify.json").read_text())
+        assert rectify["method"] == "corners" and rectify["metres_per_pixel"][0] == pytest.approx(rectify["metres_per_pixel"][1], rel=0.02)
+        assert Image.open(workdir / "results" / facade / "rectified.png").size == (rectify["width"], rectify["height"])
     again = snakemake(workdir, "--configfile", str(config), "-n")
     assert "Nothing to be done" in again.stdout + again.stderr
     report = snakemake(workdir, "--report", "report.html", "--configfile", str(config))
@@ -79,8 +84,6 @@ def test_sheet_from_other_settings_fails_in_the_inputs_rule(workdir, recipe):
 def test_bad_input_stops_before_any_job(workdir, tmp_path):
     (tmp_path / "survey.csv").write_text("id,E,N,H,code\nP1,502000,3931000,x,wall\n")
     (tmp_path / "gcp_list.txt").write_text("EPSG:2100\n1 2 3 4 5 photo.jpg G1\n")
-    from PIL import Image
-
     Image.new("RGB", (100, 80)).save(tmp_path / "photo.jpg")
     sheet = tmp_path / "sheet.tsv"
     sheet.write_text(
@@ -97,6 +100,21 @@ def test_bad_input_stops_before_any_job(workdir, tmp_path):
     assert "survey.csv, line 2 (id 'P1'): H coordinate 'x' is not a number" in result.stderr
     assert "gcp_list.txt: 1 control point(s); at least 3" in result.stderr
     assert not (workdir / "results").exists()
+
+
+def test_rows_with_several_photos_get_a_mosaic(workdir, tmp_path):
+    for name in ("a.jpg", "b.jpg", "c.jpg"):
+        Image.new("RGB", (100, 80)).save(tmp_path / name)
+    (tmp_path / "survey.csv").write_text("id,E,N,H,code\nP1,502000,3931000,4,wall\n")
+    (tmp_path / "gcp_list.txt").write_text("EPSG:2100\n" + "".join(f"1 2 3 4 5 {n} G{i}\n" for i, n in enumerate(["a.jpg", "a.jpg", "b.jpg", "c.jpg", "c.jpg", "c.jpg"])))
+    sheet = tmp_path / "sheet.tsv"
+    rows = [("long", f"{tmp_path / 'a.jpg'};{tmp_path / 'b.jpg'}", "1,1;150,1;150,79;1,79"), ("single", str(tmp_path / "c.jpg"), "")]
+    sheet.write_text("facade\timage\tcorners\tsurvey\tgcp\n" + "".join(f"{f}\t{i}\t{c}\t{tmp_path / 'survey.csv'}\t{tmp_path / 'gcp_list.txt'}\n" for f, i, c in rows))
+    config = tmp_path / "mine.yaml"
+    config.write_text(yaml.safe_dump({"samples": str(sheet), "synthetic_campaign": {"enabled": False}, "training_set": {"enabled": False}}))
+    result = snakemake(workdir, "-n", "--configfile", str(config))
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "results/long/mosaic.png" in result.stdout and "results/single/mosaic.png" not in result.stdout
 
 
 def test_misspelt_config_key_is_refused(workdir, tmp_path):

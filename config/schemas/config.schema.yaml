@@ -52,6 +52,24 @@ properties:
         maximum: 4
         description: Rays per pixel along each axis for antialiased photos.
         default: 1
+  rectify:
+    type: object
+    additionalProperties: false
+    description: Rectification of each facade view.
+    default: {}
+    properties:
+      max_size:
+        type: integer
+        minimum: 64
+        maximum: 16384
+        description: Largest side of the rectified image in pixels.
+        default: 2048
+      auto_min_confidence:
+        type: number
+        minimum: 0
+        maximum: 1
+        description: Automatic rectification below this confidence fails and asks for corners.
+        default: 0.5
   training_set:
     type: object
     additionalProperties: false

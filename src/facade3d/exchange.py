@@ -46,6 +46,19 @@ def write_json(path: str | PathLike[str], data: dict) -> None:
         tmp.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n", encoding="utf-8")
 
 
+def read_rgb(path: str | PathLike[str]) -> np.ndarray:
+    """An image file as (h, w, 3) uint8 RGB; ValueError naming the file when it is not an image.
+
+    EXIF orientation is not applied: pixel coordinates (corners, control points)
+    refer to the stored pixel grid, as in OpenCV and ODM.
+    """
+    try:
+        with Image.open(path) as image:
+            return np.array(image.convert("RGB"))
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"{path}: not a readable image ({exc})") from None
+
+
 def write_png(path: str | PathLike[str], image: np.ndarray) -> None:
     """uint8 (h, w) or (h, w, 3) array -> PNG."""
     image = np.asarray(image)

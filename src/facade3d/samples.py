@@ -132,6 +132,11 @@ def read_sample_sheet(path: str | PathLike[str]) -> pd.DataFrame:
     return sheet.set_index("facade", drop=False)
 
 
+def row_images(row: pd.Series) -> list[str]:
+    """The photos of a sheet row: one, or several (``;``-separated) to stitch into a mosaic."""
+    return [p.strip() for p in str(row["image"]).split(";") if p.strip()]
+
+
 def image_size(path: str | PathLike[str]) -> tuple[int, int]:
     """(width, height) of an image from its header; ValueError when it is not an image."""
     try:
@@ -182,18 +187,22 @@ def check_campaign(
 
     for number, (facade, row) in enumerate(sheet.iterrows(), start=1):
         where = f"row {number} (facade {facade!r})"
-        image = existing(row["image"], where, "image")
-        if image is not None:
+        photos = row_images(row)
+        for photo in photos:
+            image = existing(photo, where, "image")
+            if image is None:
+                continue
             try:
                 width, height = image_size(image)
             except ValueError as exc:
-                problems.append(InputError(row["image"], str(exc)))
-            else:
-                corners = parse_corners(row["corners"])
-                if corners is not None:
-                    outside = (corners[:, 0] < -0.5) | (corners[:, 0] > width - 0.5) | (corners[:, 1] < -0.5) | (corners[:, 1] > height - 0.5)
-                    if outside.any():
-                        problems.append(InputError(sheet_path, f"corners: point(s) {', '.join(str(i + 1) for i in np.flatnonzero(outside))} outside the {width}x{height} image", row=where))
+                problems.append(InputError(photo, str(exc)))
+                continue
+            corners = parse_corners(row["corners"])
+            # A mosaic's corners are in its first photo's frame and may lie beyond it.
+            if corners is not None and len(photos) == 1:
+                outside = (corners[:, 0] < -0.5) | (corners[:, 0] > width - 0.5) | (corners[:, 1] < -0.5) | (corners[:, 1] > height - 0.5)
+                if outside.any():
+                    problems.append(InputError(sheet_path, f"corners: point(s) {', '.join(str(i + 1) for i in np.flatnonzero(outside))} outside the {width}x{height} image", row=where))
         if row["stereo_image"]:
             existing(row["stereo_image"], where, "stereo_image")
         survey = existing(row["survey"], where, "survey")
@@ -203,10 +212,10 @@ def check_campaign(
         if gcp is not None:
             gcps = parsed(gcp, read_gcp_list)
             if gcps is not None:
-                name = Path(row["image"]).name
-                controls = gcps.controls(name)
-                if len(controls) < MIN_CONTROL_POINTS:
-                    problems.append(InputError(row["gcp"], f"{len(controls)} control point(s) for image {name}; at least {MIN_CONTROL_POINTS} are needed", row=where))
+                names = [Path(p).name for p in photos]
+                controls = sum(len(gcps.controls(name)) for name in names)
+                if controls < MIN_CONTROL_POINTS:
+                    problems.append(InputError(row["gcp"], f"{controls} control point(s) for image {', '.join(names)}; at least {MIN_CONTROL_POINTS} are needed", row=where))
     if problems:
         raise InputErrors(problems)
 
@@ -215,15 +224,15 @@ def input_summary(row: pd.Series, crs: str) -> dict:
     """What a checked sample row holds: image size, corners, survey and control points."""
     from .gcp import read_gcp_list
 
-    width, height = image_size(row["image"])
+    photos = row_images(row)
     survey = read_survey(row["survey"])
     gcps = read_gcp_list(row["gcp"])
-    name = Path(row["image"]).name
+    names = [Path(p).name for p in photos]
     corners = parse_corners(row["corners"])
     return {
         "facade": row["facade"],
         "crs": crs,
-        "image": {"path": row["image"], "width": width, "height": height},
+        "images": [dict(zip(("path", "width", "height"), (p, *image_size(p)))) for p in photos],
         "corners": None if corners is None else corners.tolist(),
         "size_m": None if pd.isna(row["width_m"]) else [float(row["width_m"]), float(row["height_m"])],
         "focal_px": None if pd.isna(row["focal_px"]) else float(row["focal_px"]),
@@ -237,8 +246,8 @@ def input_summary(row: pd.Series, crs: str) -> dict:
         "gcp": {
             "path": row["gcp"],
             "crs": gcps.crs.to_string(),
-            "control": len(gcps.controls(name)),
-            "check": len(gcps.checks(name)),
+            "control": sum(len(gcps.controls(name)) for name in names),
+            "check": sum(len(gcps.checks(name)) for name in names),
         },
         "stereo": None if not row["stereo_image"] else {"image": row["stereo_image"], "baseline_m": float(row["stereo_baseline_m"])},
     }

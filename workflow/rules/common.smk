@@ -2,7 +2,7 @@
 import os
 import re
 
-from facade3d.samples import check_campaign, read_sample_sheet
+from facade3d.samples import check_campaign, read_sample_sheet, row_images
 from facade3d.synth.campaign import campaign_files, load_recipe
 
 CAMPAIGN_DIR = "results/campaign"
@@ -61,12 +61,30 @@ def training_set_outputs():
     return []
 
 
+MOSAIC_FACADES = [f for f in samples.index if len(row_images(samples.loc[f])) > 1]
+
+
 def facade_inputs(wildcards):
-    """The files a facade row names (photo, survey, control points, stereo partner)."""
+    """The files a facade row names (photos, survey, control points, stereo partner)."""
     row = samples.loc[wildcards.facade]
-    files = {"image": row["image"], "survey": row["survey"], "gcp": row["gcp"]}
+    files = {"images": row_images(row), "survey": row["survey"], "gcp": row["gcp"]}
     if row["stereo_image"]:
         files["stereo_image"] = row["stereo_image"]
-    if row["image"] in CAMPAIGN_FILES:
+    if set(files["images"]) & set(CAMPAIGN_FILES):
         files["campaign_sheet"] = f"{CAMPAIGN_DIR}/samples.tsv"
     return files
+
+
+def rectify_inputs(wildcards):
+    """The image the corners refer to: the photo, or the mosaic of several."""
+    if wildcards.facade in MOSAIC_FACADES:
+        return {
+            "image": f"results/{wildcards.facade}/mosaic.png",
+            "mosaic": f"results/{wildcards.facade}/mosaic.json",
+        }
+    return {"image": row_images(samples.loc[wildcards.facade])[0]}
+
+
+def mosaic_pattern():
+    """Wildcard pattern matching only the facades whose row lists several photos."""
+    return "|".join(re.escape(f) for f in MOSAIC_FACADES) or "(?!)"

@@ -1,0 +1,47 @@
+"""One sample row's rectified view: corners (given or automatic) -> homography -> warped image."""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from .homography import Rectification, rectify_from_corners
+
+log = logging.getLogger(__name__)
+
+
+def rectify_view(
+    image: np.ndarray,
+    corners: np.ndarray | None,
+    *,
+    size_m: tuple[float, float] | None,
+    max_size: int,
+    sources: dict[str, np.ndarray],
+    min_confidence: float = 0.5,
+    seed: int = 0,
+) -> tuple[Rectification, np.ndarray]:
+    """Rectify ``image`` (h, w, 3) uint8, the photo or the mosaic the corners refer to.
+
+    ``corners`` (4, 2) in that image's pixels, or None for automatic
+    rectification (vanishing points), which raises when its confidence is low.
+    Returns the rectification and the rectified image.
+    """
+    image = np.asarray(image)
+    if image.ndim != 3 or image.shape[2] != 3:
+        raise ValueError(f"image must be (h, w, 3), got {image.shape}")
+    if corners is None:
+        from .auto import auto_rectify
+
+        found = auto_rectify(image, min_confidence=min_confidence, seed=seed)
+        log.info("automatic corners %s (confidence %.2f)", np.round(found.corners, 1).tolist(), found.confidence)
+        rectification = rectify_from_corners(found.corners, size_m, max_size, "auto", found.confidence, found.diagnostics, sources)
+    else:
+        height, width = image.shape[:2]
+        corners = np.asarray(corners, dtype=np.float64)
+        outside = (corners < -0.5).any(axis=1) | (corners[:, 0] > width - 0.5) | (corners[:, 1] > height - 0.5)
+        if outside.any():
+            raise ValueError(f"corner(s) {', '.join(str(i + 1) for i in np.flatnonzero(outside))} lie outside the {width}x{height} image")
+        rectification = rectify_from_corners(corners, size_m, max_size, sources=sources)
+    log.info("rectified to %dx%d, metres per pixel %s", rectification.width, rectification.height, rectification.metres_per_pixel)
+    return rectification, rectification.warp(image)

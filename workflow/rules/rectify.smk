@@ -1,0 +1,45 @@
+# Several overlapping photos of one facade stitched into one view (rows listing photos with ';').
+rule mosaic:
+    input:
+        images=lambda wildcards: row_images(samples.loc[wildcards.facade]),
+    output:
+        image="results/{facade}/mosaic.png",
+        transforms="results/{facade}/mosaic.json",
+    log:
+        "logs/mosaic/{facade}.log",
+    wildcard_constraints:
+        facade=mosaic_pattern(),
+    conda:
+        "../../environment.yml"
+    threads: 1
+    resources:
+        mem_mb=4000,
+        runtime=10,
+    params:
+        seed=config["seed"],
+    script:
+        "../scripts/mosaic.py"
+
+
+# The facade side isolated and perspective-corrected: rectified.png and its homography.
+rule rectify:
+    input:
+        unpack(rectify_inputs),
+    output:
+        image="results/{facade}/rectified.png",
+        transform="results/{facade}/rectify.json",
+    log:
+        "logs/rectify/{facade}.log",
+    conda:
+        "../../environment.yml"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=5,
+    params:
+        row=lambda wildcards: samples.loc[wildcards.facade],
+        max_size=config["rectify"]["max_size"],
+        min_confidence=config["rectify"]["auto_min_confidence"],
+        seed=config["seed"],
+    script:
+        "../scripts/rectify.py"

@@ -1,0 +1,36 @@
+"""Rectify one facade view (rule rectify)."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from facade3d.exchange import read_rgb, write_png
+from facade3d.logs import log_to
+from facade3d.rectify.view import rectify_view
+from facade3d.samples import parse_corners, row_images
+
+log_to(snakemake.log[0])
+
+row = snakemake.params.row
+corners = parse_corners(row["corners"])
+if "mosaic" in snakemake.input.keys():
+    mosaic = json.loads(Path(snakemake.input.mosaic).read_text())
+    sources = {name: np.array(h) for name, h in mosaic["homographies"].items()}
+    if corners is not None:
+        corners = corners + np.array(mosaic["offset"])  # given in the first photo's frame
+else:
+    sources = {Path(row_images(row)[0]).name: np.eye(3)}
+size_m = None if pd.isna(row["width_m"]) else (float(row["width_m"]), float(row["height_m"]))
+rectification, rectified = rectify_view(
+    read_rgb(snakemake.input.image),
+    corners,
+    size_m=size_m,
+    max_size=snakemake.params.max_size,
+    sources=sources,
+    min_confidence=snakemake.params.min_confidence,
+    seed=snakemake.params.seed,
+)
+write_png(snakemake.output.image, rectified)
+rectification.save(snakemake.output.transform)
