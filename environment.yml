@@ -27,5 +27,6 @@ dependencies:
       - plyfile==1.1.5
       - mapbox-earcut==2.1.0
       - shapely==2.2.0
+      - tabulate==0.10.0
       - pytest==9.2.0
       - snakefmt==2.1.0

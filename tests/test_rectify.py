@@ -44,6 +44,13 @@ def test_known_homography_is_recovered():
     assert np.allclose(recovered.homography / recovered.homography[2, 2], expected / expected[2, 2], rtol=1e-6, atol=1e-8)
 
 
+def test_resized_covers_the_same_rectangle():
+    rect = rectify_from_corners(CORNERS, (14.0, 9.0), 1000)
+    grid = rect.resized(256, 256)
+    assert np.allclose(grid.to_rectified(CORNERS), [[-0.5, -0.5], [255.5, -0.5], [255.5, 255.5], [-0.5, 255.5]])
+    assert grid.metres_per_pixel == pytest.approx((14.0 / 256, 9.0 / 256))
+
+
 def test_output_size_with_and_without_real_size():
     width, height, mpp = output_size(CORNERS, None, 4096)
     assert (width, height) == (round((np.linalg.norm(CORNERS[1] - CORNERS[0]) + np.linalg.norm(CORNERS[2] - CORNERS[3])) / 2), round((np.linalg.norm(CORNERS[2] - CORNERS[1]) + np.linalg.norm(CORNERS[3] - CORNERS[0])) / 2))

@@ -74,6 +74,15 @@ class Rectification:
         flags = cv2.INTER_NEAREST if nearest else cv2.INTER_LINEAR
         return cv2.warpPerspective(image, self.homography, (self.width, self.height), flags=flags, borderMode=cv2.BORDER_CONSTANT, borderValue=fill)
 
+    def resized(self, width: int, height: int) -> "Rectification":
+        """The same facade rectangle on a ``width`` x ``height`` grid (e.g. the networks' 256x256)."""
+        if width < 1 or height < 1:
+            raise ValueError(f"grid size must be positive, got {width}x{height}")
+        a, b = width / self.width, height / self.height
+        scaling = np.array([[a, 0.0, 0.5 * a - 0.5], [0.0, b, 0.5 * b - 0.5], [0.0, 0.0, 1.0]])
+        mpp = None if self.metres_per_pixel is None else (self.metres_per_pixel[0] / a, self.metres_per_pixel[1] / b)
+        return Rectification(scaling @ self.homography, width, height, self.corners, mpp, self.method, self.confidence, self.details, self.sources)
+
     def as_dict(self) -> dict:
         return {
             "method": self.method,

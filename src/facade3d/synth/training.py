@@ -6,7 +6,8 @@ a random material, camera pose and sun. Same seed, same files.
 
 Layout under ``outdir``: ``images/NNNNN.png`` (RGB), ``depth/NNNNN.npy``
 (float32 metres along the optical axis, NaN = sky), ``labels/NNNNN.png``
-(ETRIMS index) and ``index.csv`` (one row per sample).
+(ETRIMS index) and ``index.csv`` (one row per sample, with the wall rectangle's
+corners in the image when all four are inside it, for training on rectified views).
 """
 
 from __future__ import annotations
@@ -102,12 +103,15 @@ def generate_training_set(outdir: str | PathLike[str], count: int, width: int, h
         camera = view_camera(scene, view, width, height)
         rendering = Renderer(scene.mesh, scene.lighting, seed=seed + i).render(camera, noise_seed=i)
         name = f"{i:05d}"
+        corners, _ = camera.project(scene.walls["front"].corners())
+        inside = ((corners >= 0) & (corners <= [width - 1, height - 1])).all()
         write_png(outdir / "images" / f"{name}.png", rendering.photo)
         write_npy(outdir / "depth" / f"{name}.npy", rendering.depth)
         write_png(outdir / "labels" / f"{name}.png", rendering.labels)
         rows.append({"id": name, "image": f"images/{name}.png", "depth": f"depth/{name}.npy", "labels": f"labels/{name}.png",
                      "focal_px": round(camera.focal_px, 4), "wall_width_m": round(spec["size"][0], 4), "wall_height_m": round(spec["size"][2], 4),
-                     "openings": len(spec["walls"]["front"]["openings"])})
+                     "openings": len(spec["walls"]["front"]["openings"]),
+                     "corners": ";".join(f"{x:.2f},{y:.2f}" for x, y in corners) if inside else ""})
         if (i + 1) % 50 == 0:
             log.info("training set: %d/%d", i + 1, count)
     index = pd.DataFrame(rows)
