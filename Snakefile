@@ -17,6 +17,7 @@ include: "workflow/rules/common.smk"
 include: "workflow/rules/synth.smk"
 include: "workflow/rules/inputs.smk"
 include: "workflow/rules/rectify.smk"
+include: "workflow/rules/depth.smk"
 
 
 rule all:
@@ -25,4 +26,4 @@ rule all:
         campaign_outputs(),
         training_set_outputs(),
         expand("results/{facade}/inputs.json", facade=samples.index),
-        expand("results/{facade}/rectified.png", facade=samples.index),
+        expand("results/{facade}/depth.npy", facade=samples.index),

@@ -37,6 +37,44 @@ rectify:
   # and asks for corners instead of producing a skewed facade.
   auto_min_confidence: 0.5
 
+# The facade grid on which depth and labels meet, one point per cell (width, height);
+# the paper's is the segmentation's 256x256.
+grid: [256, 256]
+
+camera:
+  # Focal length (pixels) when neither the sample sheet nor EXIF gives one, as a
+  # multiple of the photo's longer side (1.2 ~ 50 mm on full frame; phones ~0.8-1.0).
+  default_focal_factor: 1.2
+
+# Single-image depth (FCRN-Depth), its training, and the other depth sources.
+depth:
+  # network (FCRN on the rectified photo), stereo (SGBM on stereo_image),
+  # or ground_truth (the synthetic campaign's exact depth: the oracle).
+  source: network
+  # FCRN weights: trained by the workflow when this path is results/models/...,
+  # or a checkpoint you bring (facade3d format; see README).
+  weights: results/models/fcrn_resnet18.pt
+  # Fit the depth's scale (and optionally a shift) to the control points' surveyed distances.
+  scale_fit:
+    enabled: true
+    with_shift: false
+  train:
+    # ResNet depth of the encoder: 18 trains on 2 CPU cores in minutes; 50 is the paper's.
+    resnet_depth: 18
+    # relative: learn depth / its median (a rectified facade shows no absolute size;
+    # the control points then give the scale); metric: metres, as the paper on Make3D.
+    target: relative
+    epochs: 12
+    batch_size: 8
+    learning_rate: 0.0005
+    # Train on the synthetic facades warped to their wall rectangles (as the views are).
+    rectified: true
+    # Extra real RGB-D folders (empty = none): Make3D layout and NYU-style layout.
+    make3d: ""
+    nyu: ""
+    # auto = the GPU when torch sees one.
+    device: auto
+
 # Randomized training facades (exact depth and labels) for the networks,
 # built under results/training/synthetic/.
 training_set:

@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 from PIL import Image
@@ -36,7 +37,8 @@ def small_config(workdir, recipe, **overrides):
     config = {
         "samples": "config/small.tsv",
         "synthetic_campaign": {"width": settings.width, "height": settings.height},
-        "training_set": {"count": 3, "width": 64, "height": 48},
+        "training_set": {"count": 8, "width": 96, "height": 72},
+        "depth": {"train": {"epochs": 1, "batch_size": 2}},
     }
     config.update(overrides)
     path = workdir / "config" / "small.yaml"
@@ -60,7 +62,12 @@ def test_small_real_run(workdir, recipe):
     assert summary["gcp"]["control"] >= 4 and summary["gcp"]["check"] >= 1
     assert summary["survey"]["by_code"]["ledge"] > 0
     assert (workdir / "logs" / "synth_campaign" / "campaign.log").is_file()
-    assert len(list((workdir / "results" / "training" / "synthetic" / "images").glob("*.png"))) == 3
+    assert len(list((workdir / "results" / "training" / "synthetic" / "images").glob("*.png"))) == 8
+    checkpoint = json.loads((workdir / "results" / "models" / "fcrn_resnet18.pt.json").read_text())
+    assert checkpoint["architecture"]["resnet_depth"] == 18 and checkpoint["training"]["history"][0]["epoch"] == 1
+    depth_info = json.loads((workdir / "results" / "historic_front" / "depth.json").read_text())
+    assert depth_info["source"] == "network" and depth_info["scale_fit"]["points"] >= 4
+    assert np.load(workdir / "results" / "historic_front" / "depth.npy").shape == (256, 256)
     for facade in ("historic_front", "historic_side", "modern_front", "modern_side"):
         rectify = json.loads((workdir / "results" / facade / "rectify.json").read_text())
         assert rectify["method"] == "corners" and rectify["metres_per_pixel"][0] == pytest.approx(rectify["metres_per_pixel"][1], rel=0.02)

@@ -70,6 +70,100 @@ properties:
         maximum: 1
         description: Automatic rectification below this confidence fails and asks for corners.
         default: 0.5
+  grid:
+    type: array
+    items: {type: integer, minimum: 16, maximum: 4096}
+    minItems: 2
+    maxItems: 2
+    description: Width and height of the facade grid on which depth and labels meet.
+    default: [256, 256]
+  camera:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: Camera defaults for photos without focal length in the sheet or EXIF.
+    properties:
+      default_focal_factor:
+        type: number
+        exclusiveMinimum: 0
+        maximum: 10
+        description: Focal length in pixels as a multiple of the photo's longer side.
+        default: 1.2
+  depth:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: Depth of each facade on its grid.
+    properties:
+      source:
+        enum: [network, stereo, ground_truth]
+        description: FCRN on the rectified photo, SGBM on the stereo pair, or the synthetic campaign's exact depth.
+        default: network
+      weights:
+        type: string
+        description: FCRN checkpoint; made by rule train_depth when it is that rule's output path.
+        default: results/models/fcrn_resnet18.pt
+      scale_fit:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          enabled:
+            type: boolean
+            description: Fit the depth's scale to the control points' surveyed distances.
+            default: true
+          with_shift:
+            type: boolean
+            description: Also fit an additive shift (needs control points at different depths).
+            default: false
+      train:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          resnet_depth:
+            enum: [18, 34, 50]
+            description: ResNet depth of the FCRN encoder.
+            default: 18
+          target:
+            enum: [relative, metric]
+            description: Train on depth relative to its median, or in metres.
+            default: relative
+          epochs:
+            type: integer
+            minimum: 1
+            maximum: 10000
+            description: Passes over the training set.
+            default: 12
+          batch_size:
+            type: integer
+            minimum: 1
+            maximum: 512
+            description: Images per optimiser step.
+            default: 8
+          learning_rate:
+            type: number
+            exclusiveMinimum: 0
+            maximum: 1
+            description: Adam learning rate.
+            default: 0.0005
+          rectified:
+            type: boolean
+            description: Warp the synthetic facades to their wall rectangles before training.
+            default: true
+          make3d:
+            type: string
+            description: Folder of a Make3D-layout RGB-D set to add to training ("" = none).
+            default: ""
+          nyu:
+            type: string
+            description: Folder of an NYU-style RGB + 16-bit millimetre PNG set ("" = none).
+            default: ""
+          device:
+            type: string
+            pattern: "^(auto|cpu|cuda(:[0-9]+)?)$"
+            description: Torch device for training; auto = the GPU when torch sees one.
+            default: auto
   training_set:
     type: object
     additionalProperties: false

@@ -138,3 +138,30 @@ class PinholeCamera:
             np.array(data["rotation_world_to_camera"]),
             np.array(data["center"]),
         )
+
+
+def intrinsics_for(
+    width: int,
+    height: int,
+    focal_px: float | None = None,
+    cx: float | None = None,
+    cy: float | None = None,
+    exif_focal_px: float | None = None,
+    default_focal_factor: float = 1.2,
+) -> tuple[np.ndarray, str]:
+    """Calibration matrix K (3, 3) of a photo and where its focal length came from.
+
+    Focal length: the sample sheet's ``focal_px``, else EXIF, else
+    ``default_focal_factor`` x the longer image side (1.2 ~ a 50 mm-equivalent
+    lens on a 3:2 frame ... a typical phone is 0.8-1.0). Principal point: the
+    sheet's, else the image centre ((W-1)/2, (H-1)/2).
+    """
+    if focal_px is not None and np.isfinite(focal_px):
+        focal, source = float(focal_px), "sample sheet"
+    elif exif_focal_px is not None:
+        focal, source = float(exif_focal_px), "EXIF"
+    else:
+        focal, source = default_focal_factor * max(width, height), f"default ({default_focal_factor} x longer side)"
+    cx = (width - 1) / 2.0 if cx is None or not np.isfinite(cx) else float(cx)
+    cy = (height - 1) / 2.0 if cy is None or not np.isfinite(cy) else float(cy)
+    return np.array([[focal, 0.0, cx], [0.0, focal, cy], [0.0, 0.0, 1.0]]), source

@@ -41,6 +41,20 @@ def geographic_position(crs: CRS, easting: float, northing: float) -> tuple[floa
     return float(lon), float(lat)
 
 
+def grid_scale_factor(crs: CRS, easting: float, northing: float) -> float:
+    """Point scale factor k of projected ``crs`` at a point: ground distance = grid distance / k.
+
+    ValueError for a CRS that is not projected (distances need metres).
+    """
+    if not crs.is_projected:
+        raise ValueError(f"{crs_label(crs)} is not a projected CRS; survey coordinates must be in metres")
+    from pyproj import Proj
+
+    lon, lat = geographic_position(crs, easting, northing)
+    factors = Proj(crs).get_factors(lon, lat)
+    return float(np.sqrt(factors.meridional_scale * factors.parallel_scale))
+
+
 @dataclass(frozen=True)
 class LocalOrigin:
     """Offset subtracted from campaign coordinates (E, N, H) before storing them as float32.

@@ -59,6 +59,17 @@ def read_rgb(path: str | PathLike[str]) -> np.ndarray:
         raise ValueError(f"{path}: not a readable image ({exc})") from None
 
 
+def read_exif_focal_px(path: str | PathLike[str]) -> float | None:
+    """Focal length in pixels from EXIF FocalLengthIn35mmFilm (36 mm-wide frame), or None."""
+    try:
+        with Image.open(path) as image:
+            focal_35mm = image.getexif().get_ifd(0x8769).get(0xA405)
+            width = image.width
+    except OSError:
+        return None
+    return float(focal_35mm) / 36.0 * width if focal_35mm else None
+
+
 def write_png(path: str | PathLike[str], image: np.ndarray) -> None:
     """uint8 (h, w) or (h, w, 3) array -> PNG."""
     image = np.asarray(image)

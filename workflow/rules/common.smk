@@ -2,6 +2,7 @@
 import os
 import re
 
+from facade3d.depth.facade import oracle_depth_path
 from facade3d.samples import check_campaign, read_sample_sheet, row_images
 from facade3d.synth.campaign import campaign_files, load_recipe
 
@@ -83,6 +84,30 @@ def rectify_inputs(wildcards):
             "mosaic": f"results/{wildcards.facade}/mosaic.json",
         }
     return {"image": row_images(samples.loc[wildcards.facade])[0]}
+
+
+def depth_inputs(wildcards):
+    """What the configured depth source reads, plus the control points for the scale fit."""
+    row = samples.loc[wildcards.facade]
+    photos = row_images(row)
+    files = {
+        "rectified": rules.rectify.output.image,
+        "transform": rules.rectify.output.transform,
+        "gcp": row["gcp"],
+        "photos": photos,
+    }
+    source = config["depth"]["source"]
+    if source == "network":
+        files["weights"] = config["depth"]["weights"]
+    elif source == "stereo":
+        if not row["stereo_image"]:
+            raise ValueError(
+                f"depth source 'stereo' needs a stereo_image for facade {wildcards.facade!r}"
+            )
+        files["stereo_image"] = row["stereo_image"]
+    else:
+        files["oracle"] = [str(oracle_depth_path(p)) for p in photos]
+    return files
 
 
 def mosaic_pattern():

@@ -1,0 +1,80 @@
+"""Network checkpoints: weights plus what made them, with a checksum.
+
+A checkpoint is a ``torch.save`` dict::
+
+    format        "facade3d-checkpoint/1"
+    kind          "fcrn-depth", "pix2pix", ...
+    architecture  the model's config() (must match on load)
+    training      data, epochs, seed, ... (free-form, JSON-serialisable)
+    state_dict    the weights
+    sha256        checksum of the weights (names, shapes, dtypes and bytes, in key order)
+    optimizer, epoch   present in resumable training checkpoints
+
+A JSON sidecar (same name + ``.json``) repeats everything but the weights.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from os import PathLike
+from pathlib import Path
+
+from .errors import InputError
+from .exchange import atomic_path
+
+FORMAT = "facade3d-checkpoint/1"
+
+
+def weights_sha256(state_dict) -> str:
+    """Checksum of a state dict: names, shapes, dtypes and raw bytes, in key order."""
+    import torch
+
+    digest = hashlib.sha256()
+    for name in sorted(state_dict):
+        tensor = state_dict[name].detach().cpu().contiguous()
+        digest.update(name.encode())
+        digest.update(str(tuple(tensor.shape)).encode())
+        digest.update(str(tensor.dtype).encode())
+        digest.update(tensor.reshape(-1).view(torch.uint8).numpy().tobytes() if tensor.numel() else b"")
+    return digest.hexdigest()
+
+
+def save_checkpoint(path: str | PathLike[str], kind: str, architecture: dict, state_dict, training: dict, **extra) -> str:
+    """Write a checkpoint and its JSON sidecar atomically; returns the weights' checksum."""
+    import torch
+
+    checksum = weights_sha256(state_dict)
+    payload = {"format": FORMAT, "kind": kind, "architecture": architecture, "training": training, "state_dict": state_dict, "sha256": checksum, **extra}
+    with atomic_path(path) as tmp:
+        torch.save(payload, tmp)
+    summary = {k: v for k, v in payload.items() if k not in ("state_dict", "optimizer")}
+    with atomic_path(Path(str(path) + ".json")) as tmp:
+        tmp.write_text(json.dumps(summary, indent=2, sort_keys=True, default=str) + "\n")
+    return checksum
+
+
+def load_checkpoint(path: str | PathLike[str], kind: str, architecture: dict | None = None) -> dict:
+    """Read and verify a checkpoint: InputError for a missing file, another kind, a checksum
+    mismatch (a damaged file) or an architecture other than ``architecture`` (keys it gives must match)."""
+    import torch
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(path, "weights file not found (train it with the workflow's training rule or give the path of yours)")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch raises many kinds for a damaged or foreign file
+        raise InputError(path, f"not a readable checkpoint ({type(exc).__name__}: {exc})") from None
+    if not isinstance(payload, dict) or payload.get("format") != FORMAT:
+        raise InputError(path, f"not a {FORMAT} file")
+    if payload["kind"] != kind:
+        raise InputError(path, f"holds a {payload['kind']!r} model, expected {kind!r}")
+    checksum = weights_sha256(payload["state_dict"])
+    if checksum != payload["sha256"]:
+        raise InputError(path, f"checksum mismatch: weights hash to {checksum[:12]}..., the file records {payload['sha256'][:12]}... (damaged file)")
+    for key, value in (architecture or {}).items():
+        stored = payload["architecture"].get(key)
+        if stored != value and not (isinstance(stored, (list, tuple)) and list(stored) == list(value)):
+            raise InputError(path, f"architecture mismatch: {key} is {stored!r} in the file, {value!r} in the configuration")
+    return payload

@@ -1,0 +1,73 @@
+"""Depth of one facade on its grid, from any source, made metric with the control points.
+
+Sources: ``network`` (FCRN on the rectified photo), ``stereo`` (SGBM on the
+photo and its stereo partner), ``ground_truth`` (the synthetic campaign's exact
+depth, ``<photo stem>_depth.npy`` beside the photo). Every depth is z along
+the reference camera's optical axis, metres, NaN = unknown; see
+:mod:`facade3d.grid` for how the grid back-projects.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import matplotlib
+import numpy as np
+
+from ..crs import LocalOrigin, grid_scale_factor
+from ..gcp import GcpList
+from ..grid import FacadeGrid
+from .scale import ScaleFit, fit_scale_along_rays, sample_depth
+
+log = logging.getLogger(__name__)
+
+SOURCES = ("network", "stereo", "ground_truth")
+
+
+def oracle_depth_path(photo: str) -> Path:
+    """Where the exact depth of a synthetic photo lies."""
+    path = Path(photo)
+    return path.with_name(f"{path.stem}_depth.npy")
+
+
+def control_points_on_grid(grid: FacadeGrid, gcps: GcpList, photos: list[str]) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Control points (not check points) of the row's photos that fall on the grid.
+
+    Returns grid pixels (n, 2), campaign coordinates (n, 3) and names. Points of
+    another facade sharing the photo fall outside the grid and are left out.
+    """
+    height, width = grid.shape
+    pixels, coordinates, names = [], [], []
+    for photo in photos:
+        for point in gcps.controls(Path(photo).name):
+            on_grid = grid.from_photo(Path(photo).name, np.array([point.pixel]))[0]
+            if -0.5 <= on_grid[0] <= width - 0.5 and -0.5 <= on_grid[1] <= height - 0.5:
+                pixels.append(on_grid)
+                coordinates.append(point.geo)
+                names.append(point.name)
+    return np.array(pixels).reshape(-1, 2), np.array(coordinates).reshape(-1, 3), names
+
+
+def fit_to_control_points(depth: np.ndarray, grid: FacadeGrid, gcps: GcpList, photos: list[str], with_shift: bool = False) -> tuple[ScaleFit, list[str]]:
+    """Scale (and shift) making the grid depth agree with the surveyed distances between
+    control points (grid distances of the projected CRS turned into ground distances)."""
+    pixels, coordinates, names = control_points_on_grid(grid, gcps, photos)
+    if len(names) < 3:
+        raise ValueError(f"{len(names)} control point(s) lie on the facade; the depth scale fit needs 3")
+    origin = LocalOrigin.around(coordinates)
+    k = grid_scale_factor(gcps.crs, *coordinates.mean(axis=0)[:2])
+    ground = origin.to_local(coordinates) * np.array([1 / k, 1 / k, 1.0])
+    fit = fit_scale_along_rays(sample_depth(depth, pixels), grid.rays(pixels), ground, with_shift)
+    return fit, names
+
+
+def preview(depth: np.ndarray) -> np.ndarray:
+    """Colour-mapped depth (h, w, 3) uint8 (viridis, near = dark), unknown = black."""
+    finite = np.isfinite(depth)
+    out = np.zeros(depth.shape + (3,), dtype=np.uint8)
+    if finite.any():
+        low, high = np.percentile(depth[finite], [1, 99])
+        scaled = np.clip((depth - low) / max(high - low, 1e-6), 0, 1)
+        out[finite] = (matplotlib.colormaps["viridis"](scaled[finite])[:, :3] * 255).astype(np.uint8)
+    return out

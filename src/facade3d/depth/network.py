@@ -1,0 +1,200 @@
+"""Training, loading and running FCRN-Depth.
+
+Training is seeded and resumable: after every epoch the model, optimiser and
+epoch go to ``<checkpoint>.partial``; a run that finds it continues from there
+and gives the same weights as an uninterrupted one. The finished checkpoint
+(see :mod:`facade3d.checkpoint`) records the architecture, input size, the
+training data and a checksum.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+from os import PathLike
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+
+from ..checkpoint import load_checkpoint, save_checkpoint
+from ..exchange import atomic_path
+from .datasets import TorchDepthDataset
+from .fcrn import FCRN, INPUT_SIZE, OUTPUT_SIZE, berhu_loss, normalize_image
+
+log = logging.getLogger(__name__)
+
+KIND = "fcrn-depth"
+
+
+@dataclass(frozen=True)
+class TrainingSettings:
+    """Settings of :func:`train_fcrn` (Adam, berHu).
+
+    target : ``relative`` trains on each image's depth divided by its median (a
+        rectified facade carries no cue to its absolute size, so only relative depth
+        is learnable; the control points give the scale), ``metric`` on depth in metres
+        (the paper's Make3D setting).
+    """
+
+    resnet_depth: int = 18
+    target: str = "relative"
+    epochs: int = 10
+    batch_size: int = 8
+    learning_rate: float = 1e-3
+    seed: int = 2100
+    threads: int = 2
+
+
+def pick_device(requested: str = "auto") -> torch.device:
+    """``auto``: the GPU when torch sees one, else the CPU."""
+    if requested == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(requested)
+
+
+def _loader(dataset: TorchDepthDataset, batch_size: int, seed: int, epoch: int, shuffle: bool):
+    generator = torch.Generator().manual_seed(seed * 1000 + epoch)
+    return torch.utils.data.DataLoader(dataset, batch_size=batch_size, shuffle=shuffle, generator=generator, num_workers=0, drop_last=shuffle)
+
+
+def relative(depths: torch.Tensor) -> torch.Tensor:
+    """Each depth map (n, 1, h, w) divided by the median of its valid pixels."""
+    out = depths.clone()
+    for i in range(len(depths)):
+        valid = torch.isfinite(depths[i]) & (depths[i] > 0)
+        if valid.any():
+            out[i] = depths[i] / depths[i][valid].median()
+    return out
+
+
+def evaluate_abs_rel(model: FCRN, dataset: TorchDepthDataset, device: torch.device, target: str, batch_size: int = 8) -> float:
+    """Mean absolute relative error over the valid pixels of ``dataset`` (targets at the output size),
+    against relative or metric targets as the model was trained."""
+    model.eval()
+    total, count = 0.0, 0
+    with torch.no_grad():
+        for images, depths in _loader(dataset, batch_size, 0, 0, shuffle=False):
+            prediction = model(normalize_image(images.to(device)))
+            depths = depths.to(device)
+            if target == "relative":
+                depths = relative(depths)
+            valid = torch.isfinite(depths) & (depths > 0)
+            total += float((torch.abs(prediction - depths)[valid] / depths[valid]).sum())
+            count += int(valid.sum())
+    return total / max(count, 1)
+
+
+def train_fcrn(
+    train: TorchDepthDataset,
+    validation: TorchDepthDataset | None,
+    checkpoint: str | PathLike[str],
+    settings: TrainingSettings,
+    training_data: dict,
+    device: torch.device | None = None,
+) -> dict:
+    """Train FCRN with berHu and Adam; write ``checkpoint``; return the per-epoch history.
+
+    ``train`` and ``validation`` give targets at the network's output size (128x160).
+    ``training_data`` (datasets, sizes, split) is recorded in the checkpoint.
+    """
+    if len(train) == 0:
+        raise ValueError("the training set is empty")
+    if settings.target not in ("relative", "metric"):
+        raise ValueError(f"target must be relative or metric, got {settings.target!r}")
+    checkpoint = Path(checkpoint)
+    partial = Path(str(checkpoint) + ".partial")
+    device = device or pick_device()
+    torch.manual_seed(settings.seed)
+    torch.set_num_threads(settings.threads)
+    model = FCRN(settings.resnet_depth).to(device)
+    optimizer = torch.optim.Adam(model.parameters(), lr=settings.learning_rate)
+    history, start = [], 0
+    if partial.is_file():
+        state = torch.load(partial, map_location=device, weights_only=False)
+        if state.get("settings") != settings.__dict__:
+            raise ValueError(f"{partial} was made with other settings ({state.get('settings')}); delete it to start afresh")
+        model.load_state_dict(state["model"])
+        optimizer.load_state_dict(state["optimizer"])
+        history, start = state["history"], state["epoch"]
+        torch.set_rng_state(state["torch_rng"])
+        log.info("resuming %s from epoch %d", checkpoint, start)
+    else:
+        _initial_bias(model, train, settings.target)
+    for epoch in range(start, settings.epochs):
+        model.train()
+        train.set_epoch(epoch)
+        began, losses, seen = time.perf_counter(), [], 0
+        for step, (images, depths) in enumerate(_loader(train, settings.batch_size, settings.seed, epoch, shuffle=True)):
+            images, depths = images.to(device), depths.to(device)
+            if settings.target == "relative":
+                depths = relative(depths)
+            loss = berhu_loss(model(normalize_image(images)), depths)
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+            losses.append(loss.detach().item())
+            seen += len(images)
+            if step % 10 == 0:
+                log.info("epoch %d/%d step %d: berHu %.4f, %.1f images/s", epoch + 1, settings.epochs, step, losses[-1], seen / (time.perf_counter() - began))
+        record = {"epoch": epoch + 1, "train_berhu": float(np.mean(losses)) if losses else float("nan"), "seconds": time.perf_counter() - began, "images": seen}
+        if validation is not None and len(validation):
+            record["validation_abs_rel"] = evaluate_abs_rel(model, validation, device, settings.target)
+        history.append(record)
+        log.info("epoch %d/%d done: %s", epoch + 1, settings.epochs, record)
+        with atomic_path(partial) as tmp:
+            torch.save({"model": model.state_dict(), "optimizer": optimizer.state_dict(), "history": history, "epoch": epoch + 1,
+                        "torch_rng": torch.get_rng_state(), "settings": settings.__dict__}, tmp)
+    save_checkpoint(
+        checkpoint, KIND, model.config(), {k: v.cpu() for k, v in model.state_dict().items()},
+        {"data": training_data, "settings": settings.__dict__, "history": history, "device": str(device)},
+        target=settings.target,
+    )
+    partial.unlink(missing_ok=True)
+    return {"history": history}
+
+
+def _initial_bias(model: FCRN, train: TorchDepthDataset, target: str) -> None:
+    """Start the output at the training targets' median (the final ReLU otherwise starts half dead)."""
+    start = 1.0
+    if target == "metric":
+        depths = np.concatenate([train[i][1].numpy().ravel() for i in range(min(len(train), 32))])
+        depths = depths[np.isfinite(depths) & (depths > 0)]
+        start = float(np.median(depths)) if depths.size else start
+    with torch.no_grad():
+        model.predict.bias.fill_(start)
+
+
+def load_fcrn(path: str | PathLike[str], resnet_depth: int | None = None, device: torch.device | None = None) -> tuple[FCRN, dict]:
+    """The model of a checkpoint (checked: file, kind, checksum, and ``resnet_depth`` when given)."""
+    payload = load_checkpoint(path, KIND, None if resnet_depth is None else {"resnet_depth": resnet_depth})
+    architecture = payload["architecture"]
+    model = FCRN(architecture["resnet_depth"], architecture["fast_upprojection"], architecture["dropout"])
+    model.load_state_dict(payload["state_dict"])
+    model.to(device or pick_device()).eval()
+    return model, payload
+
+
+def predict_depth(model: FCRN, image: np.ndarray, size: tuple[int, int] | None = None) -> np.ndarray:
+    """Depth (h, w) float32 metres of an RGB image (H, W, 3) uint8.
+
+    The image is resized to the network input (304x228), the 160x128 output is
+    up-sampled bilinearly to ``size`` = (height, width) (default: the image's).
+    """
+    image = np.asarray(image)
+    if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
+        raise ValueError(f"image must be (h, w, 3) uint8, got {image.dtype} {image.shape}")
+    size = tuple(size or image.shape[:2])
+    resized = cv2.resize(image, INPUT_SIZE[::-1], interpolation=cv2.INTER_AREA)
+    device = next(model.parameters()).device
+    tensor = torch.from_numpy(resized).permute(2, 0, 1)[None].to(device)
+    model.eval()
+    with torch.no_grad():
+        output = model(normalize_image(tensor))
+        depth = torch.nn.functional.interpolate(output, size=size, mode="bilinear", align_corners=False)
+    return depth[0, 0].cpu().numpy().astype(np.float32)
+
+
+NETWORK_SIZES = {"input": list(INPUT_SIZE), "output": list(OUTPUT_SIZE)}

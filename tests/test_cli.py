@@ -1,0 +1,34 @@
+"""The facade3d command line."""
+
+import json
+
+import numpy as np
+import torch
+from PIL import Image
+
+from facade3d.checkpoint import save_checkpoint
+from facade3d.cli import main
+from facade3d.depth.fcrn import FCRN
+
+
+def test_depth_command_writes_the_rule_files(tmp_path, capsys):
+    torch.manual_seed(0)
+    model = FCRN(18)
+    save_checkpoint(tmp_path / "w.pt", "fcrn-depth", model.config(), model.state_dict(), {"data": "test"}, target="relative")
+    Image.fromarray(np.random.default_rng(0).integers(0, 255, (90, 120, 3), dtype=np.uint8)).save(tmp_path / "photo.png")
+    assert main(["depth", str(tmp_path / "photo.png"), "--weights", str(tmp_path / "w.pt"), "--out", str(tmp_path / "out"), "--size", "64", "64"]) == 0
+    out = tmp_path / "out" / "photo"
+    assert np.load(out / "depth.npy").shape == (64, 64)
+    assert Image.open(out / "depth.png").size == (64, 64)
+    assert json.loads((out / "depth.json").read_text())["units"].startswith("relative")
+
+
+def test_depth_command_names_a_missing_weights_file(tmp_path, capsys):
+    assert main(["depth", "x.png", "--weights", str(tmp_path / "none.pt")]) == 2
+    assert "none.pt: weights file not found" in capsys.readouterr().err
+
+
+def test_check_inputs_command(tmp_path, capsys):
+    (tmp_path / "s.tsv").write_text("facade\timage\tcorners\tsurvey\tgcp\nf\tno.jpg\t\tno.csv\tno.txt\n")
+    assert main(["check-inputs", "--samples", str(tmp_path / "s.tsv")]) == 2
+    assert "image file no.jpg does not exist" in capsys.readouterr().err

@@ -1,0 +1,59 @@
+"""Depth on the facade grid: oracle resampling, control points on the grid, the metric scale fit."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from facade3d.camera import PinholeCamera
+from facade3d.depth.facade import control_points_on_grid, fit_to_control_points, oracle_depth_path, preview
+from facade3d.depth.metrics import depth_metrics
+from facade3d.gcp import read_gcp_list
+from facade3d.grid import FacadeGrid
+from facade3d.rectify import rectify_from_corners
+from facade3d.samples import parse_corners
+
+
+def facade_grid(outdir, facade, scene, view):
+    sheet = pd.read_csv(outdir / "samples.tsv", sep="\t", dtype=str, keep_default_na=False).set_index("facade")
+    camera = PinholeCamera.from_dict(json.loads((outdir / scene / f"{view}_camera.json").read_text())["camera"])
+    row = sheet.loc[facade]
+    rect = rectify_from_corners(parse_corners(row["corners"]), (float(row["width_m"]), float(row["height_m"])), 1024, sources={f"{view}.jpg": np.eye(3)})
+    return FacadeGrid.of(rect, 256, 256, camera.intrinsics, f"{view}.jpg"), row
+
+
+@pytest.mark.parametrize("facade, scene, view", [("historic_front", "historic", "front"), ("modern_side", "modern", "oblique")])
+def test_scale_fit_recovers_a_wrong_scale(small_campaign, facade, scene, view):
+    outdir, _ = small_campaign
+    grid, row = facade_grid(outdir, facade, scene, view)
+    truth = grid.resample_depth(np.load(oracle_depth_path(row["image"])))
+    gcps = read_gcp_list(row["gcp"])
+    fit, names = fit_to_control_points(truth / 1.7, grid, gcps, [row["image"]])
+    assert fit.scale == pytest.approx(1.7 * 0.99960, rel=5e-3)  # 480 px photos, 0.3 px clicks, 5 mm survey; k = 0.9996
+    assert fit.residual_rms_m < 0.1  # at 480 px a control point by the building corner samples the other wall
+    assert not {p.name for p in gcps.checks(f"{view}.jpg")} & set(names), "check points never fit"
+    assert depth_metrics(fit.apply(truth / 1.7), truth)["abs_rel"] < 5e-3
+
+
+def test_control_points_of_the_other_side_are_left_out(small_campaign):
+    outdir, _ = small_campaign
+    front, row = facade_grid(outdir, "modern_front", "modern", "oblique")
+    side, _ = facade_grid(outdir, "modern_side", "modern", "oblique")
+    gcps = read_gcp_list(row["gcp"])
+    _, _, on_front = control_points_on_grid(front, gcps, [row["image"]])
+    _, _, on_side = control_points_on_grid(side, gcps, [row["image"]])
+    assert len(on_front) >= 4 and len(on_side) >= 4 and not set(on_front) & set(on_side)
+
+
+def test_metrics_known_values():
+    truth = np.array([[10.0, 20.0], [np.nan, 5.0]])
+    metrics = depth_metrics(truth * 1.1, truth)
+    assert metrics["abs_rel"] == pytest.approx(0.1) and metrics["pixels"] == 3 and metrics["delta1"] == 1.0
+    with pytest.raises(ValueError, match="no pixel"):
+        depth_metrics(np.full((2, 2), np.nan), truth)
+
+
+def test_preview_marks_unknown_black():
+    image = preview(np.array([[1.0, np.nan], [2.0, 3.0]]))
+    assert image.shape == (2, 2, 3) and (image[0, 1] == 0).all() and image[1, 1].any()

@@ -1,0 +1,88 @@
+"""FCRN training (seeded, resumable), checkpoints (checksum, architecture) and prediction."""
+
+import numpy as np
+import pytest
+import torch
+
+from facade3d.checkpoint import load_checkpoint, save_checkpoint
+from facade3d.depth.datasets import Augment, TorchDepthDataset, load_synthetic
+from facade3d.depth.network import TrainingSettings, load_fcrn, predict_depth, train_fcrn
+from facade3d.errors import InputError
+from facade3d.synth.training import generate_training_set
+
+SIZE, TARGET = (64, 80), (32, 48)
+
+
+@pytest.fixture(scope="module")
+def tiny_set(tmp_path_factory):
+    root = tmp_path_factory.mktemp("train")
+    generate_training_set(root, count=6, width=96, height=72, seed=3)
+    return load_synthetic(root)
+
+
+def datasets(tiny_set):
+    train = TorchDepthDataset(tiny_set, Augment(SIZE), seed=1, size=SIZE, target_size=TARGET)
+    return train, TorchDepthDataset(tiny_set, None, size=SIZE, target_size=TARGET)
+
+
+def test_a_partial_run_with_other_settings_is_not_resumed(tiny_set, tmp_path):
+    settings = TrainingSettings(resnet_depth=18, epochs=2, batch_size=2, seed=5)
+    other = TrainingSettings(**{**settings.__dict__, "learning_rate": 0.1})
+    torch.save({"settings": other.__dict__}, tmp_path / "w.pt.partial")
+    with pytest.raises(ValueError, match="made with other settings.*delete it"):
+        train_fcrn(*datasets(tiny_set), tmp_path / "w.pt", settings, {}, torch.device("cpu"))
+
+
+def test_resume_continues_from_the_partial_file(tiny_set, tmp_path, monkeypatch):
+    settings = TrainingSettings(resnet_depth=18, epochs=2, batch_size=2, learning_rate=1e-3, seed=5, threads=2)
+    train_fcrn(*datasets(tiny_set), tmp_path / "straight.pt", settings, {}, torch.device("cpu"))
+    calls = {"n": 0}
+    original = torch.optim.Adam.step
+
+    def interrupt(self, *args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 4:  # 3 steps per epoch: stop in the second epoch
+            raise KeyboardInterrupt
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(torch.optim.Adam, "step", interrupt)
+    with pytest.raises(KeyboardInterrupt):
+        train_fcrn(*datasets(tiny_set), tmp_path / "resumed.pt", settings, {}, torch.device("cpu"))
+    monkeypatch.setattr(torch.optim.Adam, "step", original)
+    assert (tmp_path / "resumed.pt.partial").exists() and not (tmp_path / "resumed.pt").exists()
+    train_fcrn(*datasets(tiny_set), tmp_path / "resumed.pt", settings, {}, torch.device("cpu"))
+    straight = load_checkpoint(tmp_path / "straight.pt", "fcrn-depth")
+    assert straight["training"]["history"][-1]["epoch"] == 2 and straight["target"] == "relative"
+    a = straight["state_dict"]
+    b = load_checkpoint(tmp_path / "resumed.pt", "fcrn-depth")["state_dict"]
+    assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_checkpoint_errors_name_the_problem(tmp_path):
+    model = torch.nn.Linear(2, 1)
+    save_checkpoint(tmp_path / "m.pt", "fcrn-depth", {"resnet_depth": 18}, model.state_dict(), {})
+    with pytest.raises(InputError, match="architecture mismatch: resnet_depth is 18 in the file, 50"):
+        load_checkpoint(tmp_path / "m.pt", "fcrn-depth", {"resnet_depth": 50})
+    with pytest.raises(InputError, match="holds a 'fcrn-depth' model, expected 'pix2pix'"):
+        load_checkpoint(tmp_path / "m.pt", "pix2pix")
+    payload = torch.load(tmp_path / "m.pt", weights_only=True)
+    payload["state_dict"]["weight"] += 1.0
+    torch.save(payload, tmp_path / "damaged.pt")
+    with pytest.raises(InputError, match="checksum mismatch"):
+        load_checkpoint(tmp_path / "damaged.pt", "fcrn-depth")
+    (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(InputError, match="junk.pt: not a readable checkpoint"):
+        load_checkpoint(tmp_path / "junk.pt", "fcrn-depth")
+
+
+def test_predict_depth_sizes(tmp_path):
+    from facade3d.depth.fcrn import FCRN
+
+    model = FCRN(18)
+    save_checkpoint(tmp_path / "w.pt", "fcrn-depth", model.config(), model.state_dict(), {})
+    loaded, _ = load_fcrn(tmp_path / "w.pt", resnet_depth=18, device=torch.device("cpu"))
+    image = np.random.default_rng(0).integers(0, 255, (300, 400, 3), dtype=np.uint8)
+    assert predict_depth(loaded, image).shape == (300, 400)
+    assert predict_depth(loaded, image, (256, 256)).dtype == np.float32
+    with pytest.raises(InputError, match="architecture mismatch"):
+        load_fcrn(tmp_path / "w.pt", resnet_depth=50)

@@ -1,0 +1,48 @@
+# FCRN-Depth trained on the synthetic facades (and real RGB-D sets when configured).
+rule train_depth:
+    input:
+        synthetic=f"{TRAINING_DIR}/index.csv",
+    output:
+        weights=config["depth"]["weights"],
+    log:
+        "logs/train_depth/train_depth.log",
+    benchmark:
+        "logs/train_depth/train_depth.benchmark.tsv"
+    conda:
+        "../../environment.yml"
+    threads: 2
+    resources:
+        mem_mb=6000,
+        runtime=240,
+        gpu=0,
+    params:
+        training=config["depth"]["train"],
+        seed=config["seed"],
+    script:
+        "../scripts/train_depth.py"
+
+
+# The facade's depth on its grid: depth.npy (metres), depth.png preview, depth.json.
+rule depth:
+    input:
+        unpack(depth_inputs),
+    output:
+        depth="results/{facade}/depth.npy",
+        preview="results/{facade}/depth.png",
+        info="results/{facade}/depth.json",
+    log:
+        "logs/depth/{facade}.log",
+    conda:
+        "../../environment.yml"
+    threads: 2
+    resources:
+        mem_mb=3000,
+        runtime=10,
+    params:
+        row=lambda wildcards: samples.loc[wildcards.facade],
+        source=config["depth"]["source"],
+        grid=config["grid"],
+        scale_fit=config["depth"]["scale_fit"],
+        default_focal_factor=config["camera"]["default_focal_factor"],
+    script:
+        "../scripts/depth.py"

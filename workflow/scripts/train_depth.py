@@ -1,0 +1,40 @@
+"""Train FCRN-Depth (rule train_depth)."""
+
+import logging
+from pathlib import Path
+
+from facade3d.depth.datasets import Augment, ConcatDepth, TorchDepthDataset, load_make3d, load_nyu, load_synthetic, split
+from facade3d.depth.fcrn import INPUT_SIZE, OUTPUT_SIZE
+from facade3d.depth.network import TrainingSettings, pick_device, train_fcrn
+from facade3d.logs import log_to
+
+log_to(snakemake.log[0])
+
+options = snakemake.params.training
+seed = snakemake.params.seed
+datasets = [load_synthetic(Path(snakemake.input.synthetic).parent, rectified=options["rectified"])]
+if options["make3d"]:
+    datasets.append(load_make3d(options["make3d"]))
+if options["nyu"]:
+    datasets.append(load_nyu(options["nyu"]))
+splits = {dataset.layout: split(dataset.names, seed) for dataset in datasets}  # test parts are never used here
+data = {layout: {part: len(names) for part, names in parts.items()} for layout, parts in splits.items()}
+logging.getLogger("train_depth").info("training data: %s", data)
+
+
+def part(name):
+    return ConcatDepth([d.subset(splits[d.layout][name]) for d in datasets])
+
+
+train = TorchDepthDataset(part("train"), Augment(INPUT_SIZE), seed=seed, size=INPUT_SIZE, target_size=OUTPUT_SIZE)
+validation = TorchDepthDataset(part("val"), None, size=INPUT_SIZE, target_size=OUTPUT_SIZE)
+settings = TrainingSettings(
+    resnet_depth=options["resnet_depth"],
+    target=options["target"],
+    epochs=options["epochs"],
+    batch_size=options["batch_size"],
+    learning_rate=options["learning_rate"],
+    seed=seed,
+    threads=snakemake.threads,
+)
+train_fcrn(train, validation, snakemake.output.weights, settings, {"datasets": data, "split_seed": seed}, pick_device(options["device"]))
