@@ -18,6 +18,7 @@ include: "workflow/rules/synth.smk"
 include: "workflow/rules/inputs.smk"
 include: "workflow/rules/rectify.smk"
 include: "workflow/rules/depth.smk"
+include: "workflow/rules/elements.smk"
 
 
 rule all:
@@ -26,4 +27,5 @@ rule all:
         campaign_outputs(),
         training_set_outputs(),
         expand("results/{facade}/inputs.json", facade=samples.index),
-        expand("results/{facade}/depth.npy", facade=samples.index),
+        facade_outputs(),
+        table1_outputs(),

@@ -75,6 +75,26 @@ depth:
     # auto = the GPU when torch sees one.
     device: auto
 
+# Facade labels on the grid. ground_truth = the synthetic campaign's exact labels
+# (the oracle); the Pix2Pix network source arrives with the segmentation stage.
+segmentation:
+  source: ground_truth
+
+# Element instances and protrusions (elements.csv).
+elements:
+  # Classes whose blobs are elements.
+  classes: [window, door]
+  # Blobs smaller than this (grid pixels) are noise.
+  min_area_px: 30
+  # Width (grid pixels) of the wall band around an element that its protrusion is measured against.
+  band_px: 6
+  # Median instead of mean distance behind the wall plane: the mean (the paper's) takes in
+  # the reveals seen at an angle and comes out 3-20 cm short even on exact depth; the median does not.
+  robust: true
+
+# Ground truth for Table 1 (facade,element,protrusion_m,...); "" when there is none.
+ground_truth: results/campaign/ground_truth.csv
+
 # Randomized training facades (exact depth and labels) for the networks,
 # built under results/training/synthetic/.
 training_set:

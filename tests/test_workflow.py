@@ -68,6 +68,12 @@ def test_small_real_run(workdir, recipe):
     depth_info = json.loads((workdir / "results" / "historic_front" / "depth.json").read_text())
     assert depth_info["source"] == "network" and depth_info["scale_fit"]["points"] >= 4
     assert np.load(workdir / "results" / "historic_front" / "depth.npy").shape == (256, 256)
+    from facade3d.cloud import read_cloud_ply
+
+    cloud = read_cloud_ply(workdir / "results" / "historic_front" / "cloud_labelled.ply")
+    assert {"x", "y", "z", "red", "green", "blue", "class", "instance", "u", "v"} <= set(cloud.dtype.names) and len(cloud) > 60000
+    table1 = (workdir / "results" / "table1.md").read_text()
+    assert "Table 1" in table1 and "historic_side" in table1
     for facade in ("historic_front", "historic_side", "modern_front", "modern_side"):
         rectify = json.loads((workdir / "results" / facade / "rectify.json").read_text())
         assert rectify["method"] == "corners" and rectify["metres_per_pixel"][0] == pytest.approx(rectify["metres_per_pixel"][1], rel=0.02)

@@ -164,6 +164,47 @@ properties:
             pattern: "^(auto|cpu|cuda(:[0-9]+)?)$"
             description: Torch device for training; auto = the GPU when torch sees one.
             default: auto
+  segmentation:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: Facade labels on the grid.
+    properties:
+      source:
+        enum: [ground_truth]
+        description: ground_truth = the synthetic campaign's exact labels (the oracle).
+        default: ground_truth
+  elements:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: Element instances and protrusions.
+    properties:
+      classes:
+        type: array
+        items: {enum: [window, door]}
+        minItems: 1
+        description: Classes whose blobs are elements.
+        default: [window, door]
+      min_area_px:
+        type: integer
+        minimum: 1
+        description: Smallest blob (grid pixels) that is an element.
+        default: 30
+      band_px:
+        type: integer
+        minimum: 1
+        maximum: 100
+        description: Width of the wall band around an element, grid pixels.
+        default: 6
+      robust:
+        type: boolean
+        description: Median instead of mean distance behind the wall plane (the mean is the paper's).
+        default: true
+  ground_truth:
+    type: string
+    description: Ground-truth protrusions (facade,element,protrusion_m,...) for Table 1; "" for none.
+    default: ""
   training_set:
     type: object
     additionalProperties: false

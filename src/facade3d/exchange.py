@@ -71,10 +71,10 @@ def read_exif_focal_px(path: str | PathLike[str]) -> float | None:
 
 
 def write_png(path: str | PathLike[str], image: np.ndarray) -> None:
-    """uint8 (h, w) or (h, w, 3) array -> PNG."""
+    """uint8 (h, w) or (h, w, 3), or uint16 (h, w) array -> PNG."""
     image = np.asarray(image)
-    if image.dtype != np.uint8:
-        raise ValueError(f"PNG writer expects uint8, got {image.dtype}")
+    if image.dtype != np.uint8 and not (image.dtype == np.uint16 and image.ndim == 2):
+        raise ValueError(f"PNG writer expects uint8 or 2-D uint16, got {image.dtype} {image.shape}")
     with atomic_path(path) as tmp:
         Image.fromarray(image).save(tmp, format="PNG")
 

@@ -30,6 +30,14 @@ class FacadeGrid:
     def of(cls, rectification: Rectification, width: int, height: int, intrinsics: np.ndarray, reference: str) -> "FacadeGrid":
         return cls(rectification.resized(width, height), np.asarray(intrinsics, dtype=np.float64), reference)
 
+    @classmethod
+    def load(cls, rectify_json, depth_json) -> "FacadeGrid":
+        """The grid a depth stage used (its ``depth.json``) over a rectification (``rectify.json``)."""
+        import json
+
+        info = json.loads(open(depth_json, encoding="utf-8").read())
+        return cls.of(Rectification.load(rectify_json), *info["grid"], np.array(info["intrinsics"]), info["reference_photo"])
+
     @property
     def shape(self) -> tuple[int, int]:
         return self.rectification.height, self.rectification.width

@@ -2,7 +2,7 @@
 import os
 import re
 
-from facade3d.depth.facade import oracle_depth_path
+from facade3d.depth.facade import oracle_depth_path, oracle_labels_path
 from facade3d.samples import check_campaign, read_sample_sheet, row_images
 from facade3d.synth.campaign import campaign_files, load_recipe
 
@@ -108,6 +108,34 @@ def depth_inputs(wildcards):
     else:
         files["oracle"] = [str(oracle_depth_path(p)) for p in photos]
     return files
+
+
+def segment_inputs(wildcards):
+    """The rectification and the exact labels beside each photo (the oracle source)."""
+    photos = row_images(samples.loc[wildcards.facade])
+    return {
+        "transform": rules.rectify.output.transform,
+        "depth_info": rules.depth.output.info,
+        "oracle": [str(oracle_labels_path(p)) for p in photos],
+    }
+
+
+def has_labels(facade):
+    """Whether the configured segmentation source can label this facade (the oracle needs the
+    exact labels beside the photo: the synthetic campaign's, or a user's)."""
+    label_files = [str(oracle_labels_path(p)) for p in row_images(samples.loc[facade])]
+    return all(f in CAMPAIGN_FILES or os.path.exists(f) for f in label_files)
+
+
+def facade_outputs():
+    """Each facade's last product: the labelled cloud where it can be labelled, else its depth."""
+    return [f"results/{f}/cloud_labelled.ply" if has_labels(f) else f"results/{f}/depth.npy" for f in samples.index]
+
+
+def table1_outputs():
+    if config["ground_truth"] and all(has_labels(f) for f in samples.index):
+        return ["results/table1.csv", "results/table1.md"]
+    return []
 
 
 def mosaic_pattern():

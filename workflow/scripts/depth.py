@@ -30,7 +30,7 @@ K, focal_source = intrinsics_for(
 )
 rectification = Rectification.load(snakemake.input.transform)
 grid = FacadeGrid.of(rectification, *snakemake.params.grid, K, Path(reference).name)
-info = {"source": source, "grid": list(snakemake.params.grid), "focal_px": K[0, 0], "focal_source": focal_source}
+info = {"source": source, "grid": list(snakemake.params.grid), "reference_photo": Path(reference).name, "intrinsics": K.tolist(), "focal_source": focal_source}
 began = time.perf_counter()
 if source == "network":
     from facade3d.depth.network import NETWORK_SIZES, load_fcrn, predict_depth

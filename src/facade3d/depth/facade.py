@@ -31,6 +31,12 @@ def oracle_depth_path(photo: str) -> Path:
     return path.with_name(f"{path.stem}_depth.npy")
 
 
+def oracle_labels_path(photo: str) -> Path:
+    """Where the exact labels of a synthetic photo lie."""
+    path = Path(photo)
+    return path.with_name(f"{path.stem}_labels.png")
+
+
 def control_points_on_grid(grid: FacadeGrid, gcps: GcpList, photos: list[str]) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Control points (not check points) of the row's photos that fall on the grid.
 

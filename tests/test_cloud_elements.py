@@ -1,0 +1,70 @@
+"""Labelled clouds (PLY read back exactly, by plyfile and open3d), element instances and protrusions."""
+
+import cv2
+import numpy as np
+import pytest
+
+from facade3d.classes import ETRIMS
+from facade3d.cloud import labelled_cloud, read_cloud_ply, write_cloud_ply
+from facade3d.elements import elements_table, find_elements, with_protrusions
+
+WINDOW, DOOR, BUILDING = ETRIMS.index("window"), ETRIMS.index("door"), ETRIMS.index("building")
+
+
+def drawn_labels():
+    labels = np.full((120, 160), BUILDING, np.uint8)
+    labels[20:50, 20:45] = WINDOW
+    labels[20:50, 100:125] = WINDOW
+    cv2.rectangle(labels, (65, 70), (94, 119), DOOR, -1)
+    cv2.circle(labels, (80, 70), 15, DOOR, -1)  # arched door
+    labels[5:7, 5:7] = WINDOW  # a speck, below the minimum area
+    return labels
+
+
+def plane_points(labels, recess):
+    """A wall 10 m ahead (z), openings `recess` m behind it; pixel = 5 cm."""
+    v, u = np.mgrid[0 : labels.shape[0], 0 : labels.shape[1]]
+    z = np.where(labels == BUILDING, 10.0, 10.0 + recess(labels))
+    return np.stack([(u - 80) * 0.05, (v - 60) * 0.05, z], axis=-1)
+
+
+def test_instances_rectangles_and_an_arch():
+    elements, instances = find_elements(drawn_labels(), ETRIMS)
+    assert [e.cls for e in elements] == ["door", "window", "window"] or sorted(e.cls for e in elements) == ["door", "window", "window"]
+    windows = [e for e in elements if e.cls == "window"]
+    assert all(e.rectangular for e in windows) and all(abs(e.rect[2] * e.rect[3] - 750) < 80 for e in windows)
+    door = next(e for e in elements if e.cls == "door")
+    assert not door.rectangular and len(door.polygon) > 6
+    assert set(np.unique(instances)) == {0, 1, 2, 3}
+
+
+def test_protrusions_are_exact_on_planes():
+    labels = drawn_labels()
+    recess = {WINDOW: 0.52, DOOR: 1.75}
+    points = plane_points(labels, lambda lab: np.vectorize(lambda c: recess.get(c, 0.0))(lab))
+    elements, instances = find_elements(labels, ETRIMS)
+    measured = with_protrusions(elements, instances, points, labels == BUILDING, band_px=4)
+    for e in measured:
+        assert e.protrusion_m == pytest.approx(recess[ETRIMS.index(e.cls)], abs=1e-6)
+    table = elements_table("f", measured, (0.05, 0.05), labels.shape, "mean")
+    assert set(table.columns) >= {"element", "class", "polygon_px", "area_px", "area_m2", "protrusion_m", "s_min_m", "t_max_m"}
+    first = table[table["element"] == "window_1"].iloc[0] if (table["element"] == "window_1").any() else table.iloc[0]
+    assert first["area_m2"] > 0
+
+
+def test_cloud_ply_round_trip(tmp_path):
+    import open3d as o3d
+
+    labels = drawn_labels()
+    points = plane_points(labels, lambda lab: 0.5 * (lab != BUILDING))
+    points[0, :3] = np.nan  # sky: no point
+    elements, instances = find_elements(labels, ETRIMS)
+    cloud = labelled_cloud(points, labels, instances, ETRIMS)
+    assert len(cloud) == labels.size - 3
+    write_cloud_ply(tmp_path / "c.ply", cloud, ["frame camera"])
+    back = read_cloud_ply(tmp_path / "c.ply")
+    for name in cloud.dtype.names:
+        assert np.array_equal(back[name], cloud[name]), name
+    o3d_cloud = o3d.io.read_point_cloud(str(tmp_path / "c.ply"))
+    assert len(o3d_cloud.points) == len(cloud) and o3d_cloud.has_colors()
+    assert np.allclose(np.asarray(o3d_cloud.points), np.column_stack([cloud["x"], cloud["y"], cloud["z"]]))

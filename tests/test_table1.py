@@ -1,0 +1,60 @@
+"""Oracle mode (exact depth and labels): every protrusion within 5 mm, every opening found, nothing spurious."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+from PIL import Image
+
+from facade3d.camera import PinholeCamera
+from facade3d.classes import ETRIMS
+from facade3d.depth.facade import oracle_depth_path, oracle_labels_path
+from facade3d.elements import elements_table, find_elements, with_protrusions
+from facade3d.grid import FacadeGrid
+from facade3d.rectify import rectify_from_corners
+from facade3d.samples import parse_corners
+from facade3d.table1 import match_elements, table1_markdown, unmatched_estimates
+
+
+def oracle_elements(outdir, row, robust):
+    photo = row["image"]
+    camera = PinholeCamera.from_dict(json.loads((outdir / row["scene"] / f"{row['view']}_camera.json").read_text())["camera"])
+    rect = rectify_from_corners(parse_corners(row["corners"]), (float(row["width_m"]), float(row["height_m"])), 1024, sources={f"{row['view']}.jpg": np.eye(3)})
+    grid = FacadeGrid.of(rect, 256, 256, camera.intrinsics, f"{row['view']}.jpg")
+    depth = grid.resample_depth(np.load(oracle_depth_path(photo)))
+    labels = grid.resample(np.array(Image.open(oracle_labels_path(photo))), fill=0).astype(np.uint8)
+    elements, instances = find_elements(labels, ETRIMS)
+    elements = with_protrusions(elements, instances, grid.back_project(depth), labels == ETRIMS.index("building"), 6, robust)
+    return elements_table(row.name, elements, grid.rectification.metres_per_pixel, grid.shape, "median" if robust else "mean")
+
+
+@pytest.fixture(scope="module")
+def oracle(small_campaign):
+    outdir, _ = small_campaign
+    sheet = pd.read_csv(outdir / "samples.tsv", sep="\t", dtype=str, keep_default_na=False).set_index("facade", drop=False)
+    sheet["scene"] = [p.split("/")[-2] for p in sheet["image"]]
+    sheet["view"] = [p.split("/")[-1][:-4] for p in sheet["image"]]
+    truth = pd.read_csv(outdir / "ground_truth.csv")
+    return outdir, sheet, truth
+
+
+def test_oracle_table1_within_5_mm(oracle):
+    outdir, sheet, truth = oracle
+    estimates = pd.concat([oracle_elements(outdir, row, robust=True) for _, row in sheet.iterrows()], ignore_index=True)
+    matched = match_elements(estimates, truth, "ground_truth")
+    with_truth = matched[matched["status"] == "matched"]
+    assert len(with_truth) == 4 and (matched["status"] != "not found").all()
+    assert with_truth["abs_error_m"].max() < 0.005
+    assert set(matched.loc[matched["class"] == "ledge", "status"]) == {"survey only"}
+    assert (matched.loc[matched["description"].str.contains("hollow"), "status"] == "hollow").all()
+    assert len(unmatched_estimates(estimates, matched)) == 0
+    text = table1_markdown(matched, unmatched_estimates(estimates, matched))
+    assert "Found 4 of 4 openings" in text and "0.081" in text
+
+
+def test_the_papers_mean_is_pulled_short_by_the_reveals(oracle):
+    outdir, sheet, truth = oracle
+    estimates = oracle_elements(outdir, sheet.loc["historic_side"], robust=False)
+    door = match_elements(estimates, truth[truth["facade"] == "historic_side"], "ground_truth").set_index("element").loc["door"]
+    assert door["estimate_m"] < 1.75 - 0.05

@@ -1,0 +1,89 @@
+# The facade's labels on its grid: labels.png (class index) and labels_rgb.png (palette).
+rule segment:
+    input:
+        unpack(segment_inputs),
+    output:
+        labels="results/{facade}/labels.png",
+        preview="results/{facade}/labels_rgb.png",
+    log:
+        "logs/segment/{facade}.log",
+    conda:
+        "../../environment.yml"
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    params:
+        source=config["segmentation"]["source"],
+    script:
+        "../scripts/segment.py"
+
+
+# Element instances (blobs, fitted rectangles, polygons) and their protrusions: elements.csv.
+rule elements:
+    input:
+        labels=rules.segment.output.labels,
+        depth=rules.depth.output.depth,
+        depth_info=rules.depth.output.info,
+        transform=rules.rectify.output.transform,
+    output:
+        table="results/{facade}/elements.csv",
+        instances="results/{facade}/instances.png",
+    log:
+        "logs/elements/{facade}.log",
+    conda:
+        "../../environment.yml"
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    params:
+        options=config["elements"],
+    script:
+        "../scripts/elements.py"
+
+
+# The labelled point cloud, one point per grid pixel with depth: cloud_labelled.ply.
+rule cloud:
+    input:
+        labels=rules.segment.output.labels,
+        instances=rules.elements.output.instances,
+        depth=rules.depth.output.depth,
+        depth_info=rules.depth.output.info,
+        transform=rules.rectify.output.transform,
+    output:
+        cloud="results/{facade}/cloud_labelled.ply",
+    log:
+        "logs/cloud/{facade}.log",
+    conda:
+        "../../environment.yml"
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    script:
+        "../scripts/cloud.py"
+
+
+# The paper's Table 1: every facade's protrusions against the ground truth.
+rule table1:
+    input:
+        elements=expand("results/{facade}/elements.csv", facade=samples.index),
+        truth=config["ground_truth"],
+    output:
+        table="results/table1.csv",
+        markdown=report(
+            "results/table1.md", caption="../report/table1.rst", category="Table 1"
+        ),
+    log:
+        "logs/table1/table1.log",
+    conda:
+        "../../environment.yml"
+    threads: 1
+    resources:
+        mem_mb=500,
+        runtime=5,
+    params:
+        source=config["depth"]["source"],
+    script:
+        "../scripts/table1.py"

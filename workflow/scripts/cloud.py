@@ -1,0 +1,25 @@
+"""The labelled point cloud (rule cloud)."""
+
+import numpy as np
+from PIL import Image
+
+from facade3d.classes import ETRIMS
+from facade3d.cloud import labelled_cloud, write_cloud_ply
+from facade3d.grid import FacadeGrid
+from facade3d.logs import log_to
+
+log_to(snakemake.log[0])
+
+grid = FacadeGrid.load(snakemake.input.transform, snakemake.input.depth_info)
+cloud = labelled_cloud(
+    grid.back_project(np.load(snakemake.input.depth)),
+    np.array(Image.open(snakemake.input.labels)),
+    np.array(Image.open(snakemake.input.instances)).astype(np.int32),
+    ETRIMS,
+)
+write_cloud_ply(
+    snakemake.output.cloud,
+    cloud,
+    [f"facade {snakemake.wildcards.facade}", f"frame camera of {grid.reference}: x right, y down, z forward, metres",
+     "class: ETRIMS index (facade3d.classes.ETRIMS); instance: elements.csv instance, 0 = none; u, v: grid pixel"],
+)

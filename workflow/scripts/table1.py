@@ -1,0 +1,17 @@
+"""The paper's Table 1 from every facade's elements (rule table1)."""
+
+import pandas as pd
+
+from facade3d.exchange import atomic_path
+from facade3d.logs import log_to
+from facade3d.table1 import match_elements, table1_markdown, unmatched_estimates
+
+log_to(snakemake.log[0])
+
+estimates = pd.concat([pd.read_csv(p) for p in snakemake.input.elements], ignore_index=True)
+truth = pd.read_csv(snakemake.input.truth)
+matched = match_elements(estimates, truth, snakemake.params.source)
+with atomic_path(snakemake.output.table) as tmp:
+    matched.to_csv(tmp, index=False, lineterminator="\n", float_format="%.4f")
+with atomic_path(snakemake.output.markdown) as tmp:
+    tmp.write_text(table1_markdown(matched, unmatched_estimates(estimates, matched)), encoding="utf-8")
