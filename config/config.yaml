@@ -92,6 +92,22 @@ elements:
   # the reveals seen at an angle and comes out 3-20 cm short even on exact depth; the median does not.
   robust: true
 
+# Feature identification and clearing on the labelled cloud (cloud_features.ply).
+features:
+  # Classes that are not the building, dropped by class index.
+  drop_classes: [various, sky, road, pavement, vegetation, car]
+  # Classes that are features; points further than depth_limit_m behind the wall join them.
+  feature_classes: [window, door]
+  depth_limit_m: 0.15
+  # Statistical outlier removal (open3d): neighbours and standard-deviation ratio.
+  outlier_neighbours: 20
+  outlier_std_ratio: 2.0
+  # Alpha shapes on the facade plane: triangles wider than this circumradius (m) split
+  # regions; keep regions of at least this fraction of the largest, at most max_regions.
+  alpha_radius_m: 0.25
+  min_area_fraction: 0.02
+  max_regions: 50
+
 # Ground truth for Table 1 (facade,element,protrusion_m,...); "" when there is none.
 ground_truth: results/campaign/ground_truth.csv
 

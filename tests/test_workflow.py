@@ -72,6 +72,8 @@ def test_small_real_run(workdir, recipe):
 
     cloud = read_cloud_ply(workdir / "results" / "historic_front" / "cloud_labelled.ply")
     assert {"x", "y", "z", "red", "green", "blue", "class", "instance", "u", "v"} <= set(cloud.dtype.names) and len(cloud) > 60000
+    features = read_cloud_ply(workdir / "results" / "historic_front" / "cloud_features.ply")
+    assert "feature" in features.dtype.names and len(features) <= len(cloud)
     table1 = (workdir / "results" / "table1.md").read_text()
     assert "Table 1" in table1 and "historic_side" in table1
     for facade in ("historic_front", "historic_side", "modern_front", "modern_side"):

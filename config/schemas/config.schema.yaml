@@ -201,6 +201,53 @@ properties:
         type: boolean
         description: Median instead of mean distance behind the wall plane (the mean is the paper's).
         default: true
+  features:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: Feature identification and clearing on the labelled cloud.
+    properties:
+      drop_classes:
+        type: array
+        items: {enum: [various, building, car, door, pavement, road, sky, vegetation, window]}
+        description: Classes that are not the building, dropped by class index.
+        default: [various, sky, road, pavement, vegetation, car]
+      feature_classes:
+        type: array
+        items: {enum: [window, door]}
+        description: Classes that are features.
+        default: [window, door]
+      depth_limit_m:
+        type: number
+        exclusiveMinimum: 0
+        description: Points this far behind the wall plane are features whatever their label.
+        default: 0.15
+      outlier_neighbours:
+        type: integer
+        minimum: 1
+        description: Neighbours of the statistical outlier removal.
+        default: 20
+      outlier_std_ratio:
+        type: number
+        exclusiveMinimum: 0
+        description: Standard-deviation ratio of the statistical outlier removal.
+        default: 2.0
+      alpha_radius_m:
+        type: number
+        exclusiveMinimum: 0
+        description: Largest circumradius of a triangle in an alpha-shape region, metres.
+        default: 0.25
+      min_area_fraction:
+        type: number
+        minimum: 0
+        maximum: 1
+        description: Regions smaller than this fraction of the largest are cleared.
+        default: 0.02
+      max_regions:
+        type: integer
+        minimum: 1
+        description: At most this many feature regions are kept.
+        default: 50
   ground_truth:
     type: string
     description: Ground-truth protrusions (facade,element,protrusion_m,...) for Table 1; "" for none.

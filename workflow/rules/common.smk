@@ -128,8 +128,11 @@ def has_labels(facade):
 
 
 def facade_outputs():
-    """Each facade's last product: the labelled cloud where it can be labelled, else its depth."""
-    return [f"results/{f}/cloud_labelled.ply" if has_labels(f) else f"results/{f}/depth.npy" for f in samples.index]
+    """Each facade's last product: the cleared feature cloud where it can be labelled, else its depth."""
+    return [
+        f"results/{f}/cloud_features.ply" if has_labels(f) else f"results/{f}/depth.npy"
+        for f in samples.index
+    ]
 
 
 def table1_outputs():

@@ -87,3 +87,27 @@ rule table1:
         source=config["depth"]["source"],
     script:
         "../scripts/table1.py"
+
+
+# Feature identification and clearing (outliers, alpha shapes): cloud_features.ply.
+rule features:
+    input:
+        cloud=rules.cloud.output.cloud,
+        depth_info=rules.depth.output.info,
+        transform=rules.rectify.output.transform,
+    output:
+        cloud="results/{facade}/cloud_features.ply",
+        summary="results/{facade}/features.json",
+    log:
+        "logs/features/{facade}.log",
+    conda:
+        "../../environment.yml"
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    params:
+        options=config["features"],
+        seed=config["seed"],
+    script:
+        "../scripts/features.py"
