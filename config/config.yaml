@@ -54,7 +54,8 @@ depth:
   # FCRN weights: trained by the workflow when this path is results/models/...,
   # or a checkpoint you bring (facade3d format; see README).
   weights: results/models/fcrn_resnet18.pt
-  # Fit the depth's scale (and optionally a shift) to the control points' surveyed distances.
+  # Fit the network depth's scale (and optionally a shift) to the control points' surveyed
+  # distances (stereo depth is metric by its baseline; the oracle is exact).
   scale_fit:
     enabled: true
     with_shift: false
@@ -110,6 +111,11 @@ features:
 
 # Ground truth for Table 1 (facade,element,protrusion_m,...); "" when there is none.
 ground_truth: results/campaign/ground_truth.csv
+
+table1:
+  # Depth sources measured side by side in Table 1 besides depth.source
+  # (stereo needs stereo_image; ground_truth needs the exact depth beside the photos).
+  compare_sources: [stereo, ground_truth]
 
 # Randomized training facades (exact depth and labels) for the networks,
 # built under results/training/synthetic/.

@@ -252,6 +252,17 @@ properties:
     type: string
     description: Ground-truth protrusions (facade,element,protrusion_m,...) for Table 1; "" for none.
     default: ""
+  table1:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: The paper's Table 1.
+    properties:
+      compare_sources:
+        type: array
+        items: {enum: [network, stereo, ground_truth]}
+        description: Depth sources measured side by side besides depth.source.
+        default: []
   training_set:
     type: object
     additionalProperties: false

@@ -69,17 +69,33 @@ def unmatched_estimates(estimates: pd.DataFrame, matched: pd.DataFrame) -> pd.Da
 
 
 def table1_markdown(matched: pd.DataFrame, spurious: pd.DataFrame) -> str:
-    """Table 1 in the paper's form, mean absolute error per class, and the paper's own figures."""
-    shown = matched[["facade", "description", "source", "estimate_m", "truth_m", "abs_error_m", "status"]].round(3)
+    """Table 1 in the paper's form, one estimate and error column per depth source, the mean
+    absolute error per class and source, and the paper's own figures."""
+    sources = list(dict.fromkeys(matched["source"]))
+    keys = ["facade", "element", "description"]
+    first = matched[matched["source"] == sources[0]].set_index(keys)
+    wide = matched.set_index(keys + ["source"])[["estimate_m", "abs_error_m"]].unstack("source")
+    table = pd.DataFrame(index=first.index)
+    for source in sources:
+        table[f"{source} (m)"] = wide[("estimate_m", source)]
+    table["truth (m)"] = first["truth_m"]
+    for source in sources:
+        table[f"{source} error (m)"] = wide[("abs_error_m", source)]
+    table["status"] = first["status"]
     per_class = matched.dropna(subset=["abs_error_m"]).groupby(["source", "class"])["abs_error_m"].agg(["mean", "max", "count"]).round(4)
+    found = [
+        f"{source}: found {int(((matched['source'] == source) & (matched['status'] == 'matched')).sum())} of "
+        f"{int(((matched['source'] == source) & matched['status'].isin(['matched', 'not found'])).sum())} openings with a protrusion, "
+        f"{int((spurious['source'] == source).sum()) if 'source' in spurious else len(spurious)} spurious instance(s)"
+        for source in sources
+    ]
     parts = [
-        "# Table 1: protrusion estimates against the ground truth (metres, positive into the wall)\n",
-        shown.to_markdown(index=False),
-        "\n\n## Mean absolute error per class\n",
+        "# Table 1: protrusion estimates against the ground truth (metres, positive into the wall)\n\n",
+        table.reset_index().drop(columns="element").round(3).to_markdown(index=False),
+        "\n\n## Mean absolute error per class\n\n",
         per_class.to_markdown() if len(per_class) else "(no matched element with a known protrusion)",
-        f"\n\nFound {int((matched['status'] == 'matched').sum())} of {int(matched['status'].isin(['matched', 'not found']).sum())} "
-        f"openings with a protrusion; {len(spurious)} spurious instance(s).",
-        "\n\n## The paper's Table 1 (Neoria building), for comparison\n",
+        "\n\n" + "\n".join(f"- {line}" for line in found),
+        "\n\n## The paper's Table 1 (Neoria building), for comparison\n\n",
         PAPER.to_markdown(index=False),
         "\n\nPaper's mean absolute errors: FCRN windows 0.020 and 0.056 m (mean 0.038 m), door 0.081 m; "
         "stereo windows 0.024 and 0.132 m, door 0.662 m.\n",

@@ -26,6 +26,7 @@ check_campaign(samples, config["samples"], config["crs"], pending=CAMPAIGN_FILES
 
 wildcard_constraints:
     facade="|".join(re.escape(facade) for facade in samples.index),
+    source="network|stereo|ground_truth",
 
 
 def campaign_outputs():
@@ -96,7 +97,7 @@ def depth_inputs(wildcards):
         "gcp": row["gcp"],
         "photos": photos,
     }
-    source = config["depth"]["source"]
+    source = depth_source(wildcards)
     if source == "network":
         files["weights"] = config["depth"]["weights"]
     elif source == "stereo":
@@ -133,6 +134,49 @@ def facade_outputs():
         f"results/{f}/cloud_features.ply" if has_labels(f) else f"results/{f}/depth.npy"
         for f in samples.index
     ]
+
+
+def depth_source(wildcards):
+    """The depth source of a job: the configured one, or the compared one in its path."""
+    return getattr(wildcards, "source", config["depth"]["source"])
+
+
+def source_available(source):
+    """Whether every facade has what a depth source reads (a stereo partner, the exact depth)."""
+    if source == "stereo":
+        return all(samples["stereo_image"] != "")
+    if source == "ground_truth":
+        paths = [
+            str(oracle_depth_path(row_images(samples.loc[f])[0])) for f in samples.index
+        ]
+        return all(p in CAMPAIGN_FILES or os.path.exists(p) for p in paths)
+    return True
+
+
+def table1_sources():
+    """The configured depth source first, then the compared ones every facade has."""
+    main = config["depth"]["source"]
+    return [main] + [
+        s
+        for s in config["table1"]["compare_sources"]
+        if s != main and source_available(s)
+    ]
+
+
+def table1_inputs(wildcards):
+    """Every facade's elements.csv for each depth source of Table 1, by source."""
+    main = config["depth"]["source"]
+    return {
+        source: [
+            (
+                f"results/{f}/elements.csv"
+                if source == main
+                else f"results/{f}/compare/{source}/elements.csv"
+            )
+            for f in samples.index
+        ]
+        for source in table1_sources()
+    }
 
 
 def table1_outputs():

@@ -40,9 +40,19 @@ rule depth:
         runtime=10,
     params:
         row=lambda wildcards: samples.loc[wildcards.facade],
-        source=config["depth"]["source"],
+        source=depth_source,
         grid=config["grid"],
         scale_fit=config["depth"]["scale_fit"],
         default_focal_factor=config["camera"]["default_focal_factor"],
     script:
         "../scripts/depth.py"
+
+
+# The same depth from the other sources compared in Table 1 (table1.compare_sources).
+use rule depth as depth_compare with:
+    output:
+        depth="results/{facade}/compare/{source}/depth.npy",
+        preview="results/{facade}/compare/{source}/depth.png",
+        info="results/{facade}/compare/{source}/depth.json",
+    log:
+        "logs/depth_compare/{facade}_{source}.log",

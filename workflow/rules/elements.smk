@@ -65,10 +65,24 @@ rule cloud:
         "../scripts/cloud.py"
 
 
-# The paper's Table 1: every facade's protrusions against the ground truth.
+# Elements measured on the depth of each compared source.
+use rule elements as elements_compare with:
+    input:
+        labels=rules.segment.output.labels,
+        depth=rules.depth_compare.output.depth,
+        depth_info=rules.depth_compare.output.info,
+        transform=rules.rectify.output.transform,
+    output:
+        table="results/{facade}/compare/{source}/elements.csv",
+        instances="results/{facade}/compare/{source}/instances.png",
+    log:
+        "logs/elements_compare/{facade}_{source}.log",
+
+
+# The paper's Table 1: every facade's protrusions against the ground truth, per depth source.
 rule table1:
     input:
-        elements=expand("results/{facade}/elements.csv", facade=samples.index),
+        unpack(table1_inputs),
         truth=config["ground_truth"],
     output:
         table="results/table1.csv",
@@ -84,7 +98,7 @@ rule table1:
         mem_mb=500,
         runtime=5,
     params:
-        source=config["depth"]["source"],
+        sources=table1_sources(),
     script:
         "../scripts/table1.py"
 

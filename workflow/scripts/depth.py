@@ -47,7 +47,7 @@ else:
     depth = grid.resample_depth(np.load(oracle_depth_path(reference)))
     info.update(oracle=str(oracle_depth_path(reference)))
 info["seconds"] = time.perf_counter() - began
-if snakemake.params.scale_fit["enabled"] and source != "ground_truth":
+if snakemake.params.scale_fit["enabled"] and source == "network":  # stereo is metric by its baseline
     fit, names = fit_to_control_points(depth, grid, read_gcp_list(snakemake.input.gcp), photos, snakemake.params.scale_fit["with_shift"])
     depth = fit.apply(depth).astype(np.float32)
     info["scale_fit"] = {**fit.as_dict(), "control_points": names}

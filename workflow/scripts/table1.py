@@ -8,10 +8,14 @@ from facade3d.table1 import match_elements, table1_markdown, unmatched_estimates
 
 log_to(snakemake.log[0])
 
-estimates = pd.concat([pd.read_csv(p) for p in snakemake.input.elements], ignore_index=True)
 truth = pd.read_csv(snakemake.input.truth)
-matched = match_elements(estimates, truth, snakemake.params.source)
+matched, spurious = [], []
+for source in snakemake.params.sources:
+    estimates = pd.concat([pd.read_csv(p) for p in snakemake.input[source]], ignore_index=True)
+    matched.append(match_elements(estimates, truth, source))
+    spurious.append(unmatched_estimates(estimates, matched[-1]).assign(source=source))
+matched = pd.concat(matched, ignore_index=True)
 with atomic_path(snakemake.output.table) as tmp:
     matched.to_csv(tmp, index=False, lineterminator="\n", float_format="%.4f")
 with atomic_path(snakemake.output.markdown) as tmp:
-    tmp.write_text(table1_markdown(matched, unmatched_estimates(estimates, matched)), encoding="utf-8")
+    tmp.write_text(table1_markdown(matched, pd.concat(spurious, ignore_index=True)), encoding="utf-8")
