@@ -19,6 +19,7 @@ include: "workflow/rules/inputs.smk"
 include: "workflow/rules/rectify.smk"
 include: "workflow/rules/depth.smk"
 include: "workflow/rules/elements.smk"
+include: "workflow/rules/register.smk"
 
 
 rule all:

@@ -109,6 +109,21 @@ features:
   min_area_fraction: 0.02
   max_regions: 50
 
+# Georeferencing on the survey (cloud_registered.ply, registration.json).
+registration:
+  # Try every triple of control points and drop those disagreeing by more than inlier_m.
+  robust: true
+  inlier_m: 0.25
+  # Refinement stops when the largest point-to-survey distance changes by less than this
+  # fraction between two iterations (the paper's 0.5 %), or after max_iterations.
+  tolerance: 0.005
+  max_iterations: 20
+  # Survey points within this distance of the facade plane make its surface (ledges stand
+  # proud by centimetres; the next wall starts further off).
+  survey_distance_m: 0.2
+  # warn: finish with converged false and a warning; fail: stop the run.
+  on_no_convergence: warn
+
 # Ground truth for Table 1 (facade,element,protrusion_m,...); "" when there is none.
 ground_truth: results/campaign/ground_truth.csv
 

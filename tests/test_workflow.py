@@ -74,6 +74,9 @@ def test_small_real_run(workdir, recipe):
     assert {"x", "y", "z", "red", "green", "blue", "class", "instance", "u", "v"} <= set(cloud.dtype.names) and len(cloud) > 60000
     features = read_cloud_ply(workdir / "results" / "historic_front" / "cloud_features.ply")
     assert "feature" in features.dtype.names and len(features) <= len(cloud)
+    registration = json.loads((workdir / "results" / "historic_front" / "registration.json").read_text())
+    assert registration["crs"] == "EPSG:2100" and isinstance(registration["converged"], bool) and registration["refinement"]["iterations"]
+    assert "local_origin" in (workdir / "results" / "historic_front" / "cloud_registered.ply").read_bytes()[:2000].decode(errors="replace")
     table1 = (workdir / "results" / "table1.md").read_text()
     assert "Table 1" in table1 and "historic_side" in table1
     for facade in ("historic_front", "historic_side", "modern_front", "modern_side"):

@@ -248,6 +248,42 @@ properties:
         minimum: 1
         description: At most this many feature regions are kept.
         default: 50
+  registration:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: Georeferencing on the survey.
+    properties:
+      robust:
+        type: boolean
+        description: Reject control points that disagree with the best triple (exhaustive RANSAC).
+        default: true
+      inlier_m:
+        type: number
+        exclusiveMinimum: 0
+        description: Largest control-point residual of an inlier, metres.
+        default: 0.25
+      tolerance:
+        type: number
+        exclusiveMinimum: 0
+        maximum: 1
+        description: Relative change of the largest distance at which the refinement has converged.
+        default: 0.005
+      max_iterations:
+        type: integer
+        minimum: 1
+        maximum: 1000
+        description: Refinement iterations at most.
+        default: 20
+      survey_distance_m:
+        type: number
+        exclusiveMinimum: 0
+        description: Survey points this close to the facade plane form its surface, metres.
+        default: 0.2
+      on_no_convergence:
+        enum: [warn, fail]
+        description: Finish with converged false and a warning, or stop the run.
+        default: warn
   ground_truth:
     type: string
     description: Ground-truth protrusions (facade,element,protrusion_m,...) for Table 1; "" for none.

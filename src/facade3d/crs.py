@@ -41,6 +41,15 @@ def geographic_position(crs: CRS, easting: float, northing: float) -> tuple[floa
     return float(lon), float(lat)
 
 
+def transform_points(points: np.ndarray, source: CRS, target: CRS) -> np.ndarray:
+    """(n, 3) E, N, H from ``source`` to ``target`` (pyproj; heights pass through between 2D CRSs)."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if source == target:
+        return points.copy()
+    x, y, z = Transformer.from_crs(source, target, always_xy=True).transform(points[:, 0], points[:, 1], points[:, 2])
+    return np.column_stack([x, y, z])
+
+
 def grid_scale_factor(crs: CRS, easting: float, northing: float) -> float:
     """Point scale factor k of projected ``crs`` at a point: ground distance = grid distance / k.
 

@@ -129,9 +129,9 @@ def has_labels(facade):
 
 
 def facade_outputs():
-    """Each facade's last product: the cleared feature cloud where it can be labelled, else its depth."""
+    """Each facade's last product: the registered cloud where it can be labelled, else its depth."""
     return [
-        f"results/{f}/cloud_features.ply" if has_labels(f) else f"results/{f}/depth.npy"
+        f"results/{f}/cloud_registered.ply" if has_labels(f) else f"results/{f}/depth.npy"
         for f in samples.index
     ]
 
@@ -183,6 +183,18 @@ def table1_outputs():
     if config["ground_truth"] and all(has_labels(f) for f in samples.index):
         return ["results/table1.csv", "results/table1.md"]
     return []
+
+
+def register_inputs(wildcards):
+    row = samples.loc[wildcards.facade]
+    return {
+        "cloud": f"results/{wildcards.facade}/cloud_features.ply",
+        "depth": rules.depth.output.depth,
+        "depth_info": rules.depth.output.info,
+        "transform": rules.rectify.output.transform,
+        "gcp": row["gcp"],
+        "survey": row["survey"],
+    }
 
 
 def mosaic_pattern():

@@ -37,8 +37,8 @@ def oracle_labels_path(photo: str) -> Path:
     return path.with_name(f"{path.stem}_labels.png")
 
 
-def control_points_on_grid(grid: FacadeGrid, gcps: GcpList, photos: list[str]) -> tuple[np.ndarray, np.ndarray, list[str]]:
-    """Control points (not check points) of the row's photos that fall on the grid.
+def control_points_on_grid(grid: FacadeGrid, gcps: GcpList, photos: list[str], role: str = "control") -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Control points (``role="check"``: check points) of the row's photos that fall on the grid.
 
     Returns grid pixels (n, 2), campaign coordinates (n, 3) and names. Points of
     another facade sharing the photo fall outside the grid and are left out.
@@ -46,7 +46,8 @@ def control_points_on_grid(grid: FacadeGrid, gcps: GcpList, photos: list[str]) -
     height, width = grid.shape
     pixels, coordinates, names = [], [], []
     for photo in photos:
-        for point in gcps.controls(Path(photo).name):
+        chosen = gcps.controls(Path(photo).name) if role == "control" else gcps.checks(Path(photo).name)
+        for point in chosen:
             on_grid = grid.from_photo(Path(photo).name, np.array([point.pixel]))[0]
             if -0.5 <= on_grid[0] <= width - 0.5 and -0.5 <= on_grid[1] <= height - 0.5:
                 pixels.append(on_grid)

@@ -1,0 +1,281 @@
+"""Georeferencing the facade cloud on the survey.
+
+1. Similarity from control points: each control point's grid pixel, back-projected
+   with the facade's depth, is paired with its surveyed coordinates (local metres
+   around a :class:`LocalOrigin` of the campaign CRS); scale, rotation and
+   translation follow by Umeyama's closed form. ``robust`` tries every triple of
+   control points (RANSAC, exhaustive and so deterministic for the few control
+   points a facade has), keeps the largest set agreeing within ``inlier_m`` and
+   names the points it rejects. Check points never take part; their errors are the
+   accuracy report (mean, sigma, RMS, CE90 and LE90 after the NSSDA: 2.1460 x the
+   horizontal RMSE per axis, 1.6449 x the vertical RMSE).
+2. Refinement (the paper's point-to-surface iteration): the facade's survey points
+   are triangulated on the facade plane; every wall point that the surface covers is
+   moved along the surface normal by its signed distance to it. The loop stops when
+   the largest distance changes by less than ``tolerance`` (relative) between two
+   iterations, when it grows (divergence), or after ``max_iterations``; the reason
+   and ``converged`` are recorded.
+"""
+
+from __future__ import annotations
+
+import itertools
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import Delaunay
+
+log = logging.getLogger(__name__)
+
+MIN_CONTROL_POINTS = 3
+ON_SURFACE_M = 1e-4  # distances below this count as on the survey surface
+
+
+@dataclass(frozen=True)
+class Similarity:
+    """x' = scale * R x + t; rotation (3, 3), translation (3,)."""
+
+    scale: float
+    rotation: np.ndarray
+    translation: np.ndarray
+
+    def apply(self, points: np.ndarray) -> np.ndarray:
+        return self.scale * np.asarray(points, dtype=np.float64) @ self.rotation.T + self.translation
+
+    def as_dict(self) -> dict:
+        return {"scale": self.scale, "rotation": self.rotation.tolist(), "translation": self.translation.tolist()}
+
+
+def umeyama(source: np.ndarray, target: np.ndarray) -> Similarity:
+    """Least-squares similarity mapping source (n, 3) onto target (n, 3) (Umeyama 1991).
+
+    ValueError for fewer than 3 points or points on one line.
+    """
+    source = np.asarray(source, dtype=np.float64)
+    target = np.asarray(target, dtype=np.float64)
+    if source.shape != target.shape or source.ndim != 2 or source.shape[1] != 3:
+        raise ValueError(f"source and target must be the same (n, 3), got {source.shape} and {target.shape}")
+    if len(source) < MIN_CONTROL_POINTS:
+        raise ValueError(f"{len(source)} control point(s); a similarity needs at least {MIN_CONTROL_POINTS}")
+    mu_s, mu_t = source.mean(axis=0), target.mean(axis=0)
+    xs, xt = source - mu_s, target - mu_t
+    singular = np.linalg.svd(xs, compute_uv=False)
+    if singular[1] < 1e-6 * max(singular[0], 1e-12):
+        raise ValueError("the control points are collinear: no rotation about their line can be found")
+    u, d, vt = np.linalg.svd(xt.T @ xs / len(source))
+    sign = np.diag([1.0, 1.0, np.sign(np.linalg.det(u @ vt)) or 1.0])
+    rotation = u @ sign @ vt
+    scale = float(np.trace(np.diag(d) @ sign) / (xs**2).sum(axis=1).mean())
+    return Similarity(scale, rotation, mu_t - scale * rotation @ mu_s)
+
+
+def robust_similarity(source: np.ndarray, target: np.ndarray, inlier_m: float) -> tuple[Similarity, np.ndarray]:
+    """Similarity from the largest subset of points agreeing within ``inlier_m`` (every triple tried)."""
+    best = np.ones(len(source), dtype=bool)
+    best_count, best_error = -1, np.inf
+    for triple in itertools.combinations(range(len(source)), 3):
+        try:
+            guess = umeyama(source[list(triple)], target[list(triple)])
+        except ValueError:
+            continue
+        error = np.linalg.norm(guess.apply(source) - target, axis=1)
+        inliers = error <= inlier_m
+        count, total = int(inliers.sum()), float(error[inliers].sum())
+        if count > best_count or (count == best_count and total < best_error):
+            best, best_count, best_error = inliers, count, total
+    if best_count < MIN_CONTROL_POINTS:
+        raise ValueError(f"no 3 control points agree within {inlier_m} m")
+    return umeyama(source[best], target[best]), best
+
+
+def accuracy(errors: np.ndarray) -> dict:
+    """Statistics of (n, 3) errors (E, N, H): mean, sigma, RMSE per axis, 3D RMS, CE90, LE90."""
+    errors = np.asarray(errors, dtype=np.float64).reshape(-1, 3)
+    if not len(errors):
+        return {"points": 0}
+    rmse = np.sqrt((errors**2).mean(axis=0))
+    return {
+        "points": int(len(errors)),
+        "mean_m": errors.mean(axis=0).tolist(),
+        "sigma_m": errors.std(axis=0).tolist(),
+        "rmse_m": rmse.tolist(),
+        "rms_3d_m": float(np.sqrt((errors**2).sum(axis=1).mean())),
+        "ce90_m": float(2.1460 * np.sqrt((rmse[0] ** 2 + rmse[1] ** 2) / 2)),
+        "le90_m": float(1.6449 * rmse[2]),
+    }
+
+
+@dataclass
+class Refinement:
+    """Outcome of the point-to-surface iteration."""
+
+    converged: bool
+    reason: str
+    iterations: list[dict] = field(default_factory=list)
+
+
+class SurveySurface:
+    """The facade's survey points triangulated on their best-fit plane (2.5D Delaunay)."""
+
+    def __init__(self, points: np.ndarray, max_edge_m: float = 3.0) -> None:
+        import open3d as o3d
+
+        points = np.asarray(points, dtype=np.float64)
+        if len(points) < 3:
+            raise ValueError(f"{len(points)} survey point(s) on the facade; a surface needs 3")
+        self.centre = points.mean(axis=0)
+        axes = np.linalg.svd(points - self.centre, full_matrices=False)[2]
+        self.axes = axes[:2]
+        flat = (points - self.centre) @ self.axes.T
+        self._delaunay = Delaunay(flat)
+        triangles = self._delaunay.simplices
+        edges = np.stack([np.linalg.norm(flat[triangles[:, i]] - flat[triangles[:, (i + 1) % 3]], axis=1) for i in range(3)], axis=1)
+        self._kept = edges.max(axis=1) <= max_edge_m  # no long slivers across gaps in the survey
+        self.triangles = triangles[self._kept]
+        self.vertices = points
+        mesh = o3d.t.geometry.TriangleMesh()
+        mesh.vertex.positions = o3d.core.Tensor(points.astype(np.float32))
+        mesh.triangle.indices = o3d.core.Tensor(self.triangles.astype(np.int32))
+        self.scene = o3d.t.geometry.RaycastingScene()
+        self.scene.add_triangles(mesh)
+        a, b, c = (points[self.triangles[:, k]] for k in range(3))
+        normals = np.cross(b - a, c - a)
+        normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+        self.normals = normals
+
+    def covers(self, points: np.ndarray) -> np.ndarray:
+        """Which points project onto a triangle of the surface (on the facade plane)."""
+        flat = (np.asarray(points) - self.centre) @ self.axes.T
+        simplex = self._delaunay.find_simplex(flat)
+        return (simplex >= 0) & self._kept[np.maximum(simplex, 0)]
+
+    def signed_distance(self, points: np.ndarray, towards: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Signed distance (n,) of points to the surface and the normal (n, 3) used, oriented
+        so that positive is on the side of ``towards`` (the camera)."""
+        import open3d as o3d
+
+        query = o3d.core.Tensor(np.asarray(points, dtype=np.float32))
+        closest = self.scene.compute_closest_points(query)
+        ids = closest["primitive_ids"].numpy().astype(np.int64)
+        nearest = closest["points"].numpy().astype(np.float64)
+        normals = self.normals[ids]
+        flip = np.einsum("ij,ij->i", normals, towards - nearest) < 0
+        normals[flip] *= -1
+        return np.einsum("ij,ij->i", points - nearest, normals), normals
+
+
+def refine(points: np.ndarray, movable: np.ndarray, surface: SurveySurface, camera_centre: np.ndarray, tolerance: float = 0.005, max_iterations: int = 20) -> tuple[np.ndarray, Refinement]:
+    """Move ``movable`` points (n,) bool onto the survey surface, iterating as the paper does."""
+    points = np.asarray(points, dtype=np.float64).copy()
+    moving = movable & surface.covers(points)
+    outcome = Refinement(False, "max_iterations")
+    previous = None
+    for iteration in range(1, max_iterations + 1):
+        distance, normals = surface.signed_distance(points[moving], camera_centre)
+        largest = float(np.abs(distance).max()) if len(distance) else 0.0
+        outcome.iterations.append({"iteration": iteration, "points": int(moving.sum()), "max_abs_m": largest,
+                                   "mean_abs_m": float(np.abs(distance).mean()) if len(distance) else 0.0,
+                                   "rms_m": float(np.sqrt(np.mean(distance**2))) if len(distance) else 0.0})
+        if largest <= ON_SURFACE_M:
+            outcome.converged, outcome.reason = True, f"every point within {ON_SURFACE_M * 1000:g} mm of the surface"
+            break
+        if previous is not None and largest > previous * (1 + tolerance):
+            outcome.reason = "diverged: the largest distance grew"
+            break
+        if previous is not None and abs(previous - largest) <= tolerance * previous:
+            outcome.converged, outcome.reason = True, f"largest distance changed by <= {tolerance:.1%}"
+            break
+        points[moving] -= distance[:, None] * normals
+        previous = largest
+    if not outcome.converged:
+        log.warning("refinement did not converge: %s after %d iterations", outcome.reason, len(outcome.iterations))
+    return points, outcome
+
+
+@dataclass(frozen=True)
+class RegistrationSettings:
+    robust: bool = True
+    inlier_m: float = 0.25
+    tolerance: float = 0.005
+    max_iterations: int = 20
+    survey_distance_m: float = 0.2
+    on_no_convergence: str = "warn"
+
+
+def register_facade(cloud: np.ndarray, grid, depth: np.ndarray, gcps, survey, photos: list[str], campaign_crs, settings: RegistrationSettings):
+    """Registered cloud (structured, x/y/z local float32 around the returned origin) and the record.
+
+    cloud : the facade's feature cloud (camera frame); grid : its FacadeGrid; depth : (h, w) grid depth;
+    gcps : GcpList; survey : survey DataFrame (campaign CRS); campaign_crs : pyproj CRS.
+    """
+    from .crs import LocalOrigin, crs_label, transform_points
+    from .depth.facade import control_points_on_grid
+    from .depth.scale import sample_depth
+
+    pairs = {}
+    for role in ("control", "check"):
+        pixels, geo, names = control_points_on_grid(grid, gcps, photos, role)
+        camera = sample_depth(depth, pixels)[:, None] * grid.rays(pixels) if len(names) else np.zeros((0, 3))
+        usable = np.isfinite(camera).all(axis=1)
+        pairs[role] = (camera[usable], transform_points(geo[usable], gcps.crs, campaign_crs), [n for n, u in zip(names, usable) if u])
+    source, target_campaign, names = pairs["control"]
+    origin = LocalOrigin.around(survey[["E", "N", "H"]].to_numpy())
+    target = origin.to_local(target_campaign)
+    robust_note = ""
+    similarity, inliers = None, np.ones(len(names), dtype=bool)
+    if settings.robust and len(names) > MIN_CONTROL_POINTS:
+        try:
+            similarity, inliers = robust_similarity(source, target, settings.inlier_m)
+        except ValueError as exc:
+            robust_note = f"{exc}: all control points used"
+            log.warning("robust fit: %s", robust_note)
+    if similarity is None:
+        similarity = umeyama(source, target)
+    rejected = [n for n, keep in zip(names, inliers) if not keep]
+    if rejected:
+        log.warning("control point(s) rejected as inconsistent: %s", ", ".join(rejected))
+    residuals = similarity.apply(source) - target
+    check_source, check_target, check_names = pairs["check"]
+    check_errors = similarity.apply(check_source) - origin.to_local(check_target) if len(check_names) else np.zeros((0, 3))
+
+    xyz = similarity.apply(np.column_stack([cloud["x"], cloud["y"], cloud["z"]]))
+    survey_local = origin.to_local(survey[["E", "N", "H"]].to_numpy())
+    from .classes import ETRIMS
+
+    wall = cloud["class"] == ETRIMS.index("building")
+    if "feature" in cloud.dtype.names:
+        wall &= cloud["feature"] == 0
+    centre, normal = xyz[wall].mean(axis=0), np.linalg.svd(xyz[wall] - xyz[wall].mean(axis=0), full_matrices=False)[2][2]
+    near = np.abs((survey_local - centre) @ normal) <= settings.survey_distance_m
+    low, high = xyz[wall].min(axis=0) - 0.5, xyz[wall].max(axis=0) + 0.5
+    near &= ((survey_local >= low) & (survey_local <= high)).all(axis=1)
+    if near.sum() >= 3:
+        surface = SurveySurface(survey_local[near])
+        refined, outcome = refine(xyz, wall, surface, similarity.apply(np.zeros((1, 3)))[0], settings.tolerance, settings.max_iterations)
+    else:
+        refined = xyz
+        outcome = Refinement(False, f"only {int(near.sum())} survey point(s) lie within {settings.survey_distance_m} m of the registered facade: no surface to refine on")
+        log.warning("refinement skipped: %s", outcome.reason)
+    if not outcome.converged and settings.on_no_convergence == "fail":
+        raise RuntimeError(f"registration refinement did not converge: {outcome.reason}")
+    registered = cloud.copy()
+    local = refined.astype(np.float32)
+    registered["x"], registered["y"], registered["z"] = local.T
+    record = {
+        "crs": crs_label(campaign_crs),
+        "local_origin": origin.as_dict(),
+        "coordinates": "x, y, z of cloud_registered.ply are campaign CRS minus local_origin (float32 metres)",
+        "similarity": similarity.as_dict(),
+        "control_points": [{"name": n, "residual_m": r.tolist(), "used": bool(k)} for n, r, k in zip(names, residuals, inliers)],
+        "control_rms_m": float(np.sqrt((residuals[inliers] ** 2).sum(axis=1).mean())),
+        "rejected_control_points": rejected,
+        "robust_fit": robust_note or ("used" if settings.robust else "off"),
+        "check_points": [{"name": n, "error_m": e.tolist()} for n, e in zip(check_names, check_errors)],
+        "check_accuracy": accuracy(check_errors),
+        "survey_points_on_facade": int(near.sum()),
+        "refinement": {"converged": outcome.converged, "reason": outcome.reason, "iterations": outcome.iterations,
+                       "tolerance": settings.tolerance, "max_iterations": settings.max_iterations},
+        "converged": outcome.converged,
+    }
+    return registered, record, origin

@@ -1,0 +1,114 @@
+"""Registration: Umeyama, robust rejection of a wrong control point, the terminating refinement,
+and the oracle cloud landing on the true mesh."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+from PIL import Image
+
+from facade3d.camera import PinholeCamera
+from facade3d.classes import ETRIMS
+from facade3d.cloud import labelled_cloud
+from facade3d.crs import parse_crs
+from facade3d.depth.facade import oracle_depth_path, oracle_labels_path
+from facade3d.features import FeatureSettings, identify_features
+from facade3d.gcp import GcpList, GroundControlPoint, read_gcp_list
+from facade3d.grid import FacadeGrid
+from facade3d.rectify import rectify_from_corners
+from facade3d.register import RegistrationSettings, SurveySurface, accuracy, refine, register_facade, robust_similarity, umeyama
+from facade3d.samples import parse_corners
+from facade3d.survey import read_survey
+
+
+def rotation(deg):
+    a = np.radians(deg)
+    return np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1.0]])
+
+
+def test_umeyama_recovers_a_similarity():
+    rng = np.random.default_rng(0)
+    source = rng.uniform(-5, 5, (8, 3))
+    target = 1.7 * source @ rotation(30).T + [100.0, -20.0, 3.0]
+    fit = umeyama(source, target)
+    assert fit.scale == pytest.approx(1.7) and np.allclose(fit.rotation, rotation(30)) and np.allclose(fit.apply(source), target)
+    with pytest.raises(ValueError, match="collinear"):
+        umeyama(np.outer(np.arange(4.0), [1, 2, 3]), np.outer(np.arange(4.0), [1, 2, 3]))
+    with pytest.raises(ValueError, match="2 control point"):
+        umeyama(source[:2], target[:2])
+
+
+def test_robust_fit_rejects_the_wrong_point():
+    rng = np.random.default_rng(1)
+    source = rng.uniform(-5, 5, (7, 3))
+    target = source @ rotation(-12).T + [5.0, 5.0, 0.0]
+    target[4] += [10.0, 0.0, 0.0]
+    fit, inliers = robust_similarity(source, target, 0.1)
+    assert list(np.flatnonzero(~inliers)) == [4] and np.allclose(fit.rotation, rotation(-12))
+
+
+def test_accuracy_statistics():
+    errors = np.array([[0.01, 0.0, 0.02], [-0.01, 0.0, -0.02]])
+    stats = accuracy(errors)
+    assert stats["rmse_m"] == pytest.approx([0.01, 0.0, 0.02]) and stats["le90_m"] == pytest.approx(1.6449 * 0.02)
+    assert stats["ce90_m"] == pytest.approx(2.1460 * np.sqrt(0.01**2 / 2))
+
+
+def test_refinement_terminates_and_says_why():
+    v, u = np.mgrid[0:20, 0:20]
+    survey = np.column_stack([u.ravel() * 0.5, v.ravel() * 0.5, np.zeros(400)])
+    surface = SurveySurface(survey)
+    noisy = survey[::3] + [0.1, 0.1, 0.0] + np.column_stack([np.zeros((134, 2)), np.random.default_rng(0).normal(0, 0.05, 134)])
+    moved, outcome = refine(noisy, np.ones(len(noisy), bool), surface, np.array([5.0, 5.0, 20.0]))
+    covered = surface.covers(noisy)
+    assert covered.mean() > 0.8 and np.array_equal(moved[~covered], noisy[~covered])
+    assert outcome.converged and len(outcome.iterations) <= 3 and np.abs(moved[covered, 2]).max() < 1e-5
+    _, capped = refine(noisy, np.ones(len(noisy), bool), surface, np.array([5.0, 5.0, 20.0]), max_iterations=1)
+    assert not capped.converged and capped.reason == "max_iterations"
+
+
+@pytest.fixture(scope="module")
+def oracle_front(small_campaign, recipe):
+    outdir, _ = small_campaign
+    sheet = pd.read_csv(outdir / "samples.tsv", sep="\t", dtype=str, keep_default_na=False).set_index("facade")
+    row = sheet.loc["historic_front"]
+    camera = PinholeCamera.from_dict(json.loads((outdir / "historic" / "front_camera.json").read_text())["camera"])
+    rect = rectify_from_corners(parse_corners(row["corners"]), (14.0, 9.0), 1024, sources={"front.jpg": np.eye(3)})
+    grid = FacadeGrid.of(rect, 256, 256, camera.intrinsics, "front.jpg")
+    depth = grid.resample_depth(np.load(oracle_depth_path(row["image"])))
+    labels = grid.resample(np.array(Image.open(oracle_labels_path(row["image"]))), fill=0).astype(np.uint8)
+    cloud = labelled_cloud(grid.back_project(depth), labels, np.zeros(labels.shape, np.int32), ETRIMS)
+    features, _ = identify_features(cloud, ETRIMS, grid.rectification.metres_per_pixel, FeatureSettings())
+    return outdir, row, grid, depth, features
+
+
+def true_distance(outdir, points_local, origin):
+    import open3d as o3d
+    from plyfile import PlyData
+
+    ply = PlyData.read(str(outdir / "historic" / "mesh_true.ply"))
+    vertices = np.column_stack([ply["vertex"][k] for k in "xyz"]) - np.array(origin)
+    triangles = np.vstack(ply["face"]["vertex_indices"])
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(o3d.core.Tensor(vertices.astype(np.float32)), o3d.core.Tensor(triangles.astype(np.uint32)))
+    return scene.compute_distance(o3d.core.Tensor(points_local.astype(np.float32))).numpy()
+
+
+def test_oracle_cloud_lands_on_the_true_mesh(oracle_front):
+    outdir, row, grid, depth, features = oracle_front
+    registered, record, origin = register_facade(features, grid, depth, read_gcp_list(row["gcp"]), read_survey(row["survey"]), [row["image"]], parse_crs("EPSG:2100"), RegistrationSettings())
+    wall = (registered["class"] == ETRIMS.index("building")) & (registered["feature"] == 0)
+    distance = true_distance(outdir, np.column_stack([registered[k][wall] for k in "xyz"]), origin.offset)
+    assert np.sqrt(np.mean(distance**2)) <= 0.01
+    assert record["converged"] and record["control_rms_m"] < 0.02 and record["check_accuracy"]["points"] >= 1
+    assert record["check_accuracy"]["rms_3d_m"] < 0.03 and not record["rejected_control_points"]
+
+
+def test_a_control_point_10_m_off_is_named(oracle_front):
+    outdir, row, grid, depth, features = oracle_front
+    gcps = read_gcp_list(row["gcp"])
+    wrong = gcps.controls("front.jpg")[1]
+    points = tuple(GroundControlPoint(p.name, (p.geo[0] + 10.0, p.geo[1], p.geo[2]), p.pixel, p.image, p.role) if p == wrong else p for p in gcps.points)
+    _, record, _ = register_facade(features, grid, depth, GcpList(gcps.crs, points), read_survey(row["survey"]), [row["image"]], parse_crs("EPSG:2100"), RegistrationSettings())
+    assert record["rejected_control_points"] == [wrong.name]

@@ -1,0 +1,27 @@
+# The cloud georeferenced on the survey: similarity from control points, then the
+# terminating point-to-surface refinement: cloud_registered.ply and registration.json.
+rule register:
+    input:
+        unpack(register_inputs),
+    output:
+        cloud="results/{facade}/cloud_registered.ply",
+        record=report(
+            "results/{facade}/registration.json",
+            caption="../report/registration.rst",
+            category="Registration",
+            labels={"facade": "{facade}"},
+        ),
+    log:
+        "logs/register/{facade}.log",
+    conda:
+        "../../environment.yml"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=10,
+    params:
+        row=lambda wildcards: samples.loc[wildcards.facade],
+        crs=config["crs"],
+        options=config["registration"],
+    script:
+        "../scripts/register.py"

@@ -1,0 +1,44 @@
+"""Georeference one facade's cloud on the survey (rule register)."""
+
+import numpy as np
+
+from facade3d.cloud import read_cloud_ply, write_cloud_ply
+from facade3d.crs import parse_crs
+from facade3d.exchange import write_json
+from facade3d.gcp import read_gcp_list
+from facade3d.grid import FacadeGrid
+from facade3d.logs import log_to
+from facade3d.register import RegistrationSettings, register_facade
+from facade3d.samples import row_images
+from facade3d.survey import read_survey
+
+log_to(snakemake.log[0])
+
+row = snakemake.params.row
+options = snakemake.params.options
+settings = RegistrationSettings(
+    robust=options["robust"],
+    inlier_m=options["inlier_m"],
+    tolerance=options["tolerance"],
+    max_iterations=options["max_iterations"],
+    survey_distance_m=options["survey_distance_m"],
+    on_no_convergence=options["on_no_convergence"],
+)
+registered, record, origin = register_facade(
+    read_cloud_ply(snakemake.input.cloud),
+    FacadeGrid.load(snakemake.input.transform, snakemake.input.depth_info),
+    np.load(snakemake.input.depth),
+    read_gcp_list(snakemake.input.gcp),
+    read_survey(snakemake.input.survey),
+    row_images(row),
+    parse_crs(snakemake.params.crs),
+    settings,
+)
+offset = origin.offset
+write_cloud_ply(
+    snakemake.output.cloud,
+    registered,
+    [f"facade {snakemake.wildcards.facade}", f"crs {record['crs']}", f"local_origin {offset[0]:.3f} {offset[1]:.3f} {offset[2]:.3f}",
+     "x, y, z: campaign coordinates minus local_origin, metres (float32)"],
+)
+write_json(snakemake.output.record, {**record, "settings": settings.__dict__})
