@@ -32,6 +32,8 @@ FEATURE_COLOUR = (0, 0, 255)  # the paper's blue
 
 @dataclass(frozen=True)
 class FeatureSettings:
+    """Thresholds of :func:`identify_features` (the ``features`` config section, plus the seed)."""
+
     drop_classes: tuple[str, ...] = ("various", "sky", "road", "pavement", "vegetation", "car")
     feature_classes: tuple[str, ...] = ("window", "door")
     depth_limit_m: float = 0.15

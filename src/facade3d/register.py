@@ -195,6 +195,8 @@ def refine(points: np.ndarray, movable: np.ndarray, surface: SurveySurface, came
 
 @dataclass(frozen=True)
 class RegistrationSettings:
+    """Settings of :func:`register_facade` (the ``registration`` config section)."""
+
     robust: bool = True
     inlier_m: float = 0.25
     tolerance: float = 0.005

@@ -131,7 +131,11 @@ def has_labels(facade):
 def facade_outputs():
     """Each facade's last product: the registered cloud where it can be labelled, else its depth."""
     return [
-        f"results/{f}/cloud_registered.ply" if has_labels(f) else f"results/{f}/depth.npy"
+        (
+            f"results/{f}/cloud_registered.ply"
+            if has_labels(f)
+            else f"results/{f}/depth.npy"
+        )
         for f in samples.index
     ]
 

@@ -9,16 +9,9 @@ from facade3d.logs import log_to
 
 log_to(snakemake.log[0])
 
-options = snakemake.params.options
+options = snakemake.params.options  # the config keys are FeatureSettings fields
 settings = FeatureSettings(
-    drop_classes=tuple(options["drop_classes"]),
-    feature_classes=tuple(options["feature_classes"]),
-    depth_limit_m=options["depth_limit_m"],
-    outlier_neighbours=options["outlier_neighbours"],
-    outlier_std_ratio=options["outlier_std_ratio"],
-    alpha_radius_m=options["alpha_radius_m"],
-    min_area_fraction=options["min_area_fraction"],
-    max_regions=options["max_regions"],
+    **{**options, "drop_classes": tuple(options["drop_classes"]), "feature_classes": tuple(options["feature_classes"])},
     seed=snakemake.params.seed,
 )
 grid = FacadeGrid.load(snakemake.input.transform, snakemake.input.depth_info)

@@ -15,15 +15,7 @@ from facade3d.survey import read_survey
 log_to(snakemake.log[0])
 
 row = snakemake.params.row
-options = snakemake.params.options
-settings = RegistrationSettings(
-    robust=options["robust"],
-    inlier_m=options["inlier_m"],
-    tolerance=options["tolerance"],
-    max_iterations=options["max_iterations"],
-    survey_distance_m=options["survey_distance_m"],
-    on_no_convergence=options["on_no_convergence"],
-)
+settings = RegistrationSettings(**snakemake.params.options)  # the config keys are its fields
 registered, record, origin = register_facade(
     read_cloud_ply(snakemake.input.cloud),
     FacadeGrid.load(snakemake.input.transform, snakemake.input.depth_info),

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import mapbox_earcut
 import numpy as np
 
 from ..crs import LocalOrigin
@@ -95,8 +96,6 @@ def _add_ground(builder: MeshBuilder, outline, ground: float) -> None:
     road = centre + np.array([[-g, -g], [g, -g], [g, g], [-g, g]])
     ground_frame = frame([0, 0, ground], [1, 0, 0], [0, 1, 0])
     builder.add_quad(np.column_stack([pavement, np.full(4, ground)]), "pavement", "paving", ground_frame)
-    import mapbox_earcut
-
     points = np.vstack([road, pavement[::-1]])
     triangles = mapbox_earcut.triangulate_float64(points, np.array([4, 8], dtype=np.uint32)).reshape(-1, 3)
     builder.add(np.column_stack([points, np.full(len(points), ground)]), triangles, "road", "asphalt", ground_frame)
