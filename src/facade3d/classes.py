@@ -62,4 +62,68 @@ ETRIMS = ClassScheme(
     ),
 )
 
-SCHEMES = {ETRIMS.name: ETRIMS}
+#: CMP Facade Database, 12 classes (label PNG values 1-12, 0 never occurs), colours of its PNG palette.
+CMP = ClassScheme(
+    name="cmp",
+    names=("unlabelled", "background", "facade", "window", "door", "cornice", "sill", "balcony", "blind", "deco", "molding", "pillar", "shop"),
+    colors=(
+        (0, 0, 0), (0, 0, 170), (0, 0, 255), (0, 85, 255), (0, 170, 255), (0, 255, 255), (85, 255, 170),
+        (170, 255, 85), (255, 255, 0), (255, 170, 0), (255, 85, 0), (255, 0, 0), (170, 0, 0),
+    ),
+)
+
+#: RueMonge 2014 (Haussmann colour map of its labels).
+RUEMONGE = ClassScheme(
+    name="ruemonge",
+    names=("void", "window", "wall", "balcony", "door", "roof", "sky", "shop"),
+    colors=((0, 0, 0), (255, 0, 0), (255, 255, 0), (128, 0, 255), (255, 128, 0), (0, 0, 255), (128, 255, 255), (0, 255, 0)),
+)
+
+#: The classes the 3D stages need, and how each dataset's classes map onto them.
+FACADE = ClassScheme(
+    name="facade3d",
+    names=("other", "wall", "window", "door", "sky", "ground"),
+    colors=((0, 0, 0), (128, 0, 0), (0, 0, 128), (128, 128, 0), (0, 128, 128), (128, 128, 128)),
+)
+TO_FACADE = {
+    "etrims": {"building": "wall", "window": "window", "door": "door", "sky": "sky", "road": "ground", "pavement": "ground"},
+    "cmp": {"facade": "wall", "molding": "wall", "cornice": "wall", "pillar": "wall", "sill": "wall", "deco": "wall",
+            "window": "window", "blind": "window", "door": "door"},
+    "ruemonge": {"wall": "wall", "roof": "wall", "window": "window", "door": "door", "sky": "sky"},
+}
+
+#: LabelMeFacade uses eTRIMS' classes and colours (indices in README order).
+SCHEMES = {ETRIMS.name: ETRIMS, "labelmefacade": ETRIMS, CMP.name: CMP, RUEMONGE.name: RUEMONGE, FACADE.name: FACADE}
+
+
+def to_facade_classes(labels: np.ndarray, scheme: ClassScheme) -> np.ndarray:
+    """A label image of ``scheme`` (h, w) -> the 3D stages' classes (:data:`FACADE`); unmapped classes -> other.
+
+    Balconies, shops, cars and vegetation are "other": they are not the wall plane,
+    nor an opening whose protrusion the paper measures.
+    """
+    table = np.zeros(len(scheme.names), dtype=np.uint8)
+    mapping = TO_FACADE["etrims" if scheme is ETRIMS else scheme.name]
+    for index, name in enumerate(scheme.names):
+        table[index] = FACADE.index(mapping.get(name, "other"))
+    labels = np.asarray(labels)
+    if labels.size and labels.max() >= len(table):
+        raise ValueError(f"label {int(labels.max())} outside scheme {scheme.name}")
+    return table[labels]
+
+
+def labels_from_colours(image: np.ndarray, scheme: ClassScheme) -> np.ndarray:
+    """Colour-coded labels (h, w, 3) -> class indices (h, w) uint8 by exact palette colour;
+    ValueError naming the colours that are not in the palette."""
+    image = np.asarray(image)[..., :3].astype(np.int64)
+    codes = (image[..., 0] << 16) | (image[..., 1] << 8) | image[..., 2]
+    palette = scheme.palette.astype(np.int64)
+    keys = (palette[:, 0] << 16) | (palette[:, 1] << 8) | palette[:, 2]
+    order = np.argsort(keys)
+    position = np.searchsorted(keys[order], codes)
+    position = np.clip(position, 0, len(keys) - 1)
+    known = keys[order][position] == codes
+    if not known.all():
+        bad = np.unique(codes[~known])[:5]
+        raise ValueError(f"colours not in scheme {scheme.name}: {[(int(c >> 16) & 255, int(c >> 8) & 255, int(c) & 255) for c in bad]}")
+    return order[position].astype(np.uint8)

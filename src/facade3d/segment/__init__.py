@@ -1,0 +1,1 @@
+"""Facade segmentation: dataset loaders (the networks land with the segmentation stage)."""
