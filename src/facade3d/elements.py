@@ -17,7 +17,7 @@ along the wall's normal.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -25,6 +25,7 @@ import pandas as pd
 from scipy import ndimage
 
 from .classes import ClassScheme
+from .plane import fit_plane
 
 log = logging.getLogger(__name__)
 
@@ -92,14 +93,14 @@ def with_protrusions(elements: list[Element], instances: np.ndarray, points: np.
         centre, normal = _plane(points[band])
         distance = (points[inside] - centre) @ normal
         value = float(np.median(distance) if robust else np.mean(distance))
-        out.append(Element(**{**element.__dict__, "protrusion_m": value, "wall_points": int(band.sum())}))
+        out.append(replace(element, protrusion_m=value, wall_points=int(band.sum())))
     return out
 
 
 def _plane(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Least-squares plane of (n, 3) camera-frame points: centre and unit normal pointing away from the camera."""
-    centre = points.mean(axis=0)
-    normal = np.linalg.svd(points - centre, full_matrices=False)[2][2]
+    centre, axes = fit_plane(points)
+    normal = axes[2]
     return centre, normal if normal @ centre > 0 else -normal
 
 

@@ -26,6 +26,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import Delaunay
 
+from .plane import fit_plane
+
 log = logging.getLogger(__name__)
 
 MIN_CONTROL_POINTS = 3
@@ -124,8 +126,7 @@ class SurveySurface:
         points = np.asarray(points, dtype=np.float64)
         if len(points) < 3:
             raise ValueError(f"{len(points)} survey point(s) on the facade; a surface needs 3")
-        self.centre = points.mean(axis=0)
-        axes = np.linalg.svd(points - self.centre, full_matrices=False)[2]
+        self.centre, axes = fit_plane(points)
         self.axes = axes[:2]
         flat = (points - self.centre) @ self.axes.T
         self._delaunay = Delaunay(flat)
@@ -248,7 +249,8 @@ def register_facade(cloud: np.ndarray, grid, depth: np.ndarray, gcps, survey, ph
     wall = cloud["class"] == ETRIMS.index("building")
     if "feature" in cloud.dtype.names:
         wall &= cloud["feature"] == 0
-    centre, normal = xyz[wall].mean(axis=0), np.linalg.svd(xyz[wall] - xyz[wall].mean(axis=0), full_matrices=False)[2][2]
+    centre, axes = fit_plane(xyz[wall])
+    normal = axes[2]
     near = np.abs((survey_local - centre) @ normal) <= settings.survey_distance_m
     low, high = xyz[wall].min(axis=0) - 0.5, xyz[wall].max(axis=0) + 0.5
     near &= ((survey_local >= low) & (survey_local <= high)).all(axis=1)
