@@ -28,5 +28,10 @@ dependencies:
       - mapbox-earcut==2.1.0
       - shapely==2.2.0
       - tabulate==0.10.0
+      - trimesh==4.12.2
+      - pygltflib==1.16.5
+      - ezdxf==1.4.5
+      - cjio==0.10.1
+      - snakemake-executor-plugin-slurm==2.8.0
       - pytest==9.2.0
       - snakefmt==2.1.0
