@@ -92,6 +92,9 @@ elements:
   # Median instead of mean distance behind the wall plane: the mean (the paper's) takes in
   # the reveals seen at an angle and comes out 3-20 cm short even on exact depth; the median does not.
   robust: true
+  # Openings deeper than this (metres) are hollow (the room behind is seen): no wall is this
+  # thick, while recessed doors reach ~1.8 m. Hollow openings become holes in the mesh.
+  hollow_depth_m: 2.0
 
 # Feature identification and clearing on the labelled cloud (cloud_features.ply).
 features:
@@ -121,8 +124,20 @@ registration:
   # Survey points within this distance of the facade plane make its surface (ledges stand
   # proud by centimetres; the next wall starts further off).
   survey_distance_m: 0.2
+  # A refinement whose survey surface covers less than this share of the wall points is
+  # not converged: the cloud and the survey disagree (the paper's distorted oblique case).
+  min_coverage: 0.5
   # warn: finish with converged false and a warning; fail: stop the run.
   on_no_convergence: warn
+  # Put each feature's protrusion (elements.csv) into the cloud inside the survey's outline
+  # of the opening (survey points with these codes); hollow openings are pushed
+  # hollow_offset_m in and flagged so the mesh stage cuts them out.
+  protrude: true
+  outline_codes: [opening]
+  # Outline points this close to a feature (on the wall plane) belong to it: a recess seen
+  # at an angle shows its back face shifted by depth x tan(angle).
+  outline_reach_m: 0.25
+  hollow_offset_m: 0.3
 
 # Ground truth for Table 1 (facade,element,protrusion_m,...); "" when there is none.
 ground_truth: results/campaign/ground_truth.csv

@@ -49,6 +49,9 @@ def test_oracle_table1_within_5_mm(oracle):
     assert set(matched.loc[matched["class"] == "ledge", "status"]) == {"survey only"}
     assert (matched.loc[matched["description"].str.contains("hollow"), "status"] == "hollow").all()
     assert len(unmatched_estimates(estimates, matched)) == 0
+    hollow_found = estimates.loc[estimates["hollow"]].groupby("facade").size()
+    hollow_true = truth.loc[truth["hollow"] & truth["facade"].isin(sheet.index)].groupby("facade").size()
+    assert hollow_found.to_dict() == hollow_true.to_dict() and len(hollow_true) > 0
     text = table1_markdown(matched, unmatched_estimates(estimates, matched).assign(source="ground_truth"))
     assert "ground_truth: found 4 of 4 openings with a protrusion, 0 spurious" in text and "0.081" in text
     assert "ground_truth error (m)" in text

@@ -201,6 +201,11 @@ properties:
         type: boolean
         description: Median instead of mean distance behind the wall plane (the mean is the paper's).
         default: true
+      hollow_depth_m:
+        type: number
+        exclusiveMinimum: 0
+        description: Openings deeper than this are hollow (the room behind is seen) and become holes in the mesh, metres.
+        default: 2.0
   features:
     type: object
     additionalProperties: false
@@ -280,10 +285,35 @@ properties:
         exclusiveMinimum: 0
         description: Survey points this close to the facade plane form its surface, metres.
         default: 0.2
+      min_coverage:
+        type: number
+        minimum: 0
+        maximum: 1
+        description: Least share of the wall points the survey surface must cover for the refinement to count as converged.
+        default: 0.5
       on_no_convergence:
         enum: [warn, fail]
         description: Finish with converged false and a warning, or stop the run.
         default: warn
+      protrude:
+        type: boolean
+        description: Give each feature its element's protrusion inside the survey outline of the opening.
+        default: true
+      outline_codes:
+        type: array
+        items: {type: string}
+        description: Survey codes of the points that outline openings.
+        default: [opening]
+      outline_reach_m:
+        type: number
+        exclusiveMinimum: 0
+        description: Outline survey points this close to a feature (on the wall plane) belong to it, metres.
+        default: 0.25
+      hollow_offset_m:
+        type: number
+        minimum: 0
+        description: How far hollow openings are pushed in before the mesh cuts them out, metres.
+        default: 0.3
   ground_truth:
     type: string
     description: Ground-truth protrusions (facade,element,protrusion_m,...) for Table 1; "" for none.

@@ -12,6 +12,9 @@ points (least squares), and the protrusion is the mean (or the median:
 positive into the wall (the paper's Table 1 sign). On a frontal view this is
 the paper's mean depth difference; on an oblique one it is still measured
 along the wall's normal.
+
+Hollow openings (the room is seen through them) are those deeper than
+``hollow_depth_m``: no wall is that thick, and the mesh stage cuts them out.
 """
 
 from __future__ import annotations
@@ -105,11 +108,13 @@ def _plane(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 COLUMNS = ["facade", "element", "class", "instance", "cx_px", "cy_px", "width_px", "height_px", "angle_deg", "rectangular", "polygon_px",
-           "area_px", "area_m2", "s_min_m", "s_max_m", "t_min_m", "t_max_m", "protrusion_m", "protrusion_method", "wall_points"]
+           "area_px", "area_m2", "s_min_m", "s_max_m", "t_min_m", "t_max_m", "protrusion_m", "protrusion_method", "wall_points", "hollow"]
 
 
-def elements_table(facade: str, elements: list[Element], metres_per_pixel: tuple[float, float] | None, grid_shape: tuple[int, int], method: str) -> pd.DataFrame:
-    """``elements.csv`` rows: class, id, rectangle and polygon in grid pixels, area, extent on the facade (metres), protrusion."""
+def elements_table(facade: str, elements: list[Element], metres_per_pixel: tuple[float, float] | None, grid_shape: tuple[int, int], method: str,
+                   hollow_depth_m: float = 2.0) -> pd.DataFrame:
+    """``elements.csv`` rows: class, id, rectangle and polygon in grid pixels, area, extent on the facade (metres), protrusion,
+    and whether the opening is hollow (protrusion beyond ``hollow_depth_m``)."""
     rows = []
     height = grid_shape[0]
     for e in elements:
@@ -129,6 +134,7 @@ def elements_table(facade: str, elements: list[Element], metres_per_pixel: tuple
                 t_min_m=round((height - 1 - ys.max()) * my, 4),
                 t_max_m=round((height - ys.min()) * my, 4),
             )
-        row.update(protrusion_m=round(e.protrusion_m, 4), protrusion_method=method, wall_points=e.wall_points)
+        row.update(protrusion_m=round(e.protrusion_m, 4), protrusion_method=method, wall_points=e.wall_points,
+                   hollow=bool(e.protrusion_m > hollow_depth_m))
         rows.append(row)
     return pd.DataFrame(rows, columns=COLUMNS)

@@ -15,6 +15,9 @@
    the largest distance changes by less than ``tolerance`` (relative) between two
    iterations, when it grows (divergence), or after ``max_iterations``; the reason
    and ``converged`` are recorded.
+3. Protrusions (:mod:`facade3d.protrusion`): each feature region is put on the wall
+   and moved its element's protrusion into it inside the survey's outline of the
+   opening; hollow openings are flagged (field ``hollow``) for the mesh to cut out.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ import numpy as np
 from scipy.spatial import Delaunay
 
 from .plane import fit_plane
+from .protrusion import ProtrusionSettings, protrude_features
 
 log = logging.getLogger(__name__)
 
@@ -203,14 +207,21 @@ class RegistrationSettings:
     tolerance: float = 0.005
     max_iterations: int = 20
     survey_distance_m: float = 0.2
+    min_coverage: float = 0.5
     on_no_convergence: str = "warn"
+    protrude: bool = True
+    outline_codes: tuple[str, ...] = ("opening",)
+    outline_reach_m: float = 0.25
+    hollow_offset_m: float = 0.3
 
 
-def register_facade(cloud: np.ndarray, grid, depth: np.ndarray, gcps, survey, photos: list[str], campaign_crs, settings: RegistrationSettings):
-    """Registered cloud (structured, x/y/z local float32 around the returned origin) and the record.
+def register_facade(cloud: np.ndarray, grid, depth: np.ndarray, gcps, survey, photos: list[str], campaign_crs, settings: RegistrationSettings,
+                    elements=None):
+    """Registered cloud (structured, x/y/z local float32 around the returned origin, plus ``hollow``) and the record.
 
     cloud : the facade's feature cloud (camera frame); grid : its FacadeGrid; depth : (h, w) grid depth;
-    gcps : GcpList; survey : survey DataFrame (campaign CRS); campaign_crs : pyproj CRS.
+    gcps : GcpList; survey : survey DataFrame (campaign CRS); campaign_crs : pyproj CRS;
+    elements : the ``elements.csv`` table, for the protrusions (none: no protrusion step).
     """
     from .crs import LocalOrigin, crs_label, transform_points
     from .depth.facade import control_points_on_grid
@@ -254,17 +265,31 @@ def register_facade(cloud: np.ndarray, grid, depth: np.ndarray, gcps, survey, ph
     near = np.abs((survey_local - centre) @ normal) <= settings.survey_distance_m
     low, high = xyz[wall].min(axis=0) - 0.5, xyz[wall].max(axis=0) + 0.5
     near &= ((survey_local >= low) & (survey_local <= high)).all(axis=1)
+    coverage = 0.0
     if near.sum() >= 3:
         surface = SurveySurface(survey_local[near])
         refined, outcome = refine(xyz, wall, surface, similarity.apply(np.zeros((1, 3)))[0], settings.tolerance, settings.max_iterations)
+        coverage = float(surface.covers(xyz[wall]).mean()) if wall.any() else 0.0
+        if coverage < settings.min_coverage:
+            outcome = Refinement(False, f"the survey surface covers only {coverage:.0%} of the wall points (minimum {settings.min_coverage:.0%}): "
+                                        "the cloud does not match the survey (a distorted or wrongly rectified photo?)", outcome.iterations)
+            log.warning("refinement not converged: %s", outcome.reason)
     else:
         refined = xyz
         outcome = Refinement(False, f"only {int(near.sum())} survey point(s) lie within {settings.survey_distance_m} m of the registered facade: no surface to refine on")
         log.warning("refinement skipped: %s", outcome.reason)
     if not outcome.converged and settings.on_no_convergence == "fail":
         raise RuntimeError(f"registration refinement did not converge: {outcome.reason}")
-    registered = cloud.copy()
-    local = refined.astype(np.float32)
+    keep, hollow, protrusions = np.ones(len(cloud), dtype=bool), np.zeros(len(cloud), dtype=bool), []
+    if settings.protrude and elements is not None:
+        protrusion = ProtrusionSettings(tuple(settings.outline_codes), settings.outline_reach_m, settings.hollow_offset_m)
+        refined, keep, hollow, protrusions = protrude_features(refined, cloud, wall, similarity.apply(np.zeros((1, 3)))[0], elements,
+                                                               survey_local[near], survey["code"].to_numpy()[near], protrusion)
+    registered = np.empty(int(keep.sum()), dtype=cloud.dtype.descr + [("hollow", "u1")])
+    for name in cloud.dtype.names:
+        registered[name] = cloud[name][keep]
+    registered["hollow"] = hollow[keep]
+    local = refined[keep].astype(np.float32)
     registered["x"], registered["y"], registered["z"] = local.T
     record = {
         "crs": crs_label(campaign_crs),
@@ -278,8 +303,10 @@ def register_facade(cloud: np.ndarray, grid, depth: np.ndarray, gcps, survey, ph
         "check_points": [{"name": n, "error_m": e.tolist()} for n, e in zip(check_names, check_errors)],
         "check_accuracy": accuracy(check_errors),
         "survey_points_on_facade": int(near.sum()),
+        "survey_coverage": round(coverage, 4),
         "refinement": {"converged": outcome.converged, "reason": outcome.reason, "iterations": outcome.iterations,
                        "tolerance": settings.tolerance, "max_iterations": settings.max_iterations},
         "converged": outcome.converged,
+        "protrusions": protrusions,
     }
     return registered, record, origin

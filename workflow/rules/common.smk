@@ -193,6 +193,7 @@ def register_inputs(wildcards):
     row = samples.loc[wildcards.facade]
     return {
         "cloud": f"results/{wildcards.facade}/cloud_features.ply",
+        "elements": rules.elements.output.table,
         "depth": rules.depth.output.depth,
         "depth_info": rules.depth.output.info,
         "transform": rules.rectify.output.transform,

@@ -6,8 +6,6 @@ rule train_depth:
         weights=config["depth"]["weights"],
     log:
         "logs/train_depth/train_depth.log",
-    benchmark:
-        "logs/train_depth/train_depth.benchmark.tsv"
     conda:
         "../../environment.yml"
     threads: 2
@@ -32,6 +30,8 @@ rule depth:
         info="results/{facade}/depth.json",
     log:
         "logs/depth/{facade}.log",
+    benchmark:
+        "logs/benchmark/depth/{facade}.tsv"
     conda:
         "../../environment.yml"
     threads: 2
@@ -56,3 +56,5 @@ use rule depth as depth_compare with:
         info="results/{facade}/compare/{source}/depth.json",
     log:
         "logs/depth_compare/{facade}_{source}.log",
+    benchmark:
+        "logs/benchmark/depth_compare/{facade}_{source}.tsv"

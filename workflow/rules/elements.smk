@@ -7,6 +7,8 @@ rule segment:
         preview="results/{facade}/labels_rgb.png",
     log:
         "logs/segment/{facade}.log",
+    benchmark:
+        "logs/benchmark/segment/{facade}.tsv"
     conda:
         "../../environment.yml"
     threads: 1
@@ -31,6 +33,8 @@ rule elements:
         instances="results/{facade}/instances.png",
     log:
         "logs/elements/{facade}.log",
+    benchmark:
+        "logs/benchmark/elements/{facade}.tsv"
     conda:
         "../../environment.yml"
     threads: 1
@@ -55,6 +59,8 @@ rule cloud:
         cloud="results/{facade}/cloud_labelled.ply",
     log:
         "logs/cloud/{facade}.log",
+    benchmark:
+        "logs/benchmark/cloud/{facade}.tsv"
     conda:
         "../../environment.yml"
     threads: 1
@@ -77,6 +83,8 @@ use rule elements as elements_compare with:
         instances="results/{facade}/compare/{source}/instances.png",
     log:
         "logs/elements_compare/{facade}_{source}.log",
+    benchmark:
+        "logs/benchmark/elements_compare/{facade}_{source}.tsv"
 
 
 # The paper's Table 1: every facade's protrusions against the ground truth, per depth source.
@@ -91,6 +99,8 @@ rule table1:
         ),
     log:
         "logs/table1/table1.log",
+    benchmark:
+        "logs/benchmark/table1/table1.tsv"
     conda:
         "../../environment.yml"
     threads: 1
@@ -114,6 +124,8 @@ rule features:
         summary="results/{facade}/features.json",
     log:
         "logs/features/{facade}.log",
+    benchmark:
+        "logs/benchmark/features/{facade}.tsv"
     conda:
         "../../environment.yml"
     threads: 1

@@ -6,6 +6,8 @@ rule inputs:
         summary="results/{facade}/inputs.json",
     log:
         "logs/inputs/{facade}.log",
+    benchmark:
+        "logs/benchmark/inputs/{facade}.tsv"
     conda:
         "../../environment.yml"
     threads: 1

@@ -7,6 +7,8 @@ rule mosaic:
         transforms="results/{facade}/mosaic.json",
     log:
         "logs/mosaic/{facade}.log",
+    benchmark:
+        "logs/benchmark/mosaic/{facade}.tsv"
     wildcard_constraints:
         facade=mosaic_pattern(),
     conda:
@@ -30,6 +32,8 @@ rule rectify:
         transform="results/{facade}/rectify.json",
     log:
         "logs/rectify/{facade}.log",
+    benchmark:
+        "logs/benchmark/rectify/{facade}.tsv"
     conda:
         "../../environment.yml"
     threads: 1

@@ -13,6 +13,8 @@ rule register:
         ),
     log:
         "logs/register/{facade}.log",
+    benchmark:
+        "logs/benchmark/register/{facade}.tsv"
     conda:
         "../../environment.yml"
     threads: 1

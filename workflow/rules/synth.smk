@@ -6,8 +6,6 @@ rule synth_campaign:
         campaign_report_outputs(),
     log:
         "logs/synth_campaign/campaign.log",
-    benchmark:
-        "logs/synth_campaign/campaign.benchmark.tsv"
     conda:
         "../../environment.yml"
     threads: 2
@@ -34,6 +32,8 @@ rule synth_training_set:
         labels=directory(f"{TRAINING_DIR}/labels"),
     log:
         "logs/synth_training_set/training_set.log",
+    benchmark:
+        "logs/benchmark/synth_training_set/training_set.tsv"
     conda:
         "../../environment.yml"
     threads: 1

@@ -17,7 +17,8 @@ labels = np.array(Image.open(snakemake.input.labels))
 points = grid.back_project(np.load(snakemake.input.depth))
 elements, instances = find_elements(labels, ETRIMS, options["classes"], options["min_area_px"])
 elements = with_protrusions(elements, instances, points, labels == ETRIMS.index("building"), options["band_px"], options["robust"])
-table = elements_table(snakemake.wildcards.facade, elements, grid.rectification.metres_per_pixel, grid.shape, "median" if options["robust"] else "mean")
+table = elements_table(snakemake.wildcards.facade, elements, grid.rectification.metres_per_pixel, grid.shape, "median" if options["robust"] else "mean",
+                       options["hollow_depth_m"])
 with atomic_path(snakemake.output.table) as tmp:
     table.to_csv(tmp, index=False, lineterminator="\n")
 write_png(snakemake.output.instances, instances.astype(np.uint16))

@@ -1,6 +1,7 @@
 """Georeference one facade's cloud on the survey (rule register)."""
 
 import numpy as np
+import pandas as pd
 
 from facade3d.cloud import read_cloud_ply, write_cloud_ply
 from facade3d.crs import parse_crs
@@ -25,6 +26,7 @@ registered, record, origin = register_facade(
     row_images(row),
     parse_crs(snakemake.params.crs),
     settings,
+    pd.read_csv(snakemake.input.elements),
 )
 offset = origin.offset
 write_cloud_ply(

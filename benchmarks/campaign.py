@@ -1,0 +1,134 @@
+"""Campaign cost: per-stage time and peak memory, scaling with façades and cores, DAG construction.
+
+Usage (after ``make demo``, which trains the depth model this reuses):
+
+    .venv/bin/python benchmarks/campaign.py stages   [--max-size 1024]
+    .venv/bin/python benchmarks/campaign.py scaling  [--facades 1 4 16] [--cores 1 2]
+    .venv/bin/python benchmarks/campaign.py dryrun   [--facades 1000]
+
+Each mode copies the workflow (not its results) into a temporary folder, together
+with the demo's generated campaign and trained depth model, so only the per-façade
+stages run. ``stages`` reads the Snakemake ``benchmark:`` files every rule writes
+(``logs/benchmark/<rule>/<facade>.tsv``: wall seconds, peak RSS) and prints the
+median per façade at the paper's network sizes (304x228 depth input, 256x256
+grid) for the given rectified size. ``scaling`` runs N façades (the demo's rows
+repeated under new ids) with each core count and prints wall time and speed-up.
+``dryrun`` times ``snakemake -n`` on a sheet of N façades.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pandas as pd
+import yaml
+
+REPO = Path(__file__).resolve().parents[1]
+PER_FACADE_TARGETS = ["results/{facade}/registration.json"]
+
+
+def workdir(root: Path, facades: int, extra: dict | None = None) -> Path:
+    """A copy of the workflow with the demo campaign and model, and a sheet of ``facades`` rows."""
+    for name in ("Snakefile", "workflow", "config", "resources", "environment.yml"):
+        source = REPO / name
+        (shutil.copytree if source.is_dir() else shutil.copy)(source, root / name)
+    for made in ("results/campaign", "results/models", "results/training"):
+        if not (REPO / made).exists():
+            raise SystemExit(f"{REPO / made} is missing: run `make demo` first")
+        shutil.copytree(REPO / made, root / made, copy_function=shutil.copy2)
+    demo = pd.read_csv(REPO / "config" / "samples.tsv", sep="\t", dtype=str, keep_default_na=False)
+    rows = [demo.iloc[i % len(demo)].copy() for i in range(facades)]
+    for i, row in enumerate(rows):
+        row["facade"] = f"{row['facade']}_{i:04d}"
+    pd.DataFrame(rows).to_csv(root / "config" / "bench.tsv", sep="\t", index=False)
+    config = {"samples": "config/bench.tsv", **(extra or {})}
+    (root / "config" / "bench.yaml").write_text(yaml.safe_dump(config))
+    return root
+
+
+def snakemake(root: Path, cores: int, *args: str) -> float:
+    """Wall seconds of one Snakemake run in ``root``; stops on failure with its log tail."""
+    command = [sys.executable, "-m", "snakemake", "--cores", str(cores), "--rerun-triggers", "mtime", *args, "--configfile", "config/bench.yaml"]
+    start = time.perf_counter()
+    result = subprocess.run(command, cwd=root, capture_output=True, text=True)
+    elapsed = time.perf_counter() - start
+    if result.returncode:
+        raise SystemExit(f"snakemake failed in {root}:\n{result.stderr[-3000:]}")
+    return elapsed
+
+
+def targets(root: Path) -> list[str]:
+    sheet = pd.read_csv(root / "config" / "bench.tsv", sep="\t", dtype=str)
+    return [t.format(facade=f) for f in sheet["facade"] for t in PER_FACADE_TARGETS]
+
+
+def stages(args) -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        root = workdir(Path(tmp), 4, {"rectify": {"max_size": args.max_size}})
+        snakemake(root, 1, *targets(root))
+        rows = []
+        for folder in sorted((root / "logs" / "benchmark").iterdir()):
+            runs = [pd.read_csv(f, sep="\t").iloc[0] for f in folder.glob("*.tsv")]
+            if folder.name in ("synth_campaign", "synth_training_set", "train_depth") or not runs:
+                continue
+            rows.append({"stage": folder.name, "facades": len(runs), "time per façade (s, median)": round(statistics.median(r["s"] for r in runs), 2),
+                         "peak RSS (MB, max)": round(max(r["max_rss"] for r in runs)), "CPU time (s, median)": round(statistics.median(r["cpu_time"] for r in runs), 2)})
+        table = pd.DataFrame(rows)
+        total = table["time per façade (s, median)"].sum()
+        print(f"rectified size {args.max_size} px, grid 256x256, depth network 304x228; sum per façade {total:.1f} s\n")
+        print(table.to_markdown(index=False))
+
+
+def scaling(args) -> None:
+    rows = []
+    for facades in args.facades:
+        times = {}
+        for cores in args.cores:
+            with tempfile.TemporaryDirectory() as tmp:
+                root = workdir(Path(tmp), facades)
+                times[cores] = snakemake(root, cores, *targets(root))
+        base = times[args.cores[0]]
+        for cores, seconds in times.items():
+            rows.append({"façades": facades, "cores": cores, "wall (s)": round(seconds, 1), "per façade (s)": round(seconds / facades, 1),
+                         "speed-up": round(base / seconds, 2)})
+    print(pd.DataFrame(rows).to_markdown(index=False))
+
+
+def dryrun(args) -> None:
+    rows = []
+    for facades in args.facades:
+        with tempfile.TemporaryDirectory() as tmp:
+            root = workdir(Path(tmp), facades)
+            times = [snakemake(root, 1, "-n", "--quiet", "all") for _ in range(args.repeat)]
+        rows.append({"façades": facades, "dry run (s, median)": round(statistics.median(times), 2)})
+    print(pd.DataFrame(rows).to_markdown(index=False))
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    modes = parser.add_subparsers(dest="mode", required=True)
+    one = modes.add_parser("stages")
+    one.add_argument("--max-size", type=int, default=1024, help="rectify.max_size of the run")
+    one.set_defaults(run=stages)
+    many = modes.add_parser("scaling")
+    many.add_argument("--facades", type=int, nargs="+", default=[1, 4, 16])
+    many.add_argument("--cores", type=int, nargs="+", default=[1, 2])
+    many.set_defaults(run=scaling)
+    dag = modes.add_parser("dryrun")
+    dag.add_argument("--facades", type=int, nargs="+", default=[1000])
+    dag.add_argument("--repeat", type=int, default=3)
+    dag.set_defaults(run=dryrun)
+    args = parser.parse_args(argv)
+    args.run(args)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
