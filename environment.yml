@@ -28,6 +28,7 @@ dependencies:
       - mapbox-earcut==2.1.0
       - shapely==2.2.0
       - tabulate==0.10.0
+      - laspy==2.7.0
       - trimesh==4.12.2
       - pygltflib==1.16.5
       - ezdxf==1.4.5

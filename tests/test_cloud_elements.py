@@ -68,3 +68,21 @@ def test_cloud_ply_round_trip(tmp_path):
     o3d_cloud = o3d.io.read_point_cloud(str(tmp_path / "c.ply"))
     assert len(o3d_cloud.points) == len(cloud) and o3d_cloud.has_colors()
     assert np.allclose(np.asarray(o3d_cloud.points), np.column_stack([cloud["x"], cloud["y"], cloud["z"]]))
+
+
+def test_las_keeps_absolute_coordinates_to_the_millimetre(tmp_path):
+    import laspy
+
+    from facade3d.cloud import VERTEX, write_cloud_las
+    from facade3d.crs import LocalOrigin, parse_crs
+
+    cloud = np.zeros(3, dtype=VERTEX + [("feature", "i4"), ("hollow", "u1")])
+    cloud["x"], cloud["y"], cloud["z"] = [0.0, 12.3456, 99.9], [0.0, 7.25, 30.0], [0.5, 1.0, 20.0]
+    cloud["class"] = [ETRIMS.index("building"), ETRIMS.index("window"), ETRIMS.index("sky")]
+    cloud["red"], cloud["instance"], cloud["hollow"] = [255, 10, 0], [0, 3, 0], [0, 1, 0]
+    origin = LocalOrigin((502000.0, 3931000.0, 0.0))
+    write_cloud_las(tmp_path / "c.las", cloud, ETRIMS, origin, parse_crs("EPSG:2100"))
+    las = laspy.read(tmp_path / "c.las")
+    assert np.allclose(las.x, 502000.0 + cloud["x"].astype(np.float64), atol=6e-4) and np.allclose(las.y, 3931000.0 + cloud["y"].astype(np.float64), atol=6e-4)
+    assert list(las.classification) == [6, 6, 1] and list(las["facade_class"]) == list(cloud["class"]) and list(las["hollow"]) == [0, 1, 0]
+    assert list(las.red) == [255 * 257, 10 * 257, 0] and las.header.parse_crs().to_epsg() == 2100

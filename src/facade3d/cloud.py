@@ -50,3 +50,37 @@ def read_cloud_ply(path: str | PathLike[str]) -> np.ndarray:
     from plyfile import PlyData
 
     return PlyData.read(str(path))["vertex"].data
+
+
+#: ASPRS LAS classification of each facade class name (LAS 1.4 R15, table 17); others 1 (unclassified).
+ASPRS = {"building": 6, "window": 6, "door": 6, "vegetation": 5, "road": 11, "pavement": 2}
+
+
+def write_cloud_las(path: str | PathLike[str], cloud: np.ndarray, scheme: ClassScheme, origin, crs) -> None:
+    """LAS 1.4 (point format 7) of a registered cloud in absolute campaign coordinates (laspy).
+
+    cloud : structured vertex array, x/y/z local (campaign minus ``origin``, a
+    :class:`~facade3d.crs.LocalOrigin`); crs : the campaign's pyproj CRS, written as a WKT VLR.
+    LAS stores integers: offsets are the local origin and the scale 1 mm, so no
+    precision is lost. ASPRS classes in ``classification``; the scheme's own class,
+    instance, feature and hollow as extra dimensions.
+    """
+    import laspy
+
+    cloud = np.asarray(cloud)
+    header = laspy.LasHeader(point_format=7, version="1.4")
+    header.offsets = np.asarray(origin.offset, dtype=np.float64)
+    header.scales = np.array([0.001, 0.001, 0.001])
+    header.add_crs(crs)
+    extra = [name for name in ("class", "instance", "feature", "hollow") if name in cloud.dtype.names]
+    header.add_extra_dims([laspy.ExtraBytesParams(name=f"facade_{name}" if name == "class" else name, type=cloud.dtype[name].str) for name in extra])
+    las = laspy.LasData(header)
+    absolute = origin.to_campaign(np.column_stack([cloud["x"], cloud["y"], cloud["z"]]))
+    las.x, las.y, las.z = absolute.T
+    las.red, las.green, las.blue = (cloud[c].astype(np.uint16) * 257 for c in ("red", "green", "blue"))
+    table = np.array([ASPRS.get(name, 1) for name in scheme.names], dtype=np.uint8)
+    las.classification = table[cloud["class"]]
+    for name in extra:
+        las[f"facade_{name}" if name == "class" else name] = cloud[name]
+    with atomic_path(path) as tmp:
+        las.write(str(tmp))

@@ -10,8 +10,8 @@ of the ``feature`` field, blue in the paper) gets its element's protrusion:
    hull (openings are rectangles and arches, so convex).
 2. Feature points inside the outline are put on the wall plane and moved
    ``protrusion_m`` into the wall (along the plane's normal, away from the camera).
-   Feature points outside the outline are not part of the opening: they go onto the
-   wall plane. Points inside the outline that are not feature points are discarded.
+   Feature points outside the outline, and points inside it that are not feature
+   points, are dropped (the paper's Figure 11); triangulation closes the gaps.
 3. Hollow openings are protruded by ``hollow_offset_m`` instead (the paper's
    arbitrary value, so triangulation still closes the gaps) and flagged: the mesh
    stage removes their faces.
@@ -89,13 +89,12 @@ def protrude_features(
         target = region & inside
         xyz[target] -= (offset[target] + depth)[:, None] * towards_camera  # onto the wall, then into it
         outside = region & ~inside
-        xyz[outside] -= offset[outside][:, None] * towards_camera  # not the opening: wall
         discard = inside & ~region & (cloud["feature"] == 0)
-        keep &= ~discard
+        keep &= ~(discard | outside)
         hollow |= target & record["hollow"]
-        record.update(protruded_points=int(target.sum()), flattened_points=int(outside.sum()), discarded_points=int(discard.sum()))
-        log.info("feature %d (%s): %s, %d points protruded by %.3f m, %d discarded", feature, record["element"], record["status"],
-                 target.sum(), depth, discard.sum())
+        record.update(protruded_points=int(target.sum()), dropped_outside=int(outside.sum()), dropped_inside=int(discard.sum()))
+        log.info("feature %d (%s): %s, %d points protruded by %.3f m, %d dropped", feature, record["element"], record["status"],
+                 target.sum(), depth, discard.sum() + outside.sum())
     return xyz, keep, hollow, records
 
 

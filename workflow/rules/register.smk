@@ -1,10 +1,11 @@
 # The cloud georeferenced on the survey: similarity from control points, then the
-# terminating point-to-surface refinement: cloud_registered.ply and registration.json.
+# terminating point-to-surface refinement and the protrusions: cloud_registered.ply/.las, registration.json.
 rule register:
     input:
         unpack(register_inputs),
     output:
         cloud="results/{facade}/cloud_registered.ply",
+        las="results/{facade}/cloud_registered.las",
         record=report(
             "results/{facade}/registration.json",
             caption="../report/registration.rst",

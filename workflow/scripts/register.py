@@ -3,7 +3,8 @@
 import numpy as np
 import pandas as pd
 
-from facade3d.cloud import read_cloud_ply, write_cloud_ply
+from facade3d.classes import ETRIMS
+from facade3d.cloud import read_cloud_ply, write_cloud_las, write_cloud_ply
 from facade3d.crs import parse_crs
 from facade3d.exchange import write_json
 from facade3d.gcp import read_gcp_list
@@ -17,6 +18,7 @@ log_to(snakemake.log[0])
 
 row = snakemake.params.row
 settings = RegistrationSettings(**snakemake.params.options)  # the config keys are its fields
+campaign_crs = parse_crs(snakemake.params.crs)
 registered, record, origin = register_facade(
     read_cloud_ply(snakemake.input.cloud),
     FacadeGrid.load(snakemake.input.transform, snakemake.input.depth_info),
@@ -24,7 +26,7 @@ registered, record, origin = register_facade(
     read_gcp_list(snakemake.input.gcp),
     read_survey(snakemake.input.survey),
     row_images(row),
-    parse_crs(snakemake.params.crs),
+    campaign_crs,
     settings,
     pd.read_csv(snakemake.input.elements),
 )
@@ -35,4 +37,5 @@ write_cloud_ply(
     [f"facade {snakemake.wildcards.facade}", f"crs {record['crs']}", f"local_origin {offset[0]:.3f} {offset[1]:.3f} {offset[2]:.3f}",
      "x, y, z: campaign coordinates minus local_origin, metres (float32)"],
 )
+write_cloud_las(snakemake.output.las, registered, ETRIMS, origin, campaign_crs)
 write_json(snakemake.output.record, {**record, "settings": settings.__dict__})
