@@ -164,3 +164,12 @@ def test_the_papers_distorted_oblique_case_ends_not_converged(small_campaign):
     with pytest.raises(RuntimeError, match="did not converge"):
         register_facade(features, grid, flat, read_gcp_list(row["gcp"]), read_survey(row["survey"]), [row["image"]], parse_crs("EPSG:2100"),
                         RegistrationSettings(on_no_convergence="fail"))
+
+
+def test_registration_figure(oracle_front, tmp_path):
+    from facade3d.report import plot_registration
+
+    outdir, row, grid, depth, features, _ = oracle_front
+    _, record, _ = register_facade(features, grid, depth, read_gcp_list(row["gcp"]), read_survey(row["survey"]), [row["image"]], parse_crs("EPSG:2100"), RegistrationSettings())
+    plot_registration(record, tmp_path / "r.png", "historic_front")
+    assert Image.open(tmp_path / "r.png").size == (1000, 400)

@@ -26,7 +26,13 @@ rule depth:
         unpack(depth_inputs),
     output:
         depth="results/{facade}/depth.npy",
-        preview="results/{facade}/depth.png",
+        preview=report(
+            "results/{facade}/depth.png",
+            caption="../report/depth.rst",
+            category="Facades",
+            subcategory="{facade}",
+            labels={"facade": "{facade}", "figure": "depth"},
+        ),
         info="results/{facade}/depth.json",
     log:
         "logs/depth/{facade}.log",

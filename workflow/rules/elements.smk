@@ -4,7 +4,13 @@ rule segment:
         unpack(segment_inputs),
     output:
         labels="results/{facade}/labels.png",
-        preview="results/{facade}/labels_rgb.png",
+        preview=report(
+            "results/{facade}/labels_rgb.png",
+            caption="../report/labels.rst",
+            category="Facades",
+            subcategory="{facade}",
+            labels={"facade": "{facade}", "figure": "segmentation"},
+        ),
     log:
         "logs/segment/{facade}.log",
     benchmark:

@@ -28,7 +28,13 @@ rule rectify:
     input:
         unpack(rectify_inputs),
     output:
-        image="results/{facade}/rectified.png",
+        image=report(
+            "results/{facade}/rectified.png",
+            caption="../report/rectified.rst",
+            category="Facades",
+            subcategory="{facade}",
+            labels={"facade": "{facade}", "figure": "rectified photo"},
+        ),
         transform="results/{facade}/rectify.json",
     log:
         "logs/rectify/{facade}.log",

@@ -10,7 +10,13 @@ rule register:
             "results/{facade}/registration.json",
             caption="../report/registration.rst",
             category="Registration",
-            labels={"facade": "{facade}"},
+            labels={"facade": "{facade}", "figure": "record"},
+        ),
+        plot=report(
+            "results/{facade}/registration.png",
+            caption="../report/registration.rst",
+            category="Registration",
+            labels={"facade": "{facade}", "figure": "errors and iterations"},
         ),
     log:
         "logs/register/{facade}.log",

@@ -10,6 +10,7 @@ from facade3d.exchange import write_json
 from facade3d.gcp import read_gcp_list
 from facade3d.grid import FacadeGrid
 from facade3d.logs import log_to
+from facade3d.report import plot_registration
 from facade3d.register import RegistrationSettings, register_facade
 from facade3d.samples import row_images
 from facade3d.survey import read_survey
@@ -39,3 +40,4 @@ write_cloud_ply(
 )
 write_cloud_las(snakemake.output.las, registered, ETRIMS, origin, campaign_crs)
 write_json(snakemake.output.record, {**record, "settings": settings.__dict__})
+plot_registration(record, snakemake.output.plot, snakemake.wildcards.facade)
