@@ -20,6 +20,9 @@ include: "workflow/rules/rectify.smk"
 include: "workflow/rules/depth.smk"
 include: "workflow/rules/elements.smk"
 include: "workflow/rules/register.smk"
+include: "workflow/rules/mesh.smk"
+include: "workflow/rules/heritage.smk"
+include: "workflow/rules/evaluate.smk"
 
 
 rule all:
@@ -30,3 +33,4 @@ rule all:
         expand("results/{facade}/inputs.json", facade=samples.index),
         facade_outputs(),
         table1_outputs(),
+        summary_outputs(),

@@ -139,6 +139,59 @@ registration:
   outline_reach_m: 0.25
   hollow_offset_m: 0.3
 
+# The textured facade model (mesh.obj/.glb/.ply).
+mesh:
+  # delaunay: the paper's (planar, sharp facades); poisson (open3d) for comparison: it rounds recesses.
+  method: delaunay
+  # Classes left out of the model.
+  drop_classes: [various, sky, road, pavement, vegetation, car]
+  # Longest kept edge in median grid-cell diagonals: longer ones bridge depth jumps and openings.
+  max_edge_factor: 3.0
+  # Triangles with an angle below this (degrees) are slivers.
+  min_angle_deg: 2.0
+  # Poisson only: octree depth, share of lowest-density vertices trimmed, neighbours for normals.
+  poisson_depth: 9
+  poisson_density_quantile: 0.05
+  normal_neighbours: 16
+  texture:
+    # Longest side of diffuse.png and normal.png (pixels).
+    max_size: 4096
+    # Height per grey level (texels) of the normal map; larger = stronger relief.
+    normal_strength: 8.0
+    # Gaussian blur (pixels) before the gradients, against sensor noise.
+    normal_blur_px: 1.0
+
+# Deviation of each model from the survey (and the reference mesh where the sheet gives one).
+deviation:
+  # Survey points farther than this from the model's plane, or beyond its extent by more than
+  # survey_margin_m, belong to other walls.
+  survey_plane_distance_m: 1.0
+  survey_margin_m: 0.5
+  # Survey codes compared with ([] = all).
+  survey_codes: []
+  # Top of the colour scale (metres); null = the model's 95th percentile (recorded).
+  scale_max_m: null
+  # What colours deviation.ply: to_survey (the paper's) or to_truth (needs reference_mesh).
+  colour_by: to_survey
+  # Also evaluate the survey-only surface (the paper's "previous workflow").
+  baseline: true
+  histogram_bins: 40
+
+# Heritage documentation: elevation orthophoto, DXF drawing, CityJSON.
+heritage:
+  # Orthophoto ground sampling distance (metres per pixel) and preview size.
+  gsd_m: 0.005
+  preview_max_px: 1600
+  # DXF print scale 1:N (text sizes, title block).
+  dxf_scale: 50
+  # Survey points farther than this from the facade plane are not drawn (other walls).
+  survey_tolerance_m: 0.25
+  # Largest gap between the survey points of one ledge.
+  ledge_gap_m: 1.0
+  # CityJSON vertex quantisation (metres) and whether openings sit back by their protrusion.
+  cityjson_scale_m: 0.001
+  cityjson_recess: true
+
 # Ground truth for Table 1 (facade,element,protrusion_m,...); "" when there is none.
 ground_truth: results/campaign/ground_truth.csv
 

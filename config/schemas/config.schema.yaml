@@ -314,6 +314,149 @@ properties:
         minimum: 0
         description: How far hollow openings are pushed in before the mesh cuts them out, metres.
         default: 0.3
+  mesh:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: Triangulation, textures and exports of the facade model.
+    properties:
+      method:
+        enum: [delaunay, poisson]
+        description: Grid Delaunay (the paper's) or open3d Poisson reconstruction.
+        default: delaunay
+      drop_classes:
+        type: array
+        items: {enum: [various, building, car, door, pavement, road, sky, vegetation, window]}
+        description: eTRIMS classes left out of the model.
+        default: [various, sky, road, pavement, vegetation, car]
+      max_edge_factor:
+        type: number
+        minimum: 1
+        description: Longest kept edge, in median grid-cell diagonals.
+        default: 3.0
+      min_angle_deg:
+        type: number
+        minimum: 0
+        exclusiveMaximum: 60
+        description: Triangles with a smaller angle are dropped, degrees.
+        default: 2.0
+      poisson_depth:
+        type: integer
+        minimum: 5
+        maximum: 12
+        description: Poisson octree depth.
+        default: 9
+      poisson_density_quantile:
+        type: number
+        minimum: 0
+        exclusiveMaximum: 1
+        description: Share of the lowest-density Poisson vertices trimmed.
+        default: 0.05
+      normal_neighbours:
+        type: integer
+        minimum: 3
+        description: Neighbours for the normals Poisson needs.
+        default: 16
+      texture:
+        type: object
+        additionalProperties: false
+        default: {}
+        description: Diffuse and normal maps.
+        properties:
+          max_size:
+            type: integer
+            minimum: 16
+            description: Longest side of the texture images, pixels.
+            default: 4096
+          normal_strength:
+            type: number
+            exclusiveMinimum: 0
+            description: Height per grey level of the normal map, texels.
+            default: 8.0
+          normal_blur_px:
+            type: number
+            minimum: 0
+            description: Gaussian blur before the gradients, pixels.
+            default: 1.0
+  deviation:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: Deviation of each model from the survey and the reference mesh.
+    properties:
+      survey_plane_distance_m:
+        type: number
+        exclusiveMinimum: 0
+        description: Survey points farther from the model's plane belong to other walls, metres.
+        default: 1.0
+      survey_margin_m:
+        type: number
+        minimum: 0
+        description: How far beyond the model's extent survey points still count, metres.
+        default: 0.5
+      survey_codes:
+        type: array
+        items: {type: string}
+        description: Survey codes compared with (empty = all).
+        default: []
+      scale_max_m:
+        type: [number, "null"]
+        exclusiveMinimum: 0
+        description: Top of the colour scale, metres; null = the model's 95th percentile.
+        default: null
+      colour_by:
+        enum: [to_survey, to_truth]
+        description: The measure that colours deviation.ply.
+        default: to_survey
+      baseline:
+        type: boolean
+        description: Also evaluate the survey-only surface (the paper's previous workflow).
+        default: true
+      histogram_bins:
+        type: integer
+        minimum: 1
+        description: Bins of each histogram.
+        default: 40
+  heritage:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: Elevation orthophoto, DXF elevation drawing and CityJSON of each facade.
+    properties:
+      gsd_m:
+        type: number
+        exclusiveMinimum: 0
+        description: Orthophoto ground sampling distance, metres per pixel.
+        default: 0.005
+      preview_max_px:
+        type: integer
+        minimum: 64
+        description: Longest side of the orthophoto preview with its scale bar, pixels.
+        default: 1600
+      dxf_scale:
+        type: number
+        exclusiveMinimum: 0
+        description: Print scale 1:N of the DXF drawing.
+        default: 50
+      survey_tolerance_m:
+        type: number
+        exclusiveMinimum: 0
+        description: Survey points farther from the facade plane are not drawn, metres.
+        default: 0.25
+      ledge_gap_m:
+        type: number
+        exclusiveMinimum: 0
+        description: Largest gap between survey points of one ledge, metres.
+        default: 1.0
+      cityjson_scale_m:
+        type: number
+        exclusiveMinimum: 0
+        description: CityJSON vertex quantisation, metres.
+        default: 0.001
+      cityjson_recess:
+        type: boolean
+        description: Set the openings' surfaces back by their protrusion.
+        default: true
   ground_truth:
     type: string
     description: Ground-truth protrusions (facade,element,protrusion_m,...) for Table 1; "" for none.

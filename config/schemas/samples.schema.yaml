@@ -50,4 +50,8 @@ properties:
     type: number
     exclusiveMinimum: 0
     description: Sideways shift of the stereo camera in metres (with stereo_image).
+  reference_mesh:
+    type: string
+    description: A reference surface of the facade (PLY, absolute campaign coordinates, faces wound outwards), e.g. a laser scan or the synthetic true mesh; the evaluation measures the model against it (optional).
+    default: ""
 required: [facade, image, corners, survey, gcp]

@@ -21,7 +21,7 @@ from .gcp import MIN_CONTROL_POINTS, read_gcp_list
 from .survey import read_survey
 
 REQUIRED_COLUMNS = ("facade", "image", "corners", "survey", "gcp")
-OPTIONAL_COLUMNS = ("width_m", "height_m", "focal_px", "cx_px", "cy_px", "stereo_image", "stereo_baseline_m")
+OPTIONAL_COLUMNS = ("width_m", "height_m", "focal_px", "cx_px", "cy_px", "stereo_image", "stereo_baseline_m", "reference_mesh")
 NUMERIC_COLUMNS = ("width_m", "height_m", "focal_px", "cx_px", "cy_px", "stereo_baseline_m")
 FACADE_ID = re.compile(r"^[A-Za-z0-9_-]+$")
 #: Ids that would collide with campaign-wide folders under ``results/``.
@@ -205,6 +205,8 @@ def check_campaign(
                     problems.append(InputError(sheet_path, f"corners: point(s) {', '.join(str(i + 1) for i in np.flatnonzero(outside))} outside the {width}x{height} image", row=where))
         if row["stereo_image"]:
             existing(row["stereo_image"], where, "stereo_image")
+        if row["reference_mesh"]:
+            existing(row["reference_mesh"], where, "reference_mesh")
         survey = existing(row["survey"], where, "survey")
         if survey is not None:
             parsed(survey, read_survey)

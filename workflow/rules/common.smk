@@ -128,16 +128,26 @@ def has_labels(facade):
     return all(f in CAMPAIGN_FILES or os.path.exists(f) for f in label_files)
 
 
+FACADE_PRODUCTS = [
+    "mesh.glb",
+    "deviation.json",
+    "orthophoto.png",
+    "elevation.dxf",
+    "facade.city.json",
+    "cloud_registered.las",
+    "registration.png",
+]
+
+
 def facade_outputs():
-    """Each facade's last product: the registered cloud where it can be labelled, else its depth."""
-    return [
-        (
-            f"results/{f}/cloud_registered.ply"
-            if has_labels(f)
-            else f"results/{f}/depth.npy"
-        )
-        for f in samples.index
-    ]
+    """Each facade's products (model, heritage outputs) where it can be labelled, else its depth."""
+    outputs = []
+    for f in samples.index:
+        if has_labels(f):
+            outputs += [f"results/{f}/{name}" for name in FACADE_PRODUCTS]
+        else:
+            outputs.append(f"results/{f}/depth.npy")
+    return outputs
 
 
 def depth_source(wildcards):
@@ -187,6 +197,23 @@ def table1_outputs():
     if config["ground_truth"] and all(has_labels(f) for f in samples.index):
         return ["results/table1.csv", "results/table1.md"]
     return []
+
+
+def evaluate_inputs(wildcards):
+    row = samples.loc[wildcards.facade]
+    inputs = {
+        "mesh": f"results/{wildcards.facade}/mesh.ply",
+        "transform": rules.rectify.output.transform,
+        "survey": row["survey"],
+    }
+    if row["reference_mesh"]:
+        inputs["reference"] = row["reference_mesh"]
+    return inputs
+
+
+def summary_outputs():
+    """The campaign summary, when any facade gets a model."""
+    return ["results/summary.json"] if any(has_labels(f) for f in samples.index) else []
 
 
 def register_inputs(wildcards):

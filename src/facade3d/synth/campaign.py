@@ -218,6 +218,7 @@ def sample_sheet(recipe: dict, outdir: str | PathLike[str], settings: CampaignSe
                         "cy_px": "",
                         "stereo_image": str(scene_dir / f"{view_name}_right.jpg"),
                         "stereo_baseline_m": f"{recipe['stereo_baseline_m']:g}",
+                        "reference_mesh": str(scene_dir / "mesh_true.ply"),
                     }
                 )
     return pd.DataFrame(rows)

@@ -1,0 +1,10 @@
+"""Heritage documentation outputs of a façade: the elevation frame, the orthophoto,
+the DXF elevation drawing and the CityJSON LoD3 model (issue #10)."""
+
+from .cityjson import facade_cityjson, write_cityjson
+from .drawing import write_elevation_dxf
+from .orthophoto import Orthophoto, render_orthophoto, write_orthophoto, write_preview
+from .plane import ElevationFrame, OpeningOutline, frame_of_registered, grid_st, load_frame, mean_boundary_distance, read_openings
+
+__all__ = ["ElevationFrame", "OpeningOutline", "Orthophoto", "facade_cityjson", "frame_of_registered", "grid_st", "load_frame", "mean_boundary_distance", "read_openings",
+           "render_orthophoto", "write_cityjson", "write_elevation_dxf", "write_orthophoto", "write_preview"]

@@ -1,0 +1,145 @@
+"""DXF elevation drawing (ezdxf) in façade-plane metres: x = s along the façade, y = t up.
+
+Layers: FACADE_OUTLINE (the façade rectangle), one per opening class (WINDOW,
+DOOR: closed LWPOLYLINEs, round arches as a true arc through a bulge), LEDGE
+(survey points coded ``ledge``, grouped and drawn as polylines), SURVEY_POINTS
+(POINT entities) and SURVEY_IDS (their ids as TEXT), TITLE (title block: façade,
+CRS, frame origin and orientation, scale, date). Units are metres ($INSUNITS 6);
+text heights are chosen for printing at the given scale.
+"""
+
+from __future__ import annotations
+
+import datetime
+import logging
+from os import PathLike
+
+import ezdxf
+import numpy as np
+import pandas as pd
+from scipy.cluster.hierarchy import fcluster, linkage
+from scipy.spatial import ConvexHull, QhullError
+
+from ..classes import ETRIMS
+from ..exchange import atomic_path
+from .plane import ElevationFrame, OpeningOutline
+
+log = logging.getLogger(__name__)
+
+#: Survey points farther than this from the façade plane (metres) belong to another wall and are not drawn.
+SURVEY_PLANE_TOLERANCE_M = 0.25
+#: Ledge survey points closer than this (metres, on the plane) belong to the same ledge.
+LEDGE_GAP_M = 1.0
+TEXT_MM = 2.5  # text height on paper
+
+LAYERS = {  # name: (ACI colour, ETRIMS class whose palette colour it takes or None)
+    "FACADE_OUTLINE": (7, None),
+    "WINDOW": (5, "window"),
+    "DOOR": (3, "door"),
+    "LEDGE": (1, None),
+    "SURVEY_POINTS": (6, None),
+    "SURVEY_IDS": (8, None),
+    "TITLE": (7, None),
+}
+
+
+def write_elevation_dxf(path: str | PathLike[str], frame: ElevationFrame, openings: list[OpeningOutline], survey: pd.DataFrame | None,
+                        facade: str, scale: int = 50, date: datetime.date | None = None,
+                        survey_tolerance_m: float = SURVEY_PLANE_TOLERANCE_M, ledge_gap_m: float = LEDGE_GAP_M) -> dict:
+    """Write the elevation drawing; returns counts of what was drawn.
+
+    openings : from :func:`facade3d.heritage.plane.read_openings` (façade metres); survey : ``read_survey`` table
+    (id, E, N, H, code; campaign CRS) or None; points within ``survey_tolerance_m`` of the plane and inside the
+    façade rectangle (same margin) are drawn. scale : the print scale denominator (1:scale) for text sizes and the title.
+    """
+    if scale <= 0:
+        raise ValueError(f"scale must be a positive denominator, got {scale}")
+    date = date or datetime.date.today()
+    text_h = TEXT_MM / 1000.0 * scale
+    doc = ezdxf.new("R2010", setup=True)
+    doc.units = ezdxf.units.M
+    doc.header["$MEASUREMENT"] = 1
+    for name, (colour, cls) in LAYERS.items():
+        layer = doc.layers.add(name, color=colour)
+        if cls is not None:
+            layer.rgb = tuple(int(c) for c in ETRIMS.colors[ETRIMS.index(cls)])
+    msp = doc.modelspace()
+    w, h = frame.width_m, frame.height_m
+    msp.add_lwpolyline([(0, 0), (w, 0), (w, h), (0, h)], close=True, dxfattribs={"layer": "FACADE_OUTLINE"})
+    counts = {"openings": 0, "survey_points": 0, "ledges": 0}
+    for opening in openings:
+        layer = opening.cls.upper()
+        if layer not in doc.layers:
+            doc.layers.add(layer)
+        if opening.arch:
+            s0, t0, s1, t1 = opening.extent
+            r = (s1 - s0) / 2
+            # sill, right jamb, semicircle (bulge 1 = 180 degrees counter-clockwise), left jamb back to the sill
+            points = [(s0, t0, 0.0), (s1, t0, 0.0), (s1, t1 - r, 1.0), (s0, t1 - r, 0.0)]
+            msp.add_lwpolyline(points, format="xyb", close=True, dxfattribs={"layer": layer})
+        else:
+            msp.add_lwpolyline([tuple(p) for p in opening.ring], close=True, dxfattribs={"layer": layer})
+        s0, t0, s1, t1 = opening.extent
+        msp.add_text(opening.name, height=text_h * 0.8, dxfattribs={"layer": layer}).set_placement(
+            ((s0 + s1) / 2, t0 + text_h * 0.4), align=ezdxf.enums.TextEntityAlignment.BOTTOM_CENTER)
+        counts["openings"] += 1
+    if survey is not None and len(survey):
+        stn = frame.to_frame(survey[["E", "N", "H"]].to_numpy(dtype=np.float64))
+        m = survey_tolerance_m
+        near = (np.abs(stn[:, 2]) <= m) & (stn[:, 0] >= -m) & (stn[:, 0] <= w + m) & (stn[:, 1] >= -m) & (stn[:, 1] <= h + m)
+        ids, codes = survey["id"].to_numpy(), survey["code"].to_numpy()
+        for k in np.flatnonzero(near):
+            s, t = stn[k, :2]
+            msp.add_point((s, t), dxfattribs={"layer": "SURVEY_POINTS"})
+            msp.add_text(str(ids[k]), height=text_h * 0.5, dxfattribs={"layer": "SURVEY_IDS"}).set_placement(
+                (s + text_h * 0.2, t + text_h * 0.2))
+        counts["survey_points"] = int(near.sum())
+        ledge = near & (codes == "ledge")
+        for group in _ledge_polylines(stn[ledge, :2], ledge_gap_m):
+            msp.add_lwpolyline([tuple(p) for p in group], close=len(group) > 2, dxfattribs={"layer": "LEDGE"})
+            counts["ledges"] += 1
+    _title_block(msp, frame, facade, scale, date, text_h)
+    with atomic_path(path) as tmp:
+        doc.saveas(tmp)
+    log.info("%s: DXF with %d openings, %d survey points, %d ledges", facade, counts["openings"], counts["survey_points"], counts["ledges"])
+    return counts
+
+
+def _ledge_polylines(st: np.ndarray, gap_m: float) -> list[np.ndarray]:
+    """Ledge points (k, 2) grouped by single linkage within ``gap_m``: each group's convex hull (ccw, open ring),
+    or, for points on a line, the points in order along it."""
+    if len(st) == 0:
+        return []
+    labels = np.ones(len(st), dtype=int) if len(st) == 1 else fcluster(linkage(st, method="single"), t=gap_m, criterion="distance")
+    out = []
+    for label in np.unique(labels):
+        group = st[labels == label]
+        if len(group) < 2:
+            continue
+        try:
+            hull = ConvexHull(group)
+            out.append(group[hull.vertices])
+        except QhullError:  # collinear: a polyline along the line
+            direction = np.linalg.svd(group - group.mean(axis=0))[2][0]
+            out.append(group[np.argsort(group @ direction)])
+    return out
+
+
+def _title_block(msp, frame: ElevationFrame, facade: str, scale: int, date: datetime.date, text_h: float) -> None:
+    """A boxed title block under the façade's bottom-left corner."""
+    o = frame.origin
+    lines = [
+        f"ELEVATION {facade}",
+        f"CRS {frame.crs}; heights H as surveyed",
+        f"origin (s=0, t=0): E {o[0]:.3f}  N {o[1]:.3f}  H {o[2]:.3f}",
+        f"s axis azimuth {np.degrees(np.arctan2(frame.s_axis[0], frame.s_axis[1])) % 360:.3f} deg, outward normal {frame.azimuth_deg:.3f} deg (grid)",
+        f"units m; scale 1:{scale}; date {date.isoformat()}; facade3d",
+    ]
+    gap = text_h * 1.6
+    top = -2 * text_h
+    width = max(len(line) for line in lines) * text_h * 0.75 + 2 * text_h
+    height = len(lines) * gap + text_h
+    msp.add_lwpolyline([(0, top), (width, top), (width, top - height), (0, top - height)], close=True, dxfattribs={"layer": "TITLE"})
+    for k, line in enumerate(lines):
+        msp.add_text(line, height=text_h * (1.2 if k == 0 else 1.0), dxfattribs={"layer": "TITLE"}).set_placement(
+            (text_h, top - (k + 1) * gap))

@@ -1,0 +1,334 @@
+"""Deviation reports: exact distances and the sign convention, statistics, the baseline surface,
+the PLY/CSV/PNG writers, and the campaign summary."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+from PIL import Image
+
+from facade3d.crs import LocalOrigin
+from facade3d.deviation import (
+    DeviationSettings,
+    Evaluation,
+    HistogramRow,
+    baseline_vertices,
+    campaign_summary,
+    comparison_markdown,
+    comparison_table,
+    deviation_grid,
+    deviation_stats,
+    distance_to_survey,
+    evaluate_facade,
+    facade_survey_mask,
+    read_ply,
+    scale_colours,
+    signed_distance_to_mesh,
+    summary_markdown,
+    write_deviation_csv,
+    write_deviation_ply,
+    write_facade_outputs,
+    write_histogram_png,
+    write_map_png,
+)
+from facade3d.errors import InputError
+from facade3d.survey import read_survey
+
+# Campaign coordinates in the national grid: the origin must be taken off in float64.
+ORIGIN = LocalOrigin((502000.0, 3931000.0, 10.0))
+OFFSET = np.array(ORIGIN.offset)
+
+
+def grid_points(step, nx, ny, z=0.0):
+    x, y = np.meshgrid(np.arange(nx) * step, np.arange(ny) * step)
+    return np.column_stack([x.ravel(), y.ravel(), np.full(x.size, z)])
+
+
+def survey_table(local_points, code="wall"):
+    points = np.asarray(local_points) + OFFSET
+    return pd.DataFrame({"id": [f"P{i}" for i in range(len(points))], "E": points[:, 0], "N": points[:, 1],
+                         "H": points[:, 2], "code": code})
+
+
+def test_plane_at_a_known_offset_from_the_survey_points():
+    survey = grid_points(1.0, 5, 4) + OFFSET
+    above = grid_points(1.0, 5, 4, z=0.3)
+    assert np.allclose(distance_to_survey(above, survey, ORIGIN), 0.3, atol=1e-9)
+    between = np.array([[0.5, 0.0, 0.3], [1.5, 1.5, -0.2]])
+    assert np.allclose(distance_to_survey(between, survey, ORIGIN), [np.hypot(0.5, 0.3), np.sqrt(0.5 + 0.04)], atol=1e-9)
+    with pytest.raises(ValueError, match="no survey points"):
+        distance_to_survey(above, np.zeros((0, 3)), ORIGIN)
+
+
+UNIT_TRIANGLE = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])  # counter-clockwise from +z: normal +z
+
+
+def test_signed_distance_to_a_unit_triangle_and_its_sign():
+    points = np.array([
+        [0.2, 0.2, 0.5],    # above the face: in front
+        [0.2, 0.3, -0.3],   # below the face: behind
+        [1.0, 1.0, 0.2],    # the hypotenuse's edge region, closest (0.5, 0.5, 0)
+        [-1.0, -1.0, 0.5],  # the vertex region of (0, 0, 0)
+        [-1.0, -2.0, -1.0],  # the same vertex, from behind
+        [-1.0, -1.0, 0.0],  # level with the face beyond its vertex: counts as in front
+    ])
+    expected = np.array([0.5, -0.3, np.sqrt(0.54), 1.5, -np.sqrt(6.0), np.sqrt(2.0)])
+    signed = signed_distance_to_mesh(points, UNIT_TRIANGLE + OFFSET, [[0, 1, 2]], ORIGIN)
+    assert np.allclose(signed, expected, atol=1e-9)
+    flipped = signed_distance_to_mesh(points, UNIT_TRIANGLE + OFFSET, [[0, 2, 1]], ORIGIN)
+    assert np.allclose(flipped[:5], -expected[:5], atol=1e-9) and flipped[5] == pytest.approx(np.sqrt(2.0))
+    # A degenerate face is left out rather than giving a sign without a normal.
+    extra = np.vstack([UNIT_TRIANGLE, [[5.0, 5.0, 5.0]]]) + OFFSET
+    assert np.allclose(signed_distance_to_mesh(points, extra, [[0, 1, 2], [3, 3, 3]], ORIGIN), expected, atol=1e-9)
+    with pytest.raises(ValueError, match="indices"):
+        signed_distance_to_mesh(points, UNIT_TRIANGLE + OFFSET, [[0, 1, 3]], ORIGIN)
+
+
+def test_edge_ties_and_thin_faces():
+    # A wall (x = 0, normal -x, outside at x < 0) meeting a roof (z = 3, normal +z) at a convex edge.
+    wall = np.array([[0.0, 0, 0], [0, 0, 3], [0, 5, 3], [0, 5, 0]])
+    roof = np.array([[0.0, 0, 3], [4, 0, 3], [4, 5, 3], [0, 5, 3]])
+    mesh = np.vstack([wall, roof]) + OFFSET
+    faces = [[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]]
+    # Above the edge and a hair behind the wall's plane (a float32 model): the roof decides.
+    above = np.array([[1e-7, 2.0, 3.4], [-0.3, 2.0, 3.4], [0.2, 2.0, 2.0]])
+    got = signed_distance_to_mesh(above, mesh, faces, ORIGIN)
+    assert np.allclose(got, [0.4, 0.5, -0.2], atol=1e-9)
+    # A 7 m x 1 cm sliver (an arch's fan triangle): open3d's float32 closest points above it are
+    # centimetres off.
+    sliver = np.array([[0.0, 0, 0], [7.0, 0.0, 0], [7.0, 0.01, 0]]) + OFFSET
+    rng = np.random.default_rng(3)
+    x = rng.uniform(0.5, 6.5, 200)
+    above = np.column_stack([x, x * 0.01 / 7 * rng.uniform(0.05, 0.95, 200), rng.uniform(0.001, 0.01, 200)])
+    beside = np.column_stack([x, -rng.uniform(0.001, 0.02, 200), -rng.uniform(0.001, 0.01, 200)])
+    got = signed_distance_to_mesh(np.vstack([above, beside]), sliver, [[0, 1, 2]], ORIGIN)
+    assert np.allclose(got, np.concatenate([above[:, 2], -np.hypot(beside[:, 1], beside[:, 2])]), atol=1e-9)
+
+
+def test_sign_on_the_synthetic_mesh_is_positive_outside(small_campaign):
+    outdir, _ = small_campaign
+    scene = json.loads((outdir / "historic" / "scene.json").read_text())
+    origin = LocalOrigin(tuple(scene["local_origin"][k] for k in "ENH"))
+    truth = read_ply(outdir / "historic" / "mesh_true.ply")
+    wall = scene["walls"]["front"]
+    base, axis, normal = (np.array(wall[k]) for k in ("origin_local", "axis", "normal"))
+    s, t = np.meshgrid([0.8, 5.0, 9.0, 13.0], [0.6, 4.0, 8.2])  # wall, away from the openings
+    on_wall = base + s.reshape(-1, 1) * axis + t.reshape(-1, 1) * np.array([0, 0, 1.0])
+    for d in (0.1, -0.1, 0.0):
+        got = signed_distance_to_mesh(on_wall + d * normal, truth.vertices, truth.triangles, origin)
+        assert np.allclose(got, d, atol=1e-9)
+    window = scene["walls"]["front"]["openings"][0]  # a recessed window: its back face lies at -depth
+    centre = base + (window["s0"] + window["width"] / 2) * axis + (window["t0"] + window["height"] / 2) * np.array([0, 0, 1.0])
+    got = signed_distance_to_mesh(centre[None, :], truth.vertices, truth.triangles, origin)
+    assert got[0] == pytest.approx(window["depth"], abs=1e-9)  # in front of the window's back face
+
+
+def test_statistics_of_known_arrays():
+    stats = deviation_stats(np.array([3.0, -4.0, np.nan]), signed=True)
+    assert stats == pytest.approx({"count": 2, "mean_m": 3.5, "rms_m": np.sqrt(12.5), "median_m": 3.5, "p95_m": 3.95,
+                                   "max_m": 4.0, "signed_mean_m": -0.5})
+    assert "signed_mean_m" not in deviation_stats([1.0])
+    empty = deviation_stats([], signed=True)
+    assert empty["count"] == 0 and all(v is None for k, v in empty.items() if k != "count")
+
+
+def test_survey_selection_keeps_the_facade_points():
+    model = grid_points(0.1, 50, 40)  # a 4.9 x 3.9 m wall at z = 0
+    facade = grid_points(1.0, 5, 4, z=0.05)
+    corner_wall = np.column_stack([np.full(3, 4.9), np.full(3, 1.0), [-0.5, -2.0, -3.0]])  # the next wall
+    far = np.array([[20.0, 1.0, 0.0], [2.0, 2.0, 1.5]])
+    survey = np.vstack([facade, corner_wall, far]) + OFFSET
+    mask = facade_survey_mask(model, survey, ORIGIN, plane_distance_m=1.0, margin_m=0.5)
+    assert mask.tolist() == [True] * len(facade) + [True, False, False] + [False, False]
+
+
+def test_baseline_on_a_planar_survey_lies_on_it():
+    rng = np.random.default_rng(0)
+    model = grid_points(0.25, 25, 17)  # 6 x 4 m, the model's plane z = 0
+    model[:, 2] += 0.03 * np.sin(model[:, 0]) + rng.normal(0, 0.01, len(model))  # a bumpy model
+    tilted = grid_points(0.5, 9, 7)  # the survey covers only [0, 4] x [0, 3]
+    tilted[:, 2] = 0.4 + 0.05 * tilted[:, 0] - 0.02 * tilted[:, 1]
+    baseline = baseline_vertices(model, tilted + OFFSET, ORIGIN)
+    from facade3d.plane import fit_plane
+    centre, axes = fit_plane(model)
+    assert np.allclose((baseline - centre) @ axes[:2].T, (model - centre) @ axes[:2].T)  # the grid is kept
+    plane = lambda p: (p[:, 2] - (0.4 + 0.05 * p[:, 0] - 0.02 * p[:, 1])) / np.sqrt(1 + 0.05**2 + 0.02**2)
+    inside = (model[:, 0] < 3.9) & (model[:, 1] < 2.9)  # inside the hull also on the model's (tilted) plane
+    assert np.abs(plane(baseline[inside])).max() < 1e-9
+    flat = grid_points(0.25, 25, 17, z=0.05)  # outside the hull: the nearest survey point's offset
+    baseline = baseline_vertices(flat, grid_points(0.5, 9, 7, z=0.4) + OFFSET, ORIGIN)
+    assert (~inside).sum() > 100 and np.allclose(baseline[:, 2], 0.4, atol=1e-9)
+    with pytest.raises(ValueError, match="one line"):
+        baseline_vertices(model, np.column_stack([np.arange(4.0), np.zeros(4), np.zeros(4)]) + OFFSET, ORIGIN)
+    with pytest.raises(ValueError, match="needs 3"):
+        baseline_vertices(model, tilted[:2] + OFFSET, ORIGIN)
+
+
+def planar_case(settings=DeviationSettings()):
+    """A 6 x 4 m wall model 2 cm in front of a surveyed plane z = 0 (true mesh: two triangles)."""
+    model = grid_points(0.25, 25, 17, z=0.02)
+    uv = np.column_stack([np.arange(len(model)) % 25, np.arange(len(model)) // 25])
+    survey = survey_table(grid_points(0.5, 13, 9))
+    truth = (np.array([[-1.0, -1, 0], [7, -1, 0], [7, 5, 0], [-1, 5, 0]]) + OFFSET, np.array([[0, 1, 2], [0, 2, 3]]))
+    return evaluate_facade(model, ORIGIN, survey, settings, truth=truth, uv=uv, crs="EPSG:2100"), model
+
+
+def test_evaluate_facade_records_model_and_baseline():
+    deviation, model = planar_case()
+    record = deviation.record
+    assert record["survey"]["used"] == 13 * 9 and record["vertices"] == len(model)
+    assert record["model"]["to_truth"]["signed_mean_m"] == pytest.approx(0.02, abs=1e-6)
+    assert record["model"]["to_truth"]["max_m"] == pytest.approx(0.02, abs=1e-6)
+    assert record["baseline"]["to_truth"]["max_m"] < 1e-6  # the survey-only surface is the surveyed plane
+    on_survey = deviation.baseline.to_survey[(model[:, 0] % 0.5 == 0) & (model[:, 1] % 0.5 == 0)]
+    assert on_survey.max() < 1e-9
+    assert record["colour_scale"]["max_m"] == pytest.approx(np.percentile(deviation.model.to_survey, 95))
+    assert record["colour_scale"]["source"] == "95th percentile"
+    fixed, _ = planar_case(DeviationSettings(scale_max_m=0.1, baseline=False, survey_codes=("wall",)))
+    assert fixed.baseline is None and fixed.scale_max_m == 0.1 and fixed.record["colour_scale"]["source"] == "setting scale_max_m"
+    with pytest.raises(ValueError, match="no survey point with code gcp"):
+        planar_case(DeviationSettings(survey_codes=("gcp",)))
+    with pytest.raises(ValueError, match="colour_by"):
+        DeviationSettings(colour_by="height")
+    json.dumps(record)  # ready for deviation.json
+
+
+def test_colour_scale_runs_blue_green_yellow_red():
+    colours = scale_colours([0.0, 0.1 / 3, 0.2 / 3, 0.1, -0.1, 5.0], 0.1)
+    assert colours.tolist() == [[0, 0, 255], [0, 255, 0], [255, 255, 0], [255, 0, 0], [255, 0, 0], [255, 0, 0]]
+
+
+def test_ply_round_trip_with_plyfile_and_open3d(tmp_path):
+    import open3d as o3d
+    from plyfile import PlyData
+
+    vertices = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]])
+    evaluation = Evaluation(vertices, np.array([0.0, 0.05, 0.1, 0.2]), np.array([0.0, -0.1, 0.05, 0.1]))
+    path = tmp_path / "deviation.ply"
+    write_deviation_ply(path, evaluation, ORIGIN, 0.1, triangles=[[0, 1, 2], [1, 3, 2]], uv=[[0, 0], [1, 0], [0, 1], [1, 1]],
+                        comments=["crs EPSG:2100"])
+    data = PlyData.read(str(path))
+    assert data.header.startswith("ply\nformat binary_little_endian")
+    vertex = data["vertex"].data
+    assert vertex.dtype["scalar_distance_to_survey_m"] == np.float32
+    assert np.allclose(vertex["scalar_distance_to_survey_m"], evaluation.to_survey)
+    assert np.allclose(vertex["scalar_signed_distance_to_truth_m"], evaluation.to_truth)
+    rgb = np.column_stack([vertex["red"], vertex["green"], vertex["blue"]])
+    assert rgb[0].tolist() == [0, 0, 255] and rgb[2].tolist() == [255, 0, 0] and rgb[3].tolist() == [255, 0, 0]
+    back = read_ply(path)
+    assert back.origin == ORIGIN and back.crs == "EPSG:2100" and back.triangles.tolist() == [[0, 1, 2], [1, 3, 2]]
+    cloud = o3d.t.io.read_point_cloud(str(path))
+    assert np.allclose(cloud.point["scalar_distance_to_survey_m"].numpy().ravel(), evaluation.to_survey)
+    mesh = o3d.io.read_triangle_mesh(str(path))
+    assert len(mesh.triangles) == 2 and np.allclose(np.asarray(mesh.vertex_colors)[0], [0, 0, 1])
+    with pytest.raises(ValueError, match="no signed_distance_to_truth_m"):
+        write_deviation_ply(path, Evaluation(vertices, evaluation.to_survey, None), ORIGIN, 0.1, colour_by="to_truth")
+
+
+def test_csv_columns(tmp_path):
+    evaluation = Evaluation(np.array([[1.0, 2.0, 3.0]]), np.array([0.25]), None)
+    write_deviation_csv(tmp_path / "a.csv", evaluation)
+    assert list(pd.read_csv(tmp_path / "a.csv").columns) == ["x", "y", "z", "distance_to_survey_m"]
+    evaluation = Evaluation(np.array([[1.0, 2.0, 3.0]]), np.array([0.25]), np.array([-0.125]))
+    write_deviation_csv(tmp_path / "b.csv", evaluation, uv=[[4, 5]])
+    table = pd.read_csv(tmp_path / "b.csv")
+    assert table.iloc[0].tolist() == [1.0, 2.0, 3.0, 4, 5, 0.25, -0.125]
+
+
+def test_grid_map_and_histogram_pngs(tmp_path):
+    values = np.array([0.0, 0.1, 0.3, 0.5])
+    grid = deviation_grid(values, [[0, 0], [0, 0], [3, 2], [1, 1]], shape=(3, 4))
+    assert grid[0, 0] == pytest.approx(0.05) and grid[2, 3] == 0.3 and grid[1, 1] == 0.5 and np.isnan(grid).sum() == 9
+    with pytest.raises(ValueError, match="inside the 4x3 grid"):
+        deviation_grid(values, [[0, 0], [4, 0], [0, 0], [0, 0]], shape=(3, 4))
+    half = np.zeros((40, 60))
+    half[:, 30:] = 1.0
+    write_map_png(tmp_path / "map.png", {"model": half, "baseline": half}, 0.5, "deviation (m)", extent_m=(6.0, 4.0))
+    image = np.array(Image.open(tmp_path / "map.png").convert("RGB"))
+    assert image.shape == (480, 1200, 3)
+    pixels = {tuple(p) for p in image.reshape(-1, 3)}
+    assert (0, 0, 255) in pixels and (255, 0, 0) in pixels  # 0 blue, beyond the maximum red
+    rows = [HistogramRow("distance (m)", {"model": values, "baseline": values / 2}),
+            HistogramRow("signed (m)", {"model": -values}, signed=True)]
+    write_histogram_png(tmp_path / "hist.png", rows, 0.5, bins=10, title="t", panel_px=(300, 200))
+    with Image.open(tmp_path / "hist.png") as hist:
+        assert hist.size == (600, 400) and len(set(np.array(hist.convert("L")).ravel())) > 10
+
+
+def test_facade_outputs_and_atomic_writes(tmp_path, monkeypatch):
+    from matplotlib.figure import Figure
+    from plyfile import PlyData
+
+    deviation, model = planar_case()
+    paths = {k: tmp_path / f"deviation{k}" for k in (".csv", ".ply", "_hist.png", "_map.png")}
+    write_facade_outputs(deviation, *paths.values(), facade="f", extent_m=(6.0, 4.0), grid_shape=(17, 25))
+    assert all(p.stat().st_size > 0 for p in paths.values())
+    assert len(pd.read_csv(paths[".csv"])) == len(model) and "comment facade f" in PlyData.read(str(paths[".ply"])).header
+    with Image.open(paths["_hist.png"]) as hist, Image.open(paths["_map.png"]) as picture:
+        assert hist.size == (1200, 800) and picture.size == (1800, 480)
+
+    def broken(self, target, *args, **kwargs):
+        with open(target, "wb") as handle:
+            handle.write(b"\x89PNG half")
+        raise OSError("disk full")
+
+    monkeypatch.setattr(Figure, "savefig", broken)
+    with pytest.raises(OSError, match="disk full"):
+        write_map_png(tmp_path / "new_map.png", {"m": np.zeros((4, 4))}, 0.1, "d")
+    monkeypatch.setattr(PlyData, "write", lambda self, stream: broken(None, stream))
+    with pytest.raises(OSError, match="disk full"):
+        write_deviation_ply(tmp_path / "new.ply", deviation.model, ORIGIN, 0.1)
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in paths.values())
+
+
+def test_read_ply_names_the_bad_file(tmp_path):
+    (tmp_path / "bad.ply").write_text("not a ply\n")
+    with pytest.raises(InputError, match="bad.ply: not a readable PLY"):
+        read_ply(tmp_path / "bad.ply")
+    with pytest.raises(InputError, match="missing.ply: file not found"):
+        read_ply(tmp_path / "missing.ply")
+
+
+def test_campaign_summary_and_tables():
+    first, _ = planar_case()
+    second, _ = planar_case(DeviationSettings(baseline=False))
+    registrations = {"a": {"converged": True, "refinement": {"reason": "ok"}, "check_accuracy": {"rms_3d_m": 0.01}},
+                     "b": {"converged": False, "refinement": {"reason": "max_iterations"}, "check_accuracy": {}}}
+    summary = campaign_summary({"b": second.record, "a": first.record}, registrations)
+    assert list(summary["facades"]) == ["a", "b"] and summary["not_converged"] == ["b"] and not summary["all_converged"]
+    assert summary["facades"]["a"]["registration"]["check_rms_3d_m"] == 0.01 and summary["facades"]["b"]["baseline"] is None
+    json.dumps(summary)
+    text = summary_markdown(summary)
+    assert "| a " in text and "**no**" in text and "did not converge for: b" in text
+    with pytest.raises(ValueError, match="no registration record for facade b"):
+        campaign_summary({"b": second.record}, {})
+    stats = {"oracle": {"a": {"mean_m": 0.01, "rms_m": 0.02}, "b": {"mean_m": 0.03, "rms_m": 0.04}},
+             "network": {"a": {"mean_m": 0.5, "rms_m": 0.6}}}
+    table = comparison_table(stats, ("mean_m", "rms_m"))
+    assert list(table.columns) == ["oracle mean_m", "oracle rms_m", "network mean_m", "network rms_m"]
+    assert table.loc["a", "network rms_m"] == 0.6 and table.loc["b"].isna().tolist() == [False, False, True, True]
+    markdown = comparison_markdown(stats, ("rms_m",))
+    assert "| b        |          0.040 |               — |" in markdown
+    with pytest.raises(ValueError, match="unknown statistic"):
+        comparison_table(stats, ("mode",))
+
+
+def test_on_the_synthetic_survey(small_campaign):
+    """The true wall sampled on a grid, measured against the campaign's survey and true mesh."""
+    outdir, _ = small_campaign
+    scene = json.loads((outdir / "historic" / "scene.json").read_text())
+    origin = LocalOrigin(tuple(scene["local_origin"][k] for k in "ENH"))
+    wall = scene["walls"]["front"]
+    base, axis, normal = (np.array(wall[k]) for k in ("origin_local", "axis", "normal"))
+    s, t = np.meshgrid(np.linspace(0.05, wall["width_m"] - 0.05, 64), np.linspace(0.05, wall["height_m"] - 0.05, 48))
+    model = base + s.reshape(-1, 1) * axis + t.reshape(-1, 1) * np.array([0, 0, 1.0]) + 0.01 * normal
+    truth = read_ply(outdir / "historic" / "mesh_true.ply")
+    deviation = evaluate_facade(model, origin, read_survey(outdir / "historic" / "survey.csv"),
+                                truth=(truth.vertices, truth.triangles))
+    record = deviation.record
+    assert set(record["survey"]["used_by_code"]) == {"gcp", "opening", "wall"}  # not the side wall's ledges
+    # In front of the wall by 1 cm; over the recessed openings the distance is to their reveals and back faces.
+    assert record["model"]["to_truth"]["median_m"] == pytest.approx(0.01, abs=1e-5)
+    assert np.mean(deviation.model.to_truth > 0) == 1.0
+    assert record["model"]["to_survey"]["median_m"] < 0.5 and record["model"]["to_survey"]["max_m"] < 1.0

@@ -1,0 +1,333 @@
+"""Heritage outputs: elevation frame, orthophoto, DXF elevation drawing, CityJSON LoD3 (hand-built façades)."""
+
+import json
+from dataclasses import replace
+
+import ezdxf
+import numpy as np
+import pandas as pd
+import pytest
+from ezdxf import recover
+from PIL import Image
+from scipy import ndimage
+from shapely.geometry import LinearRing
+
+from facade3d.classes import ETRIMS
+from facade3d.crs import LocalOrigin
+from facade3d.elements import elements_table, find_elements
+from facade3d.errors import InputError
+from facade3d.heritage import (ElevationFrame, facade_cityjson, grid_st, mean_boundary_distance, read_openings, render_orthophoto,
+                               write_cityjson, write_elevation_dxf, write_orthophoto, write_preview)
+from facade3d.heritage.plane import rectangle_ring, round_arch_ring
+
+WIDTH, HEIGHT = 4.0, 3.0
+GRID = (256, 256)
+AZIMUTH = np.radians(73.0)  # of the s axis, clockwise from grid north
+S_AXIS = np.array([np.sin(AZIMUTH), np.cos(AZIMUTH), 0.0])
+NORMAL = np.cross(S_AXIS, [0.0, 0.0, 1.0])
+ORIGIN = np.array([502012.345, 3931044.678, 4.2])
+# the truth: a rectangular window and an arched door, façade metres
+WINDOW = (1.0, 1.0, 2.0, 2.2)
+DOOR = (2.6, 0.0, 3.6, 2.4)
+TRUE_RINGS = {"window": rectangle_ring(*WINDOW), "door": round_arch_ring(*DOOR, segments=96)}
+
+
+def true_frame() -> ElevationFrame:
+    return ElevationFrame(ORIGIN, S_AXIS, NORMAL, WIDTH, HEIGHT, "EPSG:2100")
+
+
+def campaign(s, t, n=0.0) -> np.ndarray:
+    s, t, n = np.broadcast_arrays(*(np.asarray(v, dtype=np.float64) for v in (s, t, n)))
+    return ORIGIN + s.ravel()[:, None] * S_AXIS + t.ravel()[:, None] * np.array([0, 0, 1.0]) + n.ravel()[:, None] * NORMAL
+
+
+@pytest.fixture
+def elements_csv(tmp_path):
+    """elements.csv made by the real elements stage from a label grid rasterised from the true openings."""
+    u, v = np.meshgrid(np.arange(GRID[1]), np.arange(GRID[0]))
+    st = grid_st(u.ravel(), v.ravel(), GRID, (WIDTH, HEIGHT))
+    labels = np.full(GRID, ETRIMS.index("building"), dtype=np.uint8).ravel()
+    from shapely import contains_xy
+    from shapely.geometry import Polygon
+
+    for cls, ring in TRUE_RINGS.items():
+        labels[contains_xy(Polygon(ring), st[:, 0], st[:, 1])] = ETRIMS.index(cls)
+    elements, _ = find_elements(labels.reshape(GRID), ETRIMS)
+    table = elements_table("test_facade", elements, (WIDTH / GRID[1], HEIGHT / GRID[0]), GRID, "median")
+    path = tmp_path / "elements.csv"
+    table.to_csv(path, index=False)
+    return path
+
+
+# ---------------------------------------------------------------- frame
+
+def test_frame_is_vertical_least_squares_and_oriented():
+    rng = np.random.default_rng(7)
+    s, t = np.meshgrid(np.linspace(0, WIDTH, 41), np.linspace(0, HEIGHT, 31))
+    relief = np.where((s > 1) & (s < 2) & (t > 1), -0.5, 0.0) + np.where((t > 2.0) & (t < 2.3), 0.1, 0.0)  # a recess and a ledge
+    points = campaign(s, t, relief) + rng.normal(0, 0.002, (s.size, 3))
+    wall = np.abs(relief.ravel()) < 1e-9
+    frame = ElevationFrame.fit(points[wall], "EPSG:2100", outside=ORIGIN + 10 * NORMAL)
+    assert frame.normal[2] == 0.0 and frame.s_axis[2] == 0.0
+    assert np.degrees(np.arccos(frame.s_axis @ S_AXIS)) < 0.1
+    assert np.allclose(np.cross(frame.s_axis, frame.t_axis), frame.normal)
+    assert np.linalg.norm(frame.origin - ORIGIN) < 0.01  # the extent's bottom-left, within the noise
+    # seen from the other side, s runs the other way
+    behind = ElevationFrame.fit(points[wall], "EPSG:2100", outside=ORIGIN - 10 * NORMAL)
+    assert behind.s_axis @ S_AXIS < -0.999
+    # known façade coordinates fix the origin by least squares
+    st = np.column_stack([s.ravel(), t.ravel()])[wall]
+    anchored = ElevationFrame.fit(points[wall], "EPSG:2100", st=st, size_m=(WIDTH, HEIGHT))
+    assert np.linalg.norm(anchored.origin - ORIGIN) < 0.002
+    assert (anchored.width_m, anchored.height_m) == (WIDTH, HEIGHT)
+
+
+def test_frame_round_trips_in_double_precision():
+    frame = true_frame()
+    points = campaign([0.0, 1.234567, 3.9], [0.0, 2.5, 0.001], [0.0, -0.3, 0.07])
+    stn = frame.to_frame(points)
+    assert np.allclose(stn, [[0, 0, 0], [1.234567, 2.5, -0.3], [3.9, 0.001, 0.07]], atol=1e-9)
+    assert np.abs(frame.to_campaign(stn) - points).max() < 1e-9
+    again = ElevationFrame.from_dict(json.loads(json.dumps(frame.as_dict())))
+    assert np.array_equal(again.origin, frame.origin) and again.crs == "EPSG:2100"
+    assert frame.as_dict()["normal_azimuth_deg"] == pytest.approx((73.0 + 90.0) % 360)
+
+
+def test_frame_refuses_bad_points():
+    with pytest.raises(ValueError, match="n >= 3"):
+        ElevationFrame.fit(np.zeros((2, 3)), "EPSG:2100", outside=np.ones(3))
+    column = np.column_stack([np.zeros(5), np.zeros(5), np.arange(5.0)])
+    with pytest.raises(ValueError, match="vertical plane"):
+        ElevationFrame.fit(column + ORIGIN, "EPSG:2100", outside=ORIGIN)
+    with pytest.raises(ValueError, match="orient"):
+        ElevationFrame.fit(campaign([0, 1, 2], [0, 1, 0]), "EPSG:2100")
+
+
+def test_grid_st_pixel_centres():
+    st = grid_st([0, 255], [255, 0], GRID, (WIDTH, HEIGHT))
+    assert np.allclose(st, [[0.5 * WIDTH / 256, 0.5 * HEIGHT / 256], [WIDTH - 0.5 * WIDTH / 256, HEIGHT - 0.5 * HEIGHT / 256]])
+
+
+# ---------------------------------------------------------------- openings from elements.csv
+
+def test_openings_match_the_true_outlines(elements_csv):
+    openings = {o.cls: o for o in read_openings(elements_csv, GRID, (WIDTH, HEIGHT))}
+    assert set(openings) == {"window", "door"}
+    assert openings["door"].arch and not openings["window"].arch
+    for cls, opening in openings.items():
+        assert mean_boundary_distance(opening.ring, TRUE_RINGS[cls]) <= 0.02, cls
+        assert LinearRing(opening.ring).is_ccw  # counter-clockwise in (s, t), seen from outside
+
+
+def test_read_openings_names_the_file_and_problem(tmp_path, elements_csv):
+    table = pd.read_csv(elements_csv)
+    table.drop(columns="polygon_px").to_csv(tmp_path / "a.csv", index=False)
+    with pytest.raises(InputError, match="a.csv.*polygon_px"):
+        read_openings(tmp_path / "a.csv", GRID, (WIDTH, HEIGHT))
+    table.assign(polygon_px="1,2;x,4;5,6").to_csv(tmp_path / "b.csv", index=False)
+    with pytest.raises(InputError, match="b.csv, line 2.*malformed"):
+        read_openings(tmp_path / "b.csv", GRID, (WIDTH, HEIGHT))
+
+
+def test_mean_boundary_distance_known_value():
+    square = rectangle_ring(0, 0, 1, 1)
+    assert mean_boundary_distance(square, rectangle_ring(-0.01, -0.01, 1.01, 1.01)) == pytest.approx(0.01, abs=1e-4)
+
+
+# ---------------------------------------------------------------- orthophoto
+
+DOTS = np.array([[0.5, 0.5], [3.5, 0.5], [3.5, 2.5], [0.5, 2.5], [2.5, 1.6], [1.5, 2.6]])
+
+
+def textured_facade():
+    """Local vertices, faces, uv and texture of the 4 x 3 m wall with the window recessed 0.3 m; origin.
+
+    The texture (400 x 400 px, 1 cm/px on the wall) is grey with black dots at DOTS; its bottom band (red) dresses the recess."""
+    frame = true_frame()
+    step = 0.1
+    s, t = np.meshgrid(np.arange(0, WIDTH + step / 2, step), np.arange(0, HEIGHT + step / 2, step))
+    wall_st = np.column_stack([s.ravel(), t.ravel()])
+    nx = s.shape[1]
+    faces = []
+    for j in range(s.shape[0] - 1):
+        for i in range(nx - 1):
+            cs, ct = (i + 0.5) * step, (j + 0.5) * step
+            if WINDOW[0] < cs < WINDOW[2] and WINDOW[1] < ct < WINDOW[3]:
+                continue
+            a, b, c, d = j * nx + i, j * nx + i + 1, (j + 1) * nx + i, (j + 1) * nx + i + 1
+            faces += [[a, b, d], [a, d, c]]
+    stn = np.column_stack([wall_st, np.zeros(len(wall_st))])
+    uv = np.column_stack([wall_st[:, 0] / WIDTH, (HEIGHT - wall_st[:, 1]) / HEIGHT * 0.75])
+    back = np.array([[WINDOW[0], WINDOW[1], -0.3], [WINDOW[2], WINDOW[1], -0.3], [WINDOW[2], WINDOW[3], -0.3], [WINDOW[0], WINDOW[3], -0.3]])
+    k = len(stn)
+    stn = np.vstack([stn, back])
+    uv = np.vstack([uv, [[0.1, 0.9], [0.2, 0.9], [0.2, 0.8], [0.1, 0.8]]])
+    faces += [[k, k + 1, k + 2], [k, k + 2, k + 3]]
+    texture = np.full((400, 400, 3), 150, dtype=np.uint8)
+    texture[300:] = (220, 20, 20)
+    y, x = np.mgrid[0:400, 0:400] + 0.5
+    for ds, dt in DOTS:
+        texture[(x - ds * 100) ** 2 + (y - (HEIGHT - dt) * 100) ** 2 <= 3.5 ** 2] = 0
+    points = frame.to_campaign(stn)
+    origin = LocalOrigin.around(points)
+    return frame, origin, origin.to_local(points), np.array(faces), uv, texture
+
+
+def test_orthophoto_geometry_scale_and_transparency(tmp_path):
+    frame, origin, vertices, faces, uv, texture = textured_facade()
+    gsd = 0.01
+    ortho = render_orthophoto(vertices, faces, uv, texture, origin, frame, gsd, extent_st=(-0.2, -0.2, WIDTH + 0.2, HEIGHT + 0.2))
+    assert ortho.image.shape == (340, 440, 4)
+    alpha = ortho.image[..., 3]
+    assert (alpha[:20] == 0).all() and (alpha[:, :20] == 0).all() and (alpha[21:-21, 21:-21] == 255).all()
+    # the recess's back face is seen through the window, in its own (red) texture
+    row, col = int((HEIGHT + 0.2 - 1.6) / gsd), int((0.2 + 1.5) / gsd)
+    assert tuple(ortho.image[row, col, :3]) == (220, 20, 20)
+    # dots found where they are, distances true to 0.5 %
+    dark = (ortho.image[..., :3].max(axis=2) < 60) & (alpha == 255)
+    labels, count = ndimage.label(dark)
+    assert count == len(DOTS)
+    centres = np.array(ndimage.center_of_mass(dark, labels, range(1, count + 1)))
+    found = ortho.pixel_to_campaign(centres[:, 1] + 0.5, centres[:, 0] + 0.5)
+    truth = campaign(DOTS[:, 0], DOTS[:, 1])
+    nearest = np.linalg.norm(found[:, None] - truth[None], axis=2).argmin(axis=1)
+    assert sorted(nearest) == list(range(len(DOTS)))
+    assert np.linalg.norm(found - truth[nearest], axis=1).max() < gsd / 2
+    a, b = np.triu_indices(len(DOTS), 1)
+    ratio = np.linalg.norm(found[a] - found[b], axis=1) / np.linalg.norm(truth[nearest][a] - truth[nearest][b], axis=1)
+    assert np.abs(ratio - 1).max() < 0.005
+
+    write_orthophoto(tmp_path / "ortho.png", tmp_path / "ortho.json", ortho)
+    with Image.open(tmp_path / "ortho.png") as png:
+        assert png.mode == "RGBA" and np.array_equal(np.array(png), ortho.image)
+    sidecar = json.loads((tmp_path / "ortho.json").read_text())
+    assert sidecar["crs"] == "EPSG:2100" and sidecar["metres_per_pixel"] == gsd and sidecar["image"] == "ortho.png"
+    affine = sidecar["pixel_to_crs"]
+    corner, col_step, row_step = (np.array([affine[k][c] for c in "ENH"]) for k in ("top_left_corner", "column_step", "row_step"))
+    # the sidecar alone puts the first dot's pixel on its surveyed point
+    r, c = centres[nearest.tolist().index(0)]
+    assert np.linalg.norm(corner + c * col_step + r * row_step + 0.5 * (col_step + row_step) - truth[0]) < gsd / 2
+    assert sidecar["world_file_st"]["lines"] == [gsd, 0.0, 0.0, -gsd, -0.2 + gsd / 2, HEIGHT + 0.2 - gsd / 2]
+
+    write_preview(tmp_path / "preview.png", ortho, title="test_facade", max_size=220)
+    with Image.open(tmp_path / "preview.png") as preview:
+        picture = np.array(preview)
+    assert picture.shape[1] > 220 and picture.shape[0] > 170
+    below = picture[170 + 12:]  # under the image: the scale bar's black quarters
+    assert (below.max(axis=2) < 30).sum() > 20
+
+
+def test_orthophoto_refuses_bad_input():
+    frame, origin, vertices, faces, uv, texture = textured_facade()
+    with pytest.raises(ValueError, match="uv"):
+        render_orthophoto(vertices, faces, uv[:-1], texture, origin, frame)
+    with pytest.raises(ValueError, match="texture"):
+        render_orthophoto(vertices, faces, uv, texture.astype(np.float32), origin, frame)
+    with pytest.raises(ValueError, match="faces"):
+        render_orthophoto(vertices, faces + len(vertices), uv, texture, origin, frame)
+
+
+# ---------------------------------------------------------------- DXF
+
+def survey_table() -> pd.DataFrame:
+    rows = []
+    for s0 in (0.3, 3.7):  # two ledges, surveyed on their left and right edges, 7 cm proud
+        for t in np.linspace(0.1, 2.0, 5):
+            rows += [(s0, t, 0.07, "ledge"), (s0 + 0.2, t, 0.07, "ledge")]
+    rows += [(0.5, 0.5, 0.0, "wall"), (3.0, 2.8, 0.0, "wall"), (1.0, 1.0, 0.0, "opening")]
+    rows += [(2.0, 1.0, 5.0, "wall")]  # another wall's point: not drawn
+    points = campaign(*np.array([r[:3] for r in rows]).T)
+    return pd.DataFrame({"id": [f"P{i:03d}" for i in range(len(rows))], "E": points[:, 0], "N": points[:, 1], "H": points[:, 2],
+                         "code": [r[3] for r in rows]})
+
+
+def test_dxf_elevation_drawing(tmp_path, elements_csv):
+    openings = read_openings(elements_csv, GRID, (WIDTH, HEIGHT))
+    counts = write_elevation_dxf(tmp_path / "elevation.dxf", true_frame(), openings, survey_table(), "test_facade", scale=50)
+    assert counts == {"openings": 2, "survey_points": 23, "ledges": 2}
+    doc, auditor = recover.readfile(tmp_path / "elevation.dxf")
+    assert not auditor.has_errors
+    assert not doc.audit().has_errors
+    assert doc.units == ezdxf.units.M
+    for layer in ("FACADE_OUTLINE", "WINDOW", "DOOR", "LEDGE", "SURVEY_POINTS", "SURVEY_IDS", "TITLE"):
+        assert layer in doc.layers
+    msp = doc.modelspace()
+    outline = msp.query('LWPOLYLINE[layer=="FACADE_OUTLINE"]')[0]
+    assert outline.closed and np.allclose([p[:2] for p in outline.get_points()], rectangle_ring(0, 0, WIDTH, HEIGHT))
+    for cls, layer in (("window", "WINDOW"), ("door", "DOOR")):
+        (polyline,) = msp.query(f'LWPOLYLINE[layer=="{layer}"]')
+        assert polyline.closed
+        drawn = np.array([(v.x, v.y) for v in ezdxf.path.make_path(polyline).flattening(0.001)])
+        assert mean_boundary_distance(drawn[:-1], TRUE_RINGS[cls]) <= 0.02, cls
+    assert msp.query('LWPOLYLINE[layer=="DOOR"]')[0].has_arc  # the round arch is a true arc
+    ledges = msp.query('LWPOLYLINE[layer=="LEDGE"]')
+    assert len(ledges) == 2 and all(p.closed for p in ledges)
+    extents = sorted(np.array([p[:2] for p in pl.get_points()]).min(axis=0)[0] for pl in ledges)
+    assert np.allclose(extents, [0.3, 3.7], atol=1e-6)
+    assert len(msp.query('POINT[layer=="SURVEY_POINTS"]')) == 23
+    ids = {e.dxf.text for e in msp.query('TEXT[layer=="SURVEY_IDS"]')}
+    assert "P000" in ids and "P023" not in ids
+    title = " ".join(e.dxf.text for e in msp.query('TEXT[layer=="TITLE"]'))
+    assert "EPSG:2100" in title and "1:50" in title and "test_facade" in title and "502012.345" in title
+
+
+# ---------------------------------------------------------------- CityJSON
+
+def newell(points: np.ndarray) -> np.ndarray:
+    normal = np.sum(np.cross(points, np.roll(points, -1, axis=0)), axis=0)
+    return normal / np.linalg.norm(normal)
+
+
+def test_cityjson_lod3(tmp_path, elements_csv):
+    from cjio import cityjson
+
+    openings = [replace(o, protrusion_m=0.4) if o.cls == "window" else o for o in read_openings(elements_csv, GRID, (WIDTH, HEIGHT))]
+    frame = true_frame()
+    data = facade_cityjson(frame, openings, "test_facade")
+    write_cityjson(tmp_path / "facade.city.json", data)
+    with open(tmp_path / "facade.city.json") as handle:
+        model = cityjson.reader(handle)
+    assert model.get_version() == "2.0" and model.get_epsg() == 2100
+    assert data["metadata"]["referenceSystem"] == "https://www.opengis.net/def/crs/EPSG/0/2100"
+    building = model.j["CityObjects"]["test_facade"]
+    assert building["type"] == "Building"
+    (geometry,) = building["geometry"]
+    assert geometry["type"] == "MultiSurface" and geometry["lod"] == "3"
+    scale, translate = np.array(model.j["transform"]["scale"]), np.array(model.j["transform"]["translate"])
+    vertices = np.array(model.j["vertices"]) * scale + translate
+    assert len(np.unique(model.j["vertices"], axis=0)) == len(vertices)
+    surfaces, values = geometry["semantics"]["surfaces"], geometry["semantics"]["values"]
+    types = [surfaces[v]["type"] for v in values]
+    boundaries = geometry["boundaries"]
+    assert len(boundaries) == len(values)
+    assert types[0] == "WallSurface" and sorted(set(types)) == ["Door", "WallSurface", "Window"]
+    assert types.count("WallSurface") == 1 + 4  # the wall and the window's reveals (the door is not recessed)
+    assert all(surfaces[i]["parent"] == 0 for i in surfaces[0]["children"])
+    wall = [vertices[ring] for ring in boundaries[0]]
+    assert len(wall) == 3  # outer ring + two holes
+    corners = frame.to_campaign(rectangle_ring(0, 0, WIDTH, HEIGHT))
+    assert np.abs(wall[0] - corners).max() <= 0.0005 + 1e-9
+    assert newell(wall[0]) @ frame.normal > 0.999 and all(newell(hole) @ frame.normal < -0.999 for hole in wall[1:])
+    window = vertices[boundaries[types.index("Window")][0]]
+    assert newell(window) @ frame.normal > 0.999 and np.allclose(frame.to_frame(window)[:, 2], -0.4, atol=0.001)
+    door = vertices[boundaries[types.index("Door")][0]]
+    assert np.allclose(frame.to_frame(door)[:, 2], 0.0, atol=0.001)
+    centre = frame.to_frame(window).mean(axis=0)
+    for k in range(len(types)):
+        if k > 0 and types[k] == "WallSurface":  # a reveal faces into the opening
+            reveal = vertices[boundaries[k][0]]
+            towards = centre - frame.to_frame(reveal).mean(axis=0)
+            assert newell(reveal) @ frame.axes.T @ towards > 0
+    bbox = model.get_bbox()
+    assert np.allclose(bbox[:3], np.minimum(corners.min(axis=0), window.min(axis=0)), atol=0.001)
+
+
+def test_cityjson_official_validator(tmp_path, elements_csv):
+    pytest.importorskip("cjvalpy")  # cjio's validate (the official cjval schemas) needs it; it is not among our pins yet
+    from cjio import cityjson
+
+    path = tmp_path / "facade.city.json"
+    write_cityjson(path, facade_cityjson(true_frame(), read_openings(elements_csv, GRID, (WIDTH, HEIGHT)), "test_facade"))
+    with open(path) as handle:
+        report = str(cityjson.reader(handle).validate())
+    assert "invalid" not in report.lower() and "error" not in report.lower(), report

@@ -1,0 +1,67 @@
+# Deviation of the model from the survey (the paper's nearest-survey-point measure) and,
+# where a reference mesh is known, the signed distance to it; the survey-only baseline beside it.
+rule evaluate:
+    input:
+        unpack(evaluate_inputs),
+    output:
+        csv="results/{facade}/deviation.csv",
+        ply="results/{facade}/deviation.ply",
+        histogram=report(
+            "results/{facade}/deviation_hist.png",
+            caption="../report/deviation_hist.rst",
+            category="Deviation",
+            subcategory="{facade}",
+            labels={"facade": "{facade}", "figure": "histograms"},
+        ),
+        map=report(
+            "results/{facade}/deviation_map.png",
+            caption="../report/deviation_map.rst",
+            category="Deviation",
+            subcategory="{facade}",
+            labels={"facade": "{facade}", "figure": "map"},
+        ),
+        record="results/{facade}/deviation.json",
+    log:
+        "logs/evaluate/{facade}.log",
+    benchmark:
+        "logs/benchmark/evaluate/{facade}.tsv"
+    conda:
+        "../../environment.yml"
+    threads: 1
+    resources:
+        mem_mb=3000,
+        runtime=10,
+    params:
+        grid=config["grid"],
+        options=config["deviation"],
+    script:
+        "../scripts/evaluate.py"
+
+
+# The campaign at a glance: every facade's deviation and registration outcome, and Table 1.
+rule summary:
+    input:
+        deviations=lambda wildcards: [
+            f"results/{f}/deviation.json" for f in samples.index if has_labels(f)
+        ],
+        registrations=lambda wildcards: [
+            f"results/{f}/registration.json" for f in samples.index if has_labels(f)
+        ],
+        table1=table1_outputs(),
+    output:
+        summary="results/summary.json",
+        markdown=report(
+            "results/summary.md", caption="../report/summary.rst", category="Summary"
+        ),
+    log:
+        "logs/summary/summary.log",
+    benchmark:
+        "logs/benchmark/summary/summary.tsv"
+    conda:
+        "../../environment.yml"
+    threads: 1
+    resources:
+        mem_mb=500,
+        runtime=5,
+    script:
+        "../scripts/summary.py"
