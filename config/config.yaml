@@ -76,10 +76,35 @@ depth:
     # auto = the GPU when torch sees one.
     device: auto
 
-# Facade labels on the grid. ground_truth = the synthetic campaign's exact labels
-# (the oracle); the Pix2Pix network source arrives with the segmentation stage.
+# Facade labels on the grid.
 segmentation:
-  source: ground_truth
+  # network (Pix2Pix or its cross-entropy twin on the rectified photo), or ground_truth
+  # (the exact labels beside the photo, <stem>_labels.png: the oracle).
+  source: network
+  # Weights: trained by the workflow when this path is under results/models/, or a
+  # checkpoint you bring (facade3d format, or the reference pix2pix latest_net_G.pth
+  # with reference_weights: true).
+  weights: results/models/segmentation_pix2pix_ngf8.pt
+  reference_weights: false
+  train:
+    # pix2pix (the paper's: U-Net-256 + PatchGAN, GAN + 100 x L1) or unet_ce (the same
+    # U-Net with cross-entropy, no GAN: learns faster per CPU minute).
+    model: pix2pix
+    # Generator / discriminator widths: 64 is the reference's (5 s per batch on 2 CPU
+    # cores, a GPU job); 8 trains the demo in about 3 minutes.
+    ngf: 8
+    ndf: 8
+    gan_mode: vanilla
+    lambda_l1: 100
+    epochs: 15
+    batch_size: 4
+    learning_rate: 0.0002
+    beta1: 0.5
+    # Datasets (their train/validation parts; test parts are never used): synthetic
+    # (results/training/synthetic), labelmefacade, cmp, ruemonge (under data_root).
+    data: [synthetic]
+    # auto = the GPU when torch sees one.
+    device: auto
 
 # Element instances and protrusions (elements.csv).
 elements:

@@ -93,11 +93,17 @@ def test_frame_round_trips_in_double_precision():
     assert frame.as_dict()["normal_azimuth_deg"] == pytest.approx((73.0 + 90.0) % 360)
 
 
+def test_frame_of_a_blob_warns(caplog):
+    blob = np.random.default_rng(0).normal(0, 1, (50, 3)) + ORIGIN
+    ElevationFrame.fit(blob, "EPSG:2100", outside=ORIGIN + [0, -10, 0])
+    assert "poorly defined" in caplog.text
+
+
 def test_frame_refuses_bad_points():
     with pytest.raises(ValueError, match="n >= 3"):
         ElevationFrame.fit(np.zeros((2, 3)), "EPSG:2100", outside=np.ones(3))
     column = np.column_stack([np.zeros(5), np.zeros(5), np.arange(5.0)])
-    with pytest.raises(ValueError, match="vertical plane"):
+    with pytest.raises(ValueError, match="one vertical line"):
         ElevationFrame.fit(column + ORIGIN, "EPSG:2100", outside=ORIGIN)
     with pytest.raises(ValueError, match="orient"):
         ElevationFrame.fit(campaign([0, 1, 2], [0, 1, 0]), "EPSG:2100")

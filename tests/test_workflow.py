@@ -39,6 +39,7 @@ def small_config(workdir, recipe, **overrides):
         "synthetic_campaign": {"width": settings.width, "height": settings.height},
         "training_set": {"count": 8, "width": 96, "height": 72},
         "depth": {"train": {"epochs": 1, "batch_size": 2}},
+        "segmentation": {"source": "ground_truth", "train": {"epochs": 1, "ngf": 4, "ndf": 4}},
     }
     config.update(overrides)
     path = workdir / "config" / "small.yaml"
@@ -65,6 +66,8 @@ def test_small_real_run(workdir, recipe):
     assert len(list((workdir / "results" / "training" / "synthetic" / "images").glob("*.png"))) == 8
     checkpoint = json.loads((workdir / "results" / "models" / "fcrn_resnet18.pt.json").read_text())
     assert checkpoint["architecture"]["resnet_depth"] == 18 and checkpoint["training"]["history"][0]["epoch"] == 1
+    segmentation = json.loads((workdir / "results" / "historic_front" / "segment.json").read_text())
+    assert segmentation["source"] == "ground_truth" and segmentation["grid"] == [256, 256]
     depth_info = json.loads((workdir / "results" / "historic_front" / "depth.json").read_text())
     assert depth_info["source"] == "network" and depth_info["scale_fit"]["points"] >= 4
     assert np.load(workdir / "results" / "historic_front" / "depth.npy").shape == (256, 256)
@@ -83,11 +86,59 @@ def test_small_real_run(workdir, recipe):
         rectify = json.loads((workdir / "results" / facade / "rectify.json").read_text())
         assert rectify["method"] == "corners" and rectify["metres_per_pixel"][0] == pytest.approx(rectify["metres_per_pixel"][1], rel=0.02)
         assert Image.open(workdir / "results" / facade / "rectified.png").size == (rectify["width"], rectify["height"])
+    for facade in ("historic_front", "modern_front"):
+        folder = workdir / "results" / facade
+        mesh = json.loads((folder / "mesh.json").read_text())
+        assert mesh["faces"] > 1000 and (folder / "mesh.glb").read_bytes()[:4] == b"glTF"
+        assert "map_Kd diffuse.png" in (folder / "mesh.mtl").read_text() and (folder / "normal.png").is_file()
+        assert json.loads((folder / "georef.json").read_text())["crs"] == "EPSG:2100"
+        deviation = json.loads((folder / "deviation.json").read_text())
+        assert deviation["model"]["to_survey"]["count"] == mesh["vertices"] and deviation["model"]["to_truth"]["rms_m"] is not None
+        assert (folder / "elevation.dxf").read_text(errors="replace").startswith("  0\nSECTION")
+        assert json.loads((folder / "facade.city.json").read_text())["type"] == "CityJSON"
+        assert json.loads((folder / "orthophoto.json").read_text())["metres_per_pixel"] > 0
+        assert (folder / "cloud_registered.las").read_bytes()[:4] == b"LASF"
+    summary = json.loads((workdir / "results" / "summary.json").read_text())
+    assert summary["count"] == 4 and "table1" in summary
     again = snakemake(workdir, "--configfile", str(config), "-n")
     assert "Nothing to be done" in again.stdout + again.stderr
     report = snakemake(workdir, "--report", "report.html", "--configfile", str(config))
     assert report.returncode == 0, report.stderr[-2000:]
-    assert "Demo campaign" in (workdir / "report.html").read_text(errors="replace")
+    html = (workdir / "report.html").read_text(errors="replace")
+    assert "Demo campaign" in html
+    check_report_images(html, {"rectified.png", "depth.png", "labels_rgb.png", "registration.png", "deviation_hist.png", "deviation_map.png",
+                               "orthophoto_preview.png"})
+    if shutil.which("chromium"):
+        dom = subprocess.run(["chromium", "--headless", "--no-sandbox", "--disable-gpu", "--virtual-time-budget=15000", "--dump-dom",
+                              (workdir / "report.html").as_uri()], capture_output=True, text=True, timeout=180)
+        assert dom.returncode == 0 and all(c in dom.stdout for c in ("Facades", "Registration", "Deviation", "Heritage outputs", "Table 1"))
+
+
+def check_report_images(html, expected):
+    """Every image embedded in the report decodes, and each expected figure is among them."""
+    import base64
+    import io
+    import re
+
+    found = set()
+    for kind, name, data in re.findall(r"data:image/(png|jpeg);charset=utf8;filename=([^;]+);base64,([A-Za-z0-9+/=]+)", html):
+        Image.open(io.BytesIO(base64.b64decode(data))).verify()
+        found.add(name)
+    assert expected <= found, expected - found
+
+
+def test_segmentation_network_trains_and_labels(workdir, recipe):
+    """train_segmentation and segment with the network (a tiny one: its labels are not good)."""
+    config = small_config(workdir, recipe, segmentation={"source": "network", "train": {"epochs": 1, "ngf": 4, "ndf": 4, "model": "unet_ce"}})
+    result = snakemake(workdir, "results/historic_front/labels.png", "--configfile", str(config))
+    assert result.returncode == 0, result.stderr[-3000:]
+    checkpoint = json.loads((workdir / "results" / "models" / "segmentation_pix2pix_ngf8.pt.json").read_text())
+    assert checkpoint["architecture"]["model"] == "unet_ce" and checkpoint["architecture"]["ngf"] == 4
+    folder = workdir / "results" / "historic_front"
+    segmentation = json.loads((folder / "segment.json").read_text())
+    assert segmentation["source"] == "network" and segmentation["sha256"] and abs(sum(segmentation["class_share"].values()) - 1) < 0.01
+    assert np.array(Image.open(folder / "labels.png")).shape == (256, 256)
+    assert Image.open(folder / "labels_full.png").size == Image.open(folder / "rectified.png").size
 
 
 def test_sheet_from_other_settings_fails_in_the_inputs_rule(workdir, recipe):

@@ -171,9 +171,77 @@ properties:
     description: Facade labels on the grid.
     properties:
       source:
-        enum: [ground_truth]
-        description: ground_truth = the synthetic campaign's exact labels (the oracle).
-        default: ground_truth
+        enum: [network, ground_truth]
+        description: network (the trained segmentation network on the rectified photo) or ground_truth (the exact labels beside the photo, the oracle).
+        default: network
+      weights:
+        type: string
+        description: Segmentation checkpoint; trained by the workflow when under results/models/.
+        default: results/models/segmentation_pix2pix_ngf8.pt
+      reference_weights:
+        type: boolean
+        description: The weights are a reference pix2pix latest_net_G.pth (netG unet_256, batch norm).
+        default: false
+      train:
+        type: object
+        additionalProperties: false
+        default: {}
+        description: Training of the segmentation network (rule train_segmentation).
+        properties:
+          model:
+            enum: [pix2pix, unet_ce]
+            description: Pix2Pix (GAN + L1, the paper's) or the same U-Net with cross-entropy.
+            default: pix2pix
+          ngf:
+            type: integer
+            minimum: 1
+            description: Generator width (64 in the reference implementation).
+            default: 8
+          ndf:
+            type: integer
+            minimum: 1
+            description: Discriminator width.
+            default: 8
+          gan_mode:
+            enum: [vanilla, lsgan]
+            description: GAN loss (BCE or least squares).
+            default: vanilla
+          lambda_l1:
+            type: number
+            minimum: 0
+            description: Weight of the L1 term.
+            default: 100
+          epochs:
+            type: integer
+            minimum: 1
+            description: Training epochs (the validation part picks the best).
+            default: 15
+          batch_size:
+            type: integer
+            minimum: 1
+            description: Images per batch (the paper's 4).
+            default: 4
+          learning_rate:
+            type: number
+            exclusiveMinimum: 0
+            description: Adam learning rate.
+            default: 0.0002
+          beta1:
+            type: number
+            minimum: 0
+            exclusiveMaximum: 1
+            description: Adam beta1.
+            default: 0.5
+          data:
+            type: array
+            minItems: 1
+            items: {enum: [synthetic, labelmefacade, cmp, ruemonge]}
+            description: Datasets to train on (synthetic = results/training/synthetic; the others under data_root).
+            default: [synthetic]
+          device:
+            type: string
+            description: auto (GPU when torch sees one), cpu, cuda, cuda:N.
+            default: auto
   elements:
     type: object
     additionalProperties: false

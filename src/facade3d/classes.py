@@ -127,3 +127,41 @@ def labels_from_colours(image: np.ndarray, scheme: ClassScheme) -> np.ndarray:
         bad = np.unique(codes[~known])[:5]
         raise ValueError(f"colours not in scheme {scheme.name}: {[(int(c >> 16) & 255, int(c >> 8) & 255, int(c) & 255) for c in bad]}")
     return order[position].astype(np.uint8)
+
+
+#: How CMP and RueMonge classes map onto eTRIMS (the workflow's ``labels.png`` scheme).
+#: Wall-like parts (mouldings, cornices, sills, pillars, decoration, roof) are building;
+#: blinds are window; balconies and shops, which stand off the wall plane (as in
+#: :data:`TO_FACADE`), and CMP's catch-all background are "various" (index 0).
+TO_ETRIMS = {
+    "cmp": {"facade": "building", "molding": "building", "cornice": "building", "pillar": "building", "sill": "building",
+            "deco": "building", "window": "window", "blind": "window", "door": "door"},
+    "ruemonge": {"wall": "building", "roof": "building", "window": "window", "door": "door", "sky": "sky"},
+}
+
+
+def scheme_table(source: ClassScheme, target: ClassScheme) -> np.ndarray:
+    """Look-up table (len(source.names),) uint8: source index -> target index.
+
+    The same scheme maps to itself; CMP and RueMonge map onto eTRIMS with
+    :data:`TO_ETRIMS` (unmapped classes -> "various"); any scheme onto :data:`FACADE`
+    as :func:`to_facade_classes`. ValueError for another pair.
+    """
+    if source.names == target.names:
+        return np.arange(len(source.names), dtype=np.uint8)
+    if target is FACADE:
+        mapping, fallback = TO_FACADE["etrims" if source is ETRIMS else source.name], "other"
+    elif target is ETRIMS and source.name in TO_ETRIMS:
+        mapping, fallback = TO_ETRIMS[source.name], "various"
+    else:
+        raise ValueError(f"no mapping from scheme {source.name} to {target.name}")
+    return np.array([target.index(mapping.get(name, fallback)) for name in source.names], dtype=np.uint8)
+
+
+def to_scheme(labels: np.ndarray, source: ClassScheme, target: ClassScheme) -> np.ndarray:
+    """Label image (h, w) of ``source`` -> the same image in ``target`` indices (uint8), by :func:`scheme_table`."""
+    table = scheme_table(source, target)
+    labels = np.asarray(labels)
+    if labels.size and labels.max() >= len(table):
+        raise ValueError(f"label {int(labels.max())} outside scheme {source.name} (0..{len(table) - 1})")
+    return table[labels]

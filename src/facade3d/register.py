@@ -260,6 +260,9 @@ def register_facade(cloud: np.ndarray, grid, depth: np.ndarray, gcps, survey, ph
     wall = cloud["class"] == ETRIMS.index("building")
     if "feature" in cloud.dtype.names:
         wall &= cloud["feature"] == 0
+    if wall.sum() < 3:
+        raise ValueError(f"only {int(wall.sum())} wall point(s) (class building, no feature) in the cloud: the segmentation found no wall "
+                         "(see labels_rgb.png); no plane to refine on")
     centre, axes = fit_plane(xyz[wall])
     normal = axes[2]
     near = np.abs((survey_local - centre) @ normal) <= settings.survey_distance_m

@@ -4,6 +4,7 @@ import re
 
 from facade3d.depth.facade import oracle_depth_path, oracle_labels_path
 from facade3d.samples import check_campaign, read_sample_sheet, row_images
+from facade3d.segment.datasets import DATA_FOLDERS
 from facade3d.synth.campaign import campaign_files, load_recipe
 
 CAMPAIGN_DIR = "results/campaign"
@@ -112,20 +113,49 @@ def depth_inputs(wildcards):
 
 
 def segment_inputs(wildcards):
-    """The rectification and the exact labels beside each photo (the oracle source)."""
-    photos = row_images(samples.loc[wildcards.facade])
-    return {
+    """The rectified photo and the network, or the exact labels beside each photo (the oracle)."""
+    inputs = {
+        "rectified": rules.rectify.output.image,
         "transform": rules.rectify.output.transform,
         "depth_info": rules.depth.output.info,
-        "oracle": [str(oracle_labels_path(p)) for p in photos],
     }
+    if config["segmentation"]["source"] == "network":
+        inputs["weights"] = config["segmentation"]["weights"]
+    else:
+        photos = row_images(samples.loc[wildcards.facade])
+        inputs["oracle"] = [str(oracle_labels_path(p)) for p in photos]
+    return inputs
 
 
 def has_labels(facade):
-    """Whether the configured segmentation source can label this facade (the oracle needs the
-    exact labels beside the photo: the synthetic campaign's, or a user's)."""
+    """Whether the configured segmentation source can label this facade (the network labels
+    every facade; the oracle needs the exact labels beside the photo: the synthetic
+    campaign's, or a user's)."""
+    if config["segmentation"]["source"] == "network":
+        return True
     label_files = [str(oracle_labels_path(p)) for p in row_images(samples.loc[facade])]
     return all(f in CAMPAIGN_FILES or os.path.exists(f) for f in label_files)
+
+
+def segmentation_training_data():
+    """(layout, folder) of each dataset the segmentation network trains on."""
+    folders = {"synthetic": TRAINING_DIR}
+    folders.update(
+        {
+            layout: os.path.join(config["data_root"], folder)
+            for layout, folder in DATA_FOLDERS.items()
+        }
+    )
+    return [
+        {"layout": layout, "root": folders[layout]}
+        for layout in config["segmentation"]["train"]["data"]
+    ]
+
+
+def segmentation_training_inputs(wildcards):
+    """The synthetic training index when the synthetic set is used (real sets are read in place)."""
+    used = config["segmentation"]["train"]["data"]
+    return {"synthetic": f"{TRAINING_DIR}/index.csv"} if "synthetic" in used else {}
 
 
 FACADE_PRODUCTS = [
@@ -194,7 +224,10 @@ def table1_inputs(wildcards):
 
 
 def table1_outputs():
-    if config["ground_truth"] and all(has_labels(f) for f in samples.index):
+    """Table 1, when there is a ground truth (brought, or made by the campaign rule) and labels."""
+    truth = config["ground_truth"]
+    known = truth and (truth in CAMPAIGN_FILES or os.path.exists(truth))
+    if known and all(has_labels(f) for f in samples.index):
         return ["results/table1.csv", "results/table1.md"]
     return []
 

@@ -1,32 +1,3 @@
-# The facade's labels on its grid: labels.png (class index) and labels_rgb.png (palette).
-rule segment:
-    input:
-        unpack(segment_inputs),
-    output:
-        labels="results/{facade}/labels.png",
-        preview=report(
-            "results/{facade}/labels_rgb.png",
-            caption="../report/labels.rst",
-            category="Facades",
-            subcategory="{facade}",
-            labels={"facade": "{facade}", "figure": "segmentation"},
-        ),
-    log:
-        "logs/segment/{facade}.log",
-    benchmark:
-        "logs/benchmark/segment/{facade}.tsv"
-    conda:
-        "../../environment.yml"
-    threads: 1
-    resources:
-        mem_mb=1000,
-        runtime=5,
-    params:
-        source=config["segmentation"]["source"],
-    script:
-        "../scripts/segment.py"
-
-
 # Element instances (blobs, fitted rectangles, polygons) and their protrusions: elements.csv.
 rule elements:
     input:

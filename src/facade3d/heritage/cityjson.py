@@ -79,15 +79,21 @@ def facade_cityjson(frame: ElevationFrame, openings: list[OpeningOutline], build
     everything = np.vstack([r for surface in campaign for r in surface])
     translate = np.floor(everything.min(axis=0))
     quantised = [[np.round((r - translate) / scale_m).astype(np.int64) for r in surface] for surface in campaign]
-    table, boundaries = {}, []
-    for surface in quantised:
+    table, boundaries, kept_values = {}, [], []
+    for surface, value in zip(quantised, values):
         rings = []
         for ring in surface:
             ids = [table.setdefault(tuple(p), len(table)) for p in ring.tolist()]
+            ids = [i for k, i in enumerate(ids) if i != ids[k - 1]]  # vertices closer than scale_m merge
             if len(set(ids)) != len(ids):
-                raise ValueError(f"a ring of {building_id} has vertices closer than {scale_m} m; use a finer scale_m")
+                raise ValueError(f"a ring of {building_id} touches itself at the {scale_m} m scale; use a finer scale_m")
             rings.append(ids)
-        boundaries.append(rings)
+        if len(rings[0]) < 3:
+            log.warning("%s: a surface narrower than %g m is left out", building_id, scale_m)
+            continue
+        boundaries.append([r for r in rings if len(r) >= 3])
+        kept_values.append(value)
+    values = kept_values
     vertices = [list(p) for p in table]
     semantics = {"surfaces": [{"type": t} for t in types], "values": values}
     children = [i for i, t in enumerate(types) if i > 0]

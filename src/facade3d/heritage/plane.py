@@ -121,8 +121,11 @@ class ElevationFrame:
             raise ValueError(f"a façade frame needs (n, 3) wall points with n >= 3, got {points.shape}")
         centre = points.mean(axis=0)
         _, spread, rows = np.linalg.svd(points[:, :2] - centre[:2], full_matrices=False)
-        if spread[0] <= 1e-6 or spread[0] < 3 * spread[1]:
-            raise ValueError(f"wall points do not lie along a vertical plane (horizontal spread {spread[0]:.3g} vs {spread[1]:.3g})")
+        if spread[0] <= 1e-6:
+            raise ValueError("wall points lie on one vertical line: no facade plane")
+        if spread[0] < 3 * spread[1]:
+            log.warning("wall points hardly lie along a vertical plane (horizontal spread %.3g vs %.3g): the frame is poorly defined",
+                        spread[0], spread[1])
         off_plane = spread[1] / np.sqrt(len(points))
         if off_plane > OFF_PLANE_WARN_M:
             log.warning("wall points lie %.3f m RMS off their vertical plane: the façade is far from planar", off_plane)

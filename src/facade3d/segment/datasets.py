@@ -1,10 +1,15 @@
-"""Labelled facade datasets: CMP (photo + index PNG), LabelMeFacade and RueMonge (colour PNGs).
+"""Labelled facade datasets: CMP (photo + index PNG), LabelMeFacade and RueMonge (colour PNGs),
+and the synthetic training set (index PNGs, eTRIMS).
 
 Each loader returns :class:`SegmentationRecord` s and the dataset's own split
 where it has one (LabelMeFacade's train.txt / test list, RueMonge's
 listtrain / listeval); :func:`read_sample` gives (image (h, w, 3) uint8, labels
 (h, w) uint8 in the dataset's scheme). Files are read where they lie
 (``data_root``), never copied.
+
+:func:`load_split` fixes the train / validation / test split used for training and
+measuring the networks (see there); the test part is never trained on nor used to
+pick an epoch.
 """
 
 from __future__ import annotations
@@ -14,6 +19,7 @@ from os import PathLike
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 from PIL import Image
 
 from ..classes import CMP, ETRIMS, RUEMONGE, ClassScheme, labels_from_colours
@@ -27,6 +33,7 @@ class SegmentationRecord:
     labels: Path
     scheme: ClassScheme
     colour_coded: bool
+    corners: str = ""  # wall corners in the photo (synthetic set): read_sample rectifies onto them
 
 
 def _folder(root: str | PathLike[str], *parts: str) -> Path:
@@ -80,4 +87,73 @@ def read_sample(record: SegmentationRecord) -> tuple[np.ndarray, np.ndarray]:
         raise InputError(record.labels, str(exc)) from None
     if labels.shape != image.shape[:2]:
         raise InputError(record.labels, f"labels are {labels.shape[::-1]}, the photo {image.shape[1::-1]}")
+    if record.corners:
+        from ..rectify import rectify_from_corners
+
+        rect = rectify_from_corners(record.corners, max_size=max(image.shape[:2]))
+        image, labels = rect.warp(image), rect.warp(labels, nearest=True, fill=0)
     return image, labels.astype(np.uint8)
+
+
+def load_synthetic(root: str | PathLike[str], rectified: bool = True) -> list[SegmentationRecord]:
+    """The training set of :func:`facade3d.synth.training.generate_training_set` (``index.csv`` with id, image, labels;
+    eTRIMS index PNGs). ``rectified``: each sample is warped onto its wall rectangle (the index's corners), as the
+    workflow's rectified views are; samples whose wall is not wholly in the picture are left out."""
+    root = Path(root)
+    index_path = root / "index.csv"
+    if not index_path.is_file():
+        raise InputError(index_path, "index not found")
+    try:
+        index = pd.read_csv(index_path, dtype=str, keep_default_na=False)
+    except (OSError, ValueError) as exc:
+        raise InputError(index_path, f"not a readable CSV file ({exc})") from None
+    missing = [column for column in ("id", "image", "labels") if column not in index.columns]
+    if missing:
+        raise InputError(index_path, f"missing column(s): {', '.join(missing)}")
+    records = []
+    for i, row in enumerate(index.to_dict("records")):
+        for column in ("image", "labels"):
+            if not row[column] or not (root / row[column]).is_file():
+                raise InputError(index_path, f"{column} file {row[column]!r} does not exist", row=f"row {i + 1}")
+        if rectified and not row.get("corners"):
+            continue
+        records.append(SegmentationRecord(row["id"], root / row["image"], root / row["labels"], ETRIMS, False,
+                                          row.get("corners", "") if rectified else ""))
+    if not records:
+        raise InputError(index_path, "no usable rows")
+    return records
+
+
+LAYOUTS = ("cmp", "labelmefacade", "ruemonge", "synthetic")
+#: Folder of each real dataset under the configured ``data_root`` (see each folder's SOURCE.md).
+DATA_FOLDERS = {"cmp": "cmp_facade_base", "labelmefacade": "labelmefacade", "ruemonge": "ruemonge2014_toy"}
+VALIDATION_FRACTION = 0.1
+
+
+def load_split(layout: str, root: str | PathLike[str], seed: int = 2100) -> dict[str, list[SegmentationRecord]]:
+    """Records of a dataset cut into ``{"train", "val", "test"}`` (each sorted by name).
+
+    - labelmefacade: test = its test list (``test_subset.txt`` here, else ``test.txt``);
+      train.txt is cut into train and val (10 %).
+    - ruemonge: test = listeval; listtrain is cut into train and val (10 %, so none for the toy set).
+    - cmp, synthetic (no split of their own): 80 / 10 / 10 %.
+
+    Cuts are :func:`facade3d.depth.datasets.split` (SHA-256 of seed and name): they depend
+    on the names and ``seed`` only.
+    """
+    from ..depth.datasets import split
+
+    if layout not in LAYOUTS:
+        raise ValueError(f"layout must be one of {', '.join(LAYOUTS)}, got {layout!r}")
+    if layout in ("labelmefacade", "ruemonge"):
+        records, own = (load_labelmefacade if layout == "labelmefacade" else load_ruemonge)(root)
+        parts = split(own["train"], seed, (1.0 - VALIDATION_FRACTION, VALIDATION_FRACTION, 0.0))
+        names = {"train": parts["train"], "val": parts["val"], "test": sorted(own["test"])}
+    else:
+        records = load_cmp(root) if layout == "cmp" else load_synthetic(root)
+        names = split([r.name for r in records], seed, (0.8, 0.1, 0.1))
+    by_name = {r.name: r for r in records}
+    unknown = sorted(n for part in names.values() for n in part if n not in by_name)
+    if unknown:
+        raise InputError(Path(root), f"split lists name(s) without files: {unknown[:5]}")
+    return {part: [by_name[n] for n in part_names] for part, part_names in names.items()}

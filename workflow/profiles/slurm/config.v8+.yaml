@@ -20,10 +20,11 @@ default-resources:
   # slurm_partition: batch
   # slurm_account: my_project
 
-# Each facade's short per-stage jobs (seconds each; every SLURM job costs ~5 s of
-# Snakemake start-up inside it, plus queueing) run together as one SLURM job per facade.
-# A group starts once its outside inputs (the campaign, the trained weights) exist and
-# asks for the largest threads/mem_mb of its jobs.
+# Each facade's short per-stage jobs (seconds each, while every SLURM job costs 5-15 s:
+# Snakemake starts twice inside it, plus queueing and status checks) run together as one
+# SLURM job per facade (`inputs`, which nothing downstream reads, as a second one). A group
+# starts once its outside inputs (the campaign, the trained weights) exist and asks for
+# what its jobs need at the same time (rectify ... orthophoto: 2 CPUs, 4000 MB).
 groups:
   inputs: facade
   rectify: facade
@@ -36,17 +37,28 @@ groups:
   cloud: facade
   features: facade
   register: facade
+  mesh: facade
+  evaluate: facade
+  orthophoto: facade
+  drawing: facade
+  cityjson: facade
 
-# GPUs for the training rules: train_depth declares gpu=0 (CPU). To train on a GPU node,
-# uncomment; `gpu: 1` becomes `sbatch --gpus=1` (`gpu_model: a100` makes it
-# `--gpus=a100:1`; or `gres: "gpu:1"` for `--gres=gpu:1`, never both). torch then picks
-# the GPU (config: depth.train.device: auto). Same for train_segmentation when it lands.
+# GPUs for the training rules: train_depth and train_segmentation declare gpu=0 (CPU). To train on a GPU node,
+# uncomment (set-resources wins over the rule's resources). `gpu: 1` becomes
+# `sbatch --gpus=1`, with `gpu_model: a100` `--gpus=a100:1`; `gres: "gpu:1"` gives
+# `--gres=gpu:1` instead (never both). torch then picks the GPU (config:
+# depth.train.device and segmentation.train.device: auto).
+# slurm_extra takes other sbatch flags (quoted twice); --qos, --gpus, --partition, --mem,
+# --time and the like are refused there: they have their own keys (qos: slurm-qos).
 # set-resources:
 #   train_depth:
 #     gpu: 1
 #     slurm_partition: gpu
 #     # cpus_per_gpu: 8
-#     # slurm_extra: "'--qos=gpu'"
+#     # slurm_extra: "'--exclusive'"
+#   train_segmentation:
+#     gpu: 1
+#     slurm_partition: gpu
 
 # Seconds to wait for an output to appear on the shared file system after its job ended.
 latency-wait: 60

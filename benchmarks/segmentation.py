@@ -1,0 +1,103 @@
+"""Facade segmentation benchmarks (prints tables; not a test).
+
+    .venv/bin/python benchmarks/segmentation.py timing [--ngf 64 32 16] [--steps 3]
+        seconds per training iteration (batch 4, 256x256) of pix2pix and unet_ce on this machine
+    .venv/bin/python benchmarks/segmentation.py compare --weights A.pt [B.pt ...] \
+            --data labelmefacade /path/to/labelmefacade --data cmp /path/to/cmp_facade_base [--json out.json]
+        test-split pixel accuracy, mean IoU and window / door IoU of each checkpoint on each dataset
+        (labels mapped onto the checkpoint's scheme; test split of facade3d.segment.datasets.load_split)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+import torch
+from tabulate import tabulate
+
+from facade3d.classes import ETRIMS
+from facade3d.segment.datasets import load_split
+from facade3d.segment.metrics import evaluate
+from facade3d.segment.network import SegmentationSettings, Segmenter, pix2pix_step, load_segmenter
+from facade3d.segment.pix2pix import GANLoss, NLayerDiscriminator, palette_targets
+
+
+def timing(args: argparse.Namespace) -> None:
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(0)
+    images = torch.rand(4, 3, 256, 256) * 2 - 1
+    labels = torch.randint(0, len(ETRIMS.names), (4, 256, 256))
+    rows = []
+    for ngf in args.ngf:
+        row = [ngf]
+        for kind in ("pix2pix", "unet_ce"):
+            settings = SegmentationSettings(model=kind, ngf=ngf, ndf=ngf)
+            model = Segmenter(kind, ETRIMS, ngf).train()
+            optimizer = torch.optim.Adam(model.parameters(), lr=settings.learning_rate, betas=(0.5, 0.999))
+            if kind == "pix2pix":
+                discriminator = NLayerDiscriminator(6, ngf).train()
+                optimizer_d = torch.optim.Adam(discriminator.parameters(), lr=settings.learning_rate, betas=(0.5, 0.999))
+                gan, targets = GANLoss("vanilla"), palette_targets(labels, ETRIMS)
+
+                def step():
+                    pix2pix_step(model, discriminator, optimizer, optimizer_d, gan, images, targets, 100.0)
+            else:
+
+                def step():
+                    loss = torch.nn.functional.cross_entropy(model(images), labels)
+                    optimizer.zero_grad()
+                    loss.backward()
+                    optimizer.step()
+            step()  # warm-up
+            began = time.perf_counter()
+            for _ in range(args.steps):
+                step()
+            row.append((time.perf_counter() - began) / args.steps)
+        rows.append(row + [sum(p.numel() for p in Segmenter("pix2pix", ETRIMS, ngf).parameters())])
+    print(tabulate(rows, headers=["ngf", "pix2pix s/iter (G + D, ndf = ngf)", "unet_ce s/iter", "generator parameters"], floatfmt=".2f"))
+    print(f"batch 4, 256x256, {torch.get_num_threads()} threads, device cpu")
+
+
+def compare(args: argparse.Namespace) -> None:
+    results, rows = {}, []
+    for weights in args.weights:
+        model, payload = load_segmenter(weights, device=torch.device("cpu"))
+        for layout, root in args.data:
+            test = load_split(layout, root, args.seed)["test"]
+            result = evaluate(model, test, args.max_images)
+            results[f"{weights}|{layout}"] = result
+            arch = payload["architecture"]
+            rows.append([weights, f"{arch['model']} ngf {arch['ngf']}", layout, result["images"], result["pixel_accuracy"],
+                         result["mean_iou"], result["iou"].get("window"), result["iou"].get("door"), result["mse_rgb"]])
+    print(tabulate(rows, headers=["weights", "model", "test set", "images", "pixel acc.", "mean IoU", "IoU window", "IoU door", "MSE rgb [0,1]"],
+                   floatfmt=".3f", missingval="-"))
+    if args.json:
+        with open(args.json, "w") as out:
+            json.dump(results, out, indent=2)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    commands = parser.add_subparsers(dest="command", required=True)
+    t = commands.add_parser("timing")
+    t.add_argument("--ngf", type=int, nargs="+", default=[64, 32, 16])
+    t.add_argument("--steps", type=int, default=3)
+    t.add_argument("--threads", type=int, default=2)
+    t.set_defaults(run=timing)
+    c = commands.add_parser("compare")
+    c.add_argument("--weights", nargs="+", required=True)
+    c.add_argument("--data", nargs=2, action="append", metavar=("LAYOUT", "DIR"), required=True)
+    c.add_argument("--seed", type=int, default=2100, help="split seed (as in training)")
+    c.add_argument("--max-images", type=int, help="first N test images only")
+    c.add_argument("--json")
+    c.set_defaults(run=compare)
+    args = parser.parse_args(argv)
+    args.run(args)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,341 @@
+"""Training, loading and running the facade segmentation networks.
+
+Two models on the same U-Net-256 (:mod:`.pix2pix`), chosen by ``model``:
+
+- ``pix2pix``: the generator paints the class palette colours (targets: palette
+  colours in [-1, 1]), trained with a conditional PatchGAN loss (``gan_mode``
+  vanilla or lsgan, as the reference's ``--gan_mode``) plus ``lambda_l1`` * L1
+  (Isola et al. 2017; the paper's set-up). Colours map back to classes by the
+  nearest palette colour.
+- ``unet_ce``: the same U-Net with one output channel per class (no Tanh), trained
+  with cross-entropy; classes by argmax.
+
+Training is seeded and resumable: after every epoch the networks, optimisers,
+history and the best epoch so far go to ``<checkpoint>.partial``; a run that finds
+it continues and ends with the same weights as an uninterrupted one; a partial made
+with other settings is refused. The validation set picks the epoch whose weights
+are kept (highest mean IoU); the test set is never seen here. The checkpoint
+(:mod:`facade3d.checkpoint`, kind ``facade-segmentation``) holds the generator only.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import asdict, dataclass
+from os import PathLike
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+from torch import nn
+
+from ..checkpoint import load_checkpoint, save_checkpoint
+from ..classes import SCHEMES, ClassScheme
+from ..errors import InputError
+from ..exchange import atomic_path
+from .pix2pix import INPUT_SIZE, NUM_DOWNS, GANLoss, NLayerDiscriminator, UnetGenerator, init_weights, nearest_palette, palette_targets, to_unit_range
+from .train_data import SegmentationTensors, resize_labels
+
+log = logging.getLogger(__name__)
+
+KIND = "facade-segmentation"
+MODELS = ("pix2pix", "unet_ce")
+
+
+@dataclass(frozen=True)
+class SegmentationSettings:
+    """Settings of :func:`train_segmentation`; defaults are the paper's / the reference's pix2pix.
+
+    model : ``pix2pix`` or ``unet_ce``. ngf, ndf : generator / discriminator width
+        (64 in the reference). gan_mode : ``vanilla`` (BCE) or ``lsgan``. lambda_l1 : weight of
+        the L1 term (100). Adam with ``learning_rate`` and betas (``beta1``, 0.999), both networks.
+        scheme : class scheme of the outputs (``etrims`` for the workflow).
+    """
+
+    model: str = "pix2pix"
+    ngf: int = 64
+    ndf: int = 64
+    gan_mode: str = "vanilla"
+    lambda_l1: float = 100.0
+    epochs: int = 200
+    batch_size: int = 4
+    learning_rate: float = 2e-4
+    beta1: float = 0.5
+    scheme: str = "etrims"
+    seed: int = 2100
+    threads: int = 2
+
+    def __post_init__(self) -> None:
+        if self.model not in MODELS:
+            raise ValueError(f"model must be one of {', '.join(MODELS)}, got {self.model!r}")
+        if self.scheme not in SCHEMES:
+            raise ValueError(f"scheme must be one of {', '.join(SCHEMES)}, got {self.scheme!r}")
+        if self.gan_mode not in ("vanilla", "lsgan"):
+            raise ValueError(f"gan_mode must be vanilla or lsgan, got {self.gan_mode!r}")
+        if min(self.ngf, self.ndf, self.epochs, self.batch_size, self.threads) < 1 or self.learning_rate <= 0:
+            raise ValueError(f"ngf, ndf, epochs, batch_size, threads must be >= 1 and learning_rate > 0: {self}")
+
+
+class Segmenter(nn.Module):
+    """A U-Net-256 generator and how its output becomes classes.
+
+    forward : images (n, 3, 256, 256) in [-1, 1] -> colours (n, 3, ...) in [-1, 1] (pix2pix)
+        or class logits (n, classes, ...) (unet_ce).
+    """
+
+    def __init__(self, model: str, scheme: ClassScheme, ngf: int) -> None:
+        super().__init__()
+        if model not in MODELS:
+            raise ValueError(f"model must be one of {', '.join(MODELS)}, got {model!r}")
+        self.kind, self.scheme, self.ngf = model, scheme, int(ngf)
+        outputs = 3 if model == "pix2pix" else len(scheme.names)
+        self.generator = UnetGenerator(3, outputs, NUM_DOWNS, ngf, use_dropout=True, tanh=model == "pix2pix")
+
+    def forward(self, images: torch.Tensor) -> torch.Tensor:
+        return self.generator(images)
+
+    def classes(self, output: torch.Tensor) -> torch.Tensor:
+        """Network output -> class indices (n, h, w) int64 (nearest palette colour / argmax)."""
+        return nearest_palette(output, self.scheme) if self.kind == "pix2pix" else output.argmax(dim=1)
+
+    def colours(self, output: torch.Tensor) -> torch.Tensor:
+        """Network output -> the colour image (n, 3, h, w) in [0, 1]: the generator's own colours (pix2pix)
+        or the palette colour of the predicted class (unet_ce)."""
+        if self.kind == "pix2pix":
+            return (output.clamp(-1, 1) + 1) / 2
+        return (palette_targets(self.classes(output), self.scheme) + 1) / 2
+
+    def config(self) -> dict:
+        return {"model": self.kind, "ngf": self.ngf, "generator": "unet_256", "num_downs": NUM_DOWNS, "norm": "batch",
+                "input_size": INPUT_SIZE, "scheme": self.scheme.name, "classes": list(self.scheme.names)}
+
+
+def pick_device(requested: str = "auto") -> torch.device:
+    """``auto``: the GPU when torch sees one, else the CPU."""
+    if requested == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(requested)
+
+
+def _loader(dataset: SegmentationTensors, batch_size: int, seed: int, epoch: int, shuffle: bool):
+    generator = torch.Generator().manual_seed(seed * 1000 + epoch)
+    return torch.utils.data.DataLoader(dataset, batch_size=batch_size, shuffle=shuffle, generator=generator, num_workers=0)
+
+
+def validation_scores(model: Segmenter, dataset: SegmentationTensors, device: torch.device, batch_size: int = 8) -> dict:
+    """Pixel accuracy and mean IoU (classes present in the truth) on the 256x256 grid of ``dataset``."""
+    from .metrics import confusion_matrix, scores
+
+    model.eval()
+    confusion = np.zeros((len(model.scheme.names),) * 2, dtype=np.int64)
+    with torch.no_grad():
+        for images, labels in _loader(dataset, batch_size, 0, 0, shuffle=False):
+            predicted = model.classes(model(to_unit_range(images.to(device)))).cpu().numpy()
+            confusion += confusion_matrix(labels.numpy(), predicted, len(model.scheme.names))
+    result = scores(confusion, model.scheme)
+    return {"pixel_accuracy": result["pixel_accuracy"], "mean_iou": result["mean_iou"]}
+
+
+def train_segmentation(
+    train: SegmentationTensors,
+    validation: SegmentationTensors | None,
+    checkpoint: str | PathLike[str],
+    settings: SegmentationSettings,
+    training_data: dict,
+    device: torch.device | None = None,
+) -> dict:
+    """Train ``settings.model``; write ``checkpoint`` (the best validation epoch's generator); return the history.
+
+    ``train`` / ``validation`` : tensors in ``settings.scheme`` (their scheme must match);
+    ``training_data`` (datasets, split, augmentation) is recorded in the checkpoint.
+    Returns ``{"history": [per-epoch dict], "selected_epoch": int}``.
+    """
+    if len(train) == 0:
+        raise ValueError("the training set is empty")
+    scheme = SCHEMES[settings.scheme]
+    for name, part in (("train", train), ("validation", validation)):
+        if part is not None and part.scheme.names != scheme.names:
+            raise ValueError(f"{name} set is in scheme {part.scheme.name}, the settings say {settings.scheme}")
+    checkpoint = Path(checkpoint)
+    partial = Path(str(checkpoint) + ".partial")
+    device = device or pick_device()
+    torch.manual_seed(settings.seed)
+    torch.set_num_threads(settings.threads)
+    model = Segmenter(settings.model, scheme, settings.ngf).to(device)
+    init_weights(model)
+    betas = (settings.beta1, 0.999)
+    optimizer = torch.optim.Adam(model.parameters(), lr=settings.learning_rate, betas=betas)
+    gan = settings.model == "pix2pix"
+    if gan:
+        discriminator = NLayerDiscriminator(6, settings.ndf, n_layers=3).to(device)
+        init_weights(discriminator)
+        optimizer_d = torch.optim.Adam(discriminator.parameters(), lr=settings.learning_rate, betas=betas)
+        gan_loss = GANLoss(settings.gan_mode).to(device)
+    history, start, best = [], 0, None
+    if partial.is_file():
+        state = torch.load(partial, map_location=device, weights_only=False)
+        if state.get("settings") != asdict(settings):
+            raise ValueError(f"{partial} was made with other settings ({state.get('settings')}); delete it to start afresh")
+        model.load_state_dict(state["model"])
+        optimizer.load_state_dict(state["optimizer"])
+        if gan:
+            discriminator.load_state_dict(state["discriminator"])
+            optimizer_d.load_state_dict(state["optimizer_d"])
+        history, start, best = state["history"], state["epoch"], state["best"]
+        torch.set_rng_state(state["torch_rng"])
+        log.info("resuming %s from epoch %d", checkpoint, start)
+    for epoch in range(start, settings.epochs):
+        model.train()
+        train.set_epoch(epoch)
+        began, sums, steps, seen = time.perf_counter(), {}, 0, 0
+        for images, labels in _loader(train, settings.batch_size, settings.seed, epoch, shuffle=True):
+            images, labels = to_unit_range(images.to(device)), labels.to(device)
+            if gan:
+                losses = pix2pix_step(model, discriminator, optimizer, optimizer_d, gan_loss, images, palette_targets(labels, scheme), settings.lambda_l1)
+            else:
+                loss = nn.functional.cross_entropy(model(images), labels)
+                optimizer.zero_grad()
+                loss.backward()
+                optimizer.step()
+                losses = {"cross_entropy": loss.item()}
+            for key, value in losses.items():
+                sums[key] = sums.get(key, 0.0) + value
+            steps, seen = steps + 1, seen + len(images)
+            if steps % 10 == 1:
+                log.info("epoch %d/%d step %d: %s, %.2f images/s", epoch + 1, settings.epochs, steps,
+                         ", ".join(f"{k} {v:.4f}" for k, v in losses.items()), seen / (time.perf_counter() - began))
+        record = {"epoch": epoch + 1, **{f"train_{k}": v / steps for k, v in sums.items()}, "seconds": time.perf_counter() - began, "images": seen}
+        if validation is not None and len(validation):
+            record.update({f"validation_{k}": v for k, v in validation_scores(model, validation, device).items()})
+        history.append(record)
+        score = record.get("validation_mean_iou", float(epoch))
+        if best is None or score > best["score"]:
+            best = {"epoch": epoch + 1, "score": score, "model": {k: v.detach().cpu().clone() for k, v in model.state_dict().items()}}
+        log.info("epoch %d/%d done: %s", epoch + 1, settings.epochs, record)
+        state = {"model": model.state_dict(), "optimizer": optimizer.state_dict(), "history": history, "epoch": epoch + 1, "best": best,
+                 "torch_rng": torch.get_rng_state(), "settings": asdict(settings)}
+        if gan:
+            state.update(discriminator=discriminator.state_dict(), optimizer_d=optimizer_d.state_dict())
+        with atomic_path(partial) as tmp:
+            torch.save(state, tmp)
+    save_checkpoint(
+        checkpoint, KIND, model.config(), best["model"],
+        {"data": training_data, "settings": asdict(settings), "history": history, "selected_epoch": best["epoch"],
+         "selected_by": "validation mean IoU" if validation is not None and len(validation) else "last epoch", "device": str(device)},
+    )
+    partial.unlink(missing_ok=True)
+    return {"history": history, "selected_epoch": best["epoch"]}
+
+
+def pix2pix_step(model, discriminator, optimizer, optimizer_d, gan_loss, images, targets, lambda_l1) -> dict:
+    """One reference pix2pix iteration: D on (input, fake) and (input, real), then G (GAN + lambda * L1)."""
+    fake = model(images)
+    for p in discriminator.parameters():
+        p.requires_grad_(True)
+    optimizer_d.zero_grad()
+    loss_d = 0.5 * (gan_loss(discriminator(torch.cat([images, fake.detach()], 1)), False)
+                    + gan_loss(discriminator(torch.cat([images, targets], 1)), True))
+    loss_d.backward()
+    optimizer_d.step()
+    for p in discriminator.parameters():
+        p.requires_grad_(False)
+    optimizer.zero_grad()
+    loss_g_gan = gan_loss(discriminator(torch.cat([images, fake], 1)), True)
+    loss_l1 = nn.functional.l1_loss(fake, targets)
+    (loss_g_gan + lambda_l1 * loss_l1).backward()
+    optimizer.step()
+    return {"d": loss_d.item(), "g_gan": loss_g_gan.item(), "l1": loss_l1.item()}
+
+
+def load_segmenter(path: str | PathLike[str], architecture: dict | None = None, device: torch.device | None = None,
+                   reference: bool = False, scheme: str = "etrims") -> tuple[Segmenter, dict]:
+    """The model of a checkpoint, in eval mode, and the checkpoint's metadata.
+
+    A facade3d checkpoint is checked (file, kind, checksum, and the ``architecture`` keys given,
+    e.g. ``{"model": "pix2pix", "scheme": "etrims"}``). ``reference=True`` also accepts the
+    reference implementation's ``latest_net_G.pth`` (a raw unet_256 / batch-norm state dict of a
+    3-channel colour generator; width read from the weights) painting ``scheme``'s palette.
+    """
+    path = Path(path)
+    if reference and path.is_file():
+        raw = _raw_state_dict(path)
+        if raw is not None:
+            return _from_reference(path, raw, SCHEMES[scheme], architecture, device)
+    payload = load_checkpoint(path, KIND, architecture)
+    config = payload["architecture"]
+    if config.get("scheme") not in SCHEMES:
+        raise InputError(path, f"unknown class scheme {config.get('scheme')!r}")
+    model = Segmenter(config["model"], SCHEMES[config["scheme"]], config["ngf"])
+    try:
+        model.load_state_dict(payload["state_dict"])
+    except RuntimeError as exc:
+        raise InputError(path, f"weights do not fit the recorded architecture {config} ({exc})") from None
+    model.to(device or pick_device()).eval()
+    return model, payload
+
+
+def _raw_state_dict(path: Path) -> dict | None:
+    """The file's content when it is a plain state dict (name -> tensor), else None."""
+    try:
+        content = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch raises many kinds for a damaged or foreign file
+        raise InputError(path, f"not a readable weights file ({type(exc).__name__}: {exc})") from None
+    if isinstance(content, dict) and content and all(isinstance(v, torch.Tensor) for v in content.values()):
+        return dict(content)
+    return None
+
+
+def _from_reference(path: Path, state: dict, scheme: ClassScheme, architecture: dict | None, device) -> tuple[Segmenter, dict]:
+    first = state.get("model.model.0.weight")
+    if first is None or first.ndim != 4 or first.shape[1] != 3:
+        raise InputError(path, "not a unet_256 generator state dict of the reference implementation (no 3-channel model.model.0.weight)")
+    model = Segmenter("pix2pix", scheme, int(first.shape[0]))
+    if architecture:
+        for key, value in architecture.items():
+            if model.config().get(key) != value:
+                raise InputError(path, f"architecture mismatch: {key} is {model.config().get(key)!r} in the file, {value!r} in the configuration")
+    expected = model.generator.state_dict()
+    missing = [k for k in expected if k not in state and not k.endswith("num_batches_tracked")]  # absent from pre-0.4 files
+    unexpected = [k for k in state if k not in expected]
+    wrong = [k for k in expected if k in state and state[k].shape != expected[k].shape]
+    if missing or unexpected or wrong:
+        raise InputError(path, f"not a reference unet_256 (norm=batch) generator of width {first.shape[0]}: "
+                               f"missing {missing[:3]}, unexpected {unexpected[:3]}, wrong shape {wrong[:3]}")
+    model.generator.load_state_dict({**expected, **state})
+    model.to(device or pick_device()).eval()
+    from ..checkpoint import weights_sha256
+
+    return model, {"kind": KIND, "architecture": model.config(), "sha256": weights_sha256(state), "training": {"data": "reference implementation"}}
+
+
+def _network_input(image: np.ndarray, device: torch.device) -> torch.Tensor:
+    image = np.asarray(image)
+    if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
+        raise ValueError(f"image must be (h, w, 3) uint8, got {image.dtype} {image.shape}")
+    shrink = image.shape[0] * image.shape[1] > INPUT_SIZE * INPUT_SIZE
+    resized = cv2.resize(image, (INPUT_SIZE, INPUT_SIZE), interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR)
+    return to_unit_range(torch.from_numpy(np.ascontiguousarray(resized.transpose(2, 0, 1)))[None].to(device))
+
+
+def predict(model: Segmenter, image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Labels (256, 256) uint8 in the model's scheme and the colour image (256, 256, 3) float32 in [0, 1]
+    of an RGB image (h, w, 3) uint8 (stretched to 256x256, as the façade grid is)."""
+    device = next(model.parameters()).device
+    model.eval()
+    with torch.no_grad():
+        output = model(_network_input(image, device))
+        labels = model.classes(output)[0].to(torch.uint8).cpu().numpy()
+        colours = model.colours(output)[0].permute(1, 2, 0).cpu().numpy().astype(np.float32)
+    return labels, colours
+
+
+def predict_labels(model: Segmenter, image: np.ndarray) -> np.ndarray:
+    """Class indices (256, 256) uint8 in the model's scheme (eTRIMS for the workflow) of an RGB image (h, w, 3) uint8."""
+    return predict(model, image)[0]
+
+
+def upsample_labels(labels: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """Labels (256, 256) -> (height, width) = ``size`` by nearest neighbour (no new classes)."""
+    return resize_labels(labels, tuple(size))

@@ -1,0 +1,58 @@
+# The facade segmentation network (Pix2Pix, or the same U-Net with cross-entropy), trained on
+# the synthetic facades and the configured real labelled sets (their train/validation parts).
+rule train_segmentation:
+    input:
+        unpack(segmentation_training_inputs),
+    output:
+        weights=config["segmentation"]["weights"],
+    log:
+        "logs/train_segmentation/train_segmentation.log",
+    benchmark:
+        "logs/benchmark/train_segmentation/train_segmentation.tsv"
+    conda:
+        "../../environment.yml"
+    threads: 2
+    resources:
+        mem_mb=4000,
+        runtime=240,
+        gpu=0,
+    params:
+        data=segmentation_training_data(),
+        training=config["segmentation"]["train"],
+        seed=config["seed"],
+    script:
+        "../scripts/train_segmentation.py"
+
+
+# The facade's labels on its grid: labels.png (eTRIMS index), labels_rgb.png (palette), and
+# labels_full.png at the rectified photo's size.
+rule segment:
+    input:
+        unpack(segment_inputs),
+    output:
+        labels="results/{facade}/labels.png",
+        preview=report(
+            "results/{facade}/labels_rgb.png",
+            caption="../report/labels.rst",
+            category="Facades",
+            subcategory="{facade}",
+            labels={"facade": "{facade}", "figure": "segmentation"},
+        ),
+        full="results/{facade}/labels_full.png",
+        info="results/{facade}/segment.json",
+    log:
+        "logs/segment/{facade}.log",
+    benchmark:
+        "logs/benchmark/segment/{facade}.tsv"
+    conda:
+        "../../environment.yml"
+    threads: 1
+    resources:
+        mem_mb=1500,
+        runtime=5,
+    params:
+        source=config["segmentation"]["source"],
+        grid=config["grid"],
+        reference_weights=config["segmentation"]["reference_weights"],
+    script:
+        "../scripts/segment.py"

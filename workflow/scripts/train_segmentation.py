@@ -1,0 +1,28 @@
+"""Train the facade segmentation network (rule train_segmentation)."""
+
+import logging
+
+from facade3d.classes import SCHEMES
+from facade3d.depth.network import pick_device
+from facade3d.logs import log_to
+from facade3d.segment.datasets import load_split
+from facade3d.segment.network import SegmentationSettings, train_segmentation
+from facade3d.segment.train_data import Augment, SegmentationTensors
+
+log_to(snakemake.log[0])
+
+options = dict(snakemake.params.training)
+seed = snakemake.params.seed
+data = snakemake.params.data
+splits = [load_split(d["layout"], d["root"], seed) for d in data]  # test parts are never used here
+sizes = {d["layout"]: {part: len(records) for part, records in s.items()} for d, s in zip(data, splits)}
+logging.getLogger("train_segmentation").info("training data: %s", sizes)
+device = pick_device(options.pop("device"))
+options.pop("data")
+settings = SegmentationSettings(**options, seed=seed, threads=snakemake.threads)
+scheme = SCHEMES[settings.scheme]
+augment = Augment()
+train = SegmentationTensors([r for s in splits for r in s["train"]], scheme, augment, seed=seed)
+validation = SegmentationTensors([r for s in splits for r in s["val"]], scheme)
+train_segmentation(train, validation if len(validation) else None, snakemake.output.weights, settings,
+                   {"datasets": sizes, "split_seed": seed, "augment": repr(augment)}, device)
