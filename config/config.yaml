@@ -9,6 +9,11 @@ samples: config/samples.tsv
 # The paper and the demo use GGRS87 / Greek Grid.
 crs: "EPSG:2100"
 
+# before_run: every input file is checked before any job (one bad file stops the run);
+# per_facade: each facade's files are checked by its `inputs` job, so a bad file stops
+# only that facade and `--keep-going` finishes the others (large or cluster campaigns).
+input_checks: before_run
+
 # Real labelled facades (CMP, LabelMeFacade, RueMonge) used to train and evaluate
 # the networks; relative to the working directory unless absolute.
 data_root: ../shared/data
@@ -84,19 +89,21 @@ segmentation:
   # Weights: trained by the workflow when this path is under results/models/, or a
   # checkpoint you bring (facade3d format, or the reference pix2pix latest_net_G.pth
   # with reference_weights: true).
-  weights: results/models/segmentation_pix2pix_ngf8.pt
+  weights: results/models/segmentation_unet_ce_ngf8.pt
   reference_weights: false
   train:
-    # pix2pix (the paper's: U-Net-256 + PatchGAN, GAN + 100 x L1) or unet_ce (the same
-    # U-Net with cross-entropy, no GAN: learns faster per CPU minute).
-    model: pix2pix
+    # pix2pix (the paper's: U-Net-256 + PatchGAN, GAN + 100 x L1; config/paper.yaml) or
+    # unet_ce (the same U-Net with cross-entropy, no GAN). The demo uses unet_ce: with
+    # minutes of CPU, pix2pix labelled the demo's stone side view as road and sky
+    # (building 1 % of the grid), unet_ce gets 96 % of its pixels right.
+    model: unet_ce
     # Generator / discriminator widths: 64 is the reference's (5 s per batch on 2 CPU
     # cores, a GPU job); 8 trains the demo in about 3 minutes.
     ngf: 8
     ndf: 8
     gan_mode: vanilla
     lambda_l1: 100
-    epochs: 15
+    epochs: 30
     batch_size: 4
     learning_rate: 0.0002
     beta1: 0.5
@@ -149,6 +156,10 @@ registration:
   # Survey points within this distance of the facade plane make its surface (ledges stand
   # proud by centimetres; the next wall starts further off).
   survey_distance_m: 0.2
+  # Survey codes of raised features (ledges): they get their own surface (triangles up to
+  # raised_max_edge_m), so the wall between them and the wall points stays flat.
+  raised_codes: [ledge]
+  raised_max_edge_m: 1.0
   # A refinement whose survey surface covers less than this share of the wall points is
   # not converged: the cloud and the survey disagree (the paper's distorted oblique case).
   min_coverage: 0.5

@@ -32,3 +32,20 @@ def test_check_inputs_command(tmp_path, capsys):
     (tmp_path / "s.tsv").write_text("facade\timage\tcorners\tsurvey\tgcp\nf\tno.jpg\t\tno.csv\tno.txt\n")
     assert main(["check-inputs", "--samples", str(tmp_path / "s.tsv")]) == 2
     assert "image file no.jpg does not exist" in capsys.readouterr().err
+
+
+def test_compare_runs_puts_configurations_side_by_side(tmp_path, capsys):
+    import json
+
+    from facade3d.cli import main
+
+    for run, mean in (("oracle", 0.001), ("network", 0.2)):
+        for facade in ("a", "b"):
+            folder = tmp_path / run / facade
+            folder.mkdir(parents=True)
+            stats = {"count": 10, "mean_m": mean, "rms_m": mean * 2, "median_m": mean, "p95_m": mean * 3, "max_m": mean * 4}
+            (folder / "deviation.json").write_text(json.dumps({"model": {"to_truth": stats, "to_survey": stats}}))
+    assert main(["compare-runs", f"oracle={tmp_path / 'oracle'}", f"network={tmp_path / 'network'}", "--out", str(tmp_path / "c.md")]) == 0
+    text = (tmp_path / "c.md").read_text()
+    assert "oracle mean_m" in text and "network rms_m" in text and "0.400" in text and "| a " in text
+    assert main(["compare-runs", f"x={tmp_path}"]) == 2 and "no */deviation.json" in capsys.readouterr().err

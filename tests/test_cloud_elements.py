@@ -38,6 +38,13 @@ def test_instances_rectangles_and_an_arch():
     assert set(np.unique(instances)) == {0, 1, 2, 3}
 
 
+def test_a_thin_blob_keeps_a_polygon_outline():
+    labels = np.full((40, 60), ETRIMS.index("building"), np.uint8)
+    labels[10, 5:45] = ETRIMS.index("window")  # one pixel high, 40 long
+    elements, _ = find_elements(labels, ETRIMS, min_area_px=30)
+    assert len(elements) == 1 and len(elements[0].polygon) >= 3
+
+
 def test_protrusions_are_exact_on_planes():
     labels = drawn_labels()
     recess = {WINDOW: 0.52, DOOR: 1.75}

@@ -70,23 +70,27 @@ def test_refinement_terminates_and_says_why():
     assert not capped.converged and capped.reason == "max_iterations"
 
 
-@pytest.fixture(scope="module")
-def oracle_front(small_campaign, recipe):
-    outdir, _ = small_campaign
+def oracle_view(outdir, facade, view, size):
+    """Oracle grid, depth, feature cloud and elements of one demo facade."""
     sheet = pd.read_csv(outdir / "samples.tsv", sep="\t", dtype=str, keep_default_na=False).set_index("facade")
-    row = sheet.loc["historic_front"]
-    camera = PinholeCamera.from_dict(json.loads((outdir / "historic" / "front_camera.json").read_text())["camera"])
-    rect = rectify_from_corners(parse_corners(row["corners"]), (14.0, 9.0), 1024, sources={"front.jpg": np.eye(3)})
-    grid = FacadeGrid.of(rect, 256, 256, camera.intrinsics, "front.jpg")
+    row = sheet.loc[facade]
+    camera = PinholeCamera.from_dict(json.loads((outdir / "historic" / f"{view}_camera.json").read_text())["camera"])
+    rect = rectify_from_corners(parse_corners(row["corners"]), size, 1024, sources={f"{view}.jpg": np.eye(3)})
+    grid = FacadeGrid.of(rect, 256, 256, camera.intrinsics, f"{view}.jpg")
     depth = grid.resample_depth(np.load(oracle_depth_path(row["image"])))
     labels = grid.resample(np.array(Image.open(oracle_labels_path(row["image"]))), fill=0).astype(np.uint8)
     points = grid.back_project(depth)
     elements, instances = find_elements(labels, ETRIMS)
     elements = with_protrusions(elements, instances, points, labels == ETRIMS.index("building"), 6, robust=True)
-    table = elements_table("historic_front", elements, grid.rectification.metres_per_pixel, grid.shape, "median")
+    table = elements_table(facade, elements, grid.rectification.metres_per_pixel, grid.shape, "median")
     cloud = labelled_cloud(points, labels, instances, ETRIMS)
     features, _ = identify_features(cloud, ETRIMS, grid.rectification.metres_per_pixel, FeatureSettings())
     return outdir, row, grid, depth, features, table
+
+
+@pytest.fixture(scope="module")
+def oracle_front(small_campaign):
+    return oracle_view(small_campaign[0], "historic_front", "front", (14.0, 9.0))
 
 
 def true_distance(outdir, points_local, origin):
@@ -131,6 +135,16 @@ def test_hollow_openings_are_flagged_and_pushed_in(oracle_front):
     flagged = registered["hollow"] == 1
     assert flagged.any() and set(registered["instance"][flagged]) == {int(hollow["instance"].iloc[0])}
     assert [p["hollow"] for p in record["protrusions"] if p["element"]].count(True) == 1
+
+
+def test_ledges_get_their_own_surface_and_the_wall_stays_flat(small_campaign):
+    outdir, row, grid, depth, features, elements = oracle_view(small_campaign[0], "historic_side", "side", (10.0, 9.0))
+    registered, record, origin = register_facade(features, grid, depth, read_gcp_list(row["gcp"]), read_survey(row["survey"]), [row["image"]],
+                                                 parse_crs("EPSG:2100"), RegistrationSettings(), elements)
+    wall = (registered["class"] == ETRIMS.index("building")) & (registered["feature"] == 0)
+    distance = true_distance(outdir, np.column_stack([registered[k][wall] for k in "xyz"]), origin.offset)
+    assert record["raised_points"] > 100 and record["converged"]
+    assert np.percentile(distance, 95) < 0.01 and distance.max() < 0.03  # bent towards the ledges, the wall was 7 cm off
 
 
 def test_a_control_point_10_m_off_is_named(oracle_front):

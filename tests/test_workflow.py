@@ -129,11 +129,11 @@ def check_report_images(html, expected):
 
 def test_segmentation_network_trains_and_labels(workdir, recipe):
     """train_segmentation and segment with the network (a tiny one: its labels are not good)."""
-    config = small_config(workdir, recipe, segmentation={"source": "network", "train": {"epochs": 1, "ngf": 4, "ndf": 4, "model": "unet_ce"}})
+    config = small_config(workdir, recipe, segmentation={"source": "network", "train": {"epochs": 1, "ngf": 4, "ndf": 4, "model": "pix2pix"}})
     result = snakemake(workdir, "results/historic_front/labels.png", "--configfile", str(config))
     assert result.returncode == 0, result.stderr[-3000:]
-    checkpoint = json.loads((workdir / "results" / "models" / "segmentation_pix2pix_ngf8.pt.json").read_text())
-    assert checkpoint["architecture"]["model"] == "unet_ce" and checkpoint["architecture"]["ngf"] == 4
+    checkpoint = json.loads((workdir / "results" / "models" / "segmentation_unet_ce_ngf8.pt.json").read_text())
+    assert checkpoint["architecture"]["model"] == "pix2pix" and checkpoint["architecture"]["ngf"] == 4
     folder = workdir / "results" / "historic_front"
     segmentation = json.loads((folder / "segment.json").read_text())
     assert segmentation["source"] == "network" and segmentation["sha256"] and abs(sum(segmentation["class_share"].values()) - 1) < 0.01
@@ -200,3 +200,62 @@ def test_snakefmt_and_lint():
     assert formatted.returncode == 0, formatted.stderr
     lint = subprocess.run([sys.executable, "-m", "snakemake", "--lint"], cwd=REPO, capture_output=True, text=True)
     assert lint.returncode == 0, lint.stdout + lint.stderr
+
+
+def two_facades(tmp_path, bad_survey):
+    """A sheet of two one-photo facades (own survey and control points); one survey optionally corrupt."""
+    rows = []
+    for name in ("good", "bad"):
+        folder = tmp_path / name
+        folder.mkdir()
+        Image.fromarray(np.random.default_rng(0).integers(0, 255, (80, 100, 3), dtype=np.uint8)).save(folder / "photo.jpg")
+        corrupt = name == "bad" and bad_survey
+        (folder / "survey.csv").write_text("id,E,N,H,code\n" + ("P1,502000,#garbage\n" if corrupt else "P1,502000,3931000,4,wall\n"))
+        (folder / "gcp_list.txt").write_text("EPSG:2100\n" + "".join(f"{502000 + i} 3931000 {4 + i} {10 + 20 * i} {10 + 15 * i} photo.jpg G{i}\n" for i in range(4)))
+        rows.append(f"{name}\t{folder / 'photo.jpg'}\t1,1;99,1;99,79;1,79\t10\t8\t{folder / 'survey.csv'}\t{folder / 'gcp_list.txt'}\n")
+    sheet = tmp_path / "sheet.tsv"
+    sheet.write_text("facade\timage\tcorners\twidth_m\theight_m\tsurvey\tgcp\n" + "".join(rows))
+    config = tmp_path / "two.yaml"
+    config.write_text(yaml.safe_dump({"samples": str(sheet), "synthetic_campaign": {"enabled": False}, "training_set": {"enabled": False},
+                                      "input_checks": "per_facade"}))
+    return config
+
+
+def test_a_corrupt_file_stops_only_its_facade(workdir, tmp_path):
+    config = two_facades(tmp_path, bad_survey=True)
+    result = snakemake(workdir, "results/good/rectify.json", "results/bad/rectify.json", "--keep-going", "--configfile", str(config))
+    assert result.returncode != 0
+    assert "survey.csv, line 2 (id 'P1')" in result.stderr
+    assert (workdir / "results" / "good" / "rectify.json").is_file()
+    assert not (workdir / "results" / "bad" / "inputs.json").exists() and not (workdir / "results" / "bad" / "rectify.json").exists()
+
+
+def test_an_interrupted_run_resumes_to_the_same_outputs(workdir, tmp_path, recipe):
+    """Kill a campaign mid-run, resume with --rerun-incomplete: the outputs equal an uninterrupted run's."""
+    import hashlib
+    import os
+    import signal
+    import time
+
+    config = small_config(workdir, recipe, depth={"source": "ground_truth"})
+    targets = [f"results/{f}/cloud_labelled.ply" for f in ("historic_front", "historic_side", "modern_front", "modern_side")]
+
+    def digest(root):
+        return {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted((root / "results").rglob("*"))
+                if p.is_file() and p.suffix != ".json"}
+
+    reference = tmp_path / "reference"
+    shutil.copytree(workdir, reference)
+    assert snakemake(reference, *targets, "--configfile", str(config)).returncode == 0
+    command = [sys.executable, "-m", "snakemake", "--cores", "2", *targets, "--configfile", str(config)]
+    run = subprocess.Popen(command, cwd=workdir, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.time() + 300
+    while not (workdir / "results" / "campaign" / "manifest.json").exists() and time.time() < deadline and run.poll() is None:
+        time.sleep(0.2)
+    time.sleep(1.0)
+    if run.poll() is None:
+        os.killpg(run.pid, signal.SIGKILL)
+    run.wait()
+    resumed = snakemake(workdir, *targets, "--rerun-incomplete", "--configfile", str(config))
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    assert digest(workdir) == digest(reference)

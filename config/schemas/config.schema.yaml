@@ -11,6 +11,10 @@ properties:
     type: string
     description: Campaign CRS of the survey and control points (EPSG code or PROJ string), checked with pyproj.
     default: "EPSG:2100"
+  input_checks:
+    enum: [before_run, per_facade]
+    description: Check every input file before any job (before_run), or each facade's in its inputs job so a bad file stops only its facade (per_facade).
+    default: before_run
   data_root:
     type: string
     description: Folder holding the real labelled facade datasets (cmp_facade_base, labelmefacade, ruemonge2014_toy).
@@ -177,7 +181,7 @@ properties:
       weights:
         type: string
         description: Segmentation checkpoint; trained by the workflow when under results/models/.
-        default: results/models/segmentation_pix2pix_ngf8.pt
+        default: results/models/segmentation_unet_ce_ngf8.pt
       reference_weights:
         type: boolean
         description: The weights are a reference pix2pix latest_net_G.pth (netG unet_256, batch norm).
@@ -191,7 +195,7 @@ properties:
           model:
             enum: [pix2pix, unet_ce]
             description: Pix2Pix (GAN + L1, the paper's) or the same U-Net with cross-entropy.
-            default: pix2pix
+            default: unet_ce
           ngf:
             type: integer
             minimum: 1
@@ -215,7 +219,7 @@ properties:
             type: integer
             minimum: 1
             description: Training epochs (the validation part picks the best).
-            default: 15
+            default: 30
           batch_size:
             type: integer
             minimum: 1
@@ -353,6 +357,16 @@ properties:
         exclusiveMinimum: 0
         description: Survey points this close to the facade plane form its surface, metres.
         default: 0.2
+      raised_codes:
+        type: array
+        items: {type: string}
+        description: Survey codes of raised features (ledges), refined on a surface of their own.
+        default: [ledge]
+      raised_max_edge_m:
+        type: number
+        exclusiveMinimum: 0
+        description: Longest triangle edge of a raised feature's surface, metres.
+        default: 1.0
       min_coverage:
         type: number
         minimum: 0

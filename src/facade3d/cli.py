@@ -113,6 +113,29 @@ def _eval_segmentation(args: argparse.Namespace) -> int:
     return 0
 
 
+def _compare_runs(args: argparse.Namespace) -> int:
+    import json
+    from pathlib import Path
+
+    from .deviation import comparison_markdown, write_text
+
+    results = {}
+    for entry in args.runs:
+        name, _, folder = entry.partition("=")
+        if not folder:
+            raise ValueError(f"{entry!r}: give NAME=RESULTS_DIR")
+        records = sorted(Path(folder).glob("*/deviation.json"))
+        if not records:
+            raise InputError(folder, "no */deviation.json in it (a results folder after the evaluate rule)")
+        results[name] = {p.parent.name: json.loads(p.read_text())["model"][args.measure] for p in records}
+    text = (f"# Configurations side by side: model deviation {args.measure} (metres)\n\n"
+            + comparison_markdown(results, tuple(args.statistics)))
+    print(text)
+    if args.out:
+        write_text(args.out, text)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="facade3d", description="facade3d steps outside a campaign")
     commands = parser.add_subparsers(dest="command", required=True)
@@ -163,6 +186,12 @@ def main(argv: list[str] | None = None) -> int:
     evaluate.add_argument("--scheme", default="etrims", help="palette a --reference generator paints")
     evaluate.add_argument("--device", default="auto")
     evaluate.set_defaults(run=_eval_segmentation)
+    compare = commands.add_parser("compare-runs", help="deviation of several runs side by side (e.g. oracle vs network, Delaunay vs Poisson)")
+    compare.add_argument("runs", nargs="+", metavar="NAME=RESULTS_DIR", help="a run's name and its results folder")
+    compare.add_argument("--measure", default="to_truth", choices=["to_survey", "to_truth", "wall_to_survey", "wall_to_truth"])
+    compare.add_argument("--statistics", nargs="+", default=["mean_m", "rms_m", "p95_m", "max_m"])
+    compare.add_argument("--out", help="also write the markdown table here")
+    compare.set_defaults(run=_compare_runs)
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     try:

@@ -76,6 +76,8 @@ def find_elements(labels: np.ndarray, scheme: ClassScheme, classes=("window", "d
             (cx, cy), (w, h), angle = cv2.minAreaRect(contour)
             rectangular = area >= RECTANGULAR * (w + 1) * (h + 1)  # the rectangle of pixel centres, grown to pixel edges
             polygon = cv2.approxPolyDP(contour, 1.0, True)[:, 0, :].astype(np.float64)
+            if len(polygon) < 3:  # a blob one or two pixels thin: its rectangle is the outline
+                polygon = cv2.boxPoints(((cx, cy), (w, h), angle)).astype(np.float64)
             instance = len(elements) + 1
             instances[mask] = instance
             elements.append(Element(instance, cls, (float(cx), float(cy), float(w), float(h), float(angle)), polygon, area, bool(rectangular)))

@@ -11,7 +11,10 @@
    horizontal RMSE per axis, 1.6449 x the vertical RMSE).
 2. Refinement (the paper's point-to-surface iteration): the facade's survey points
    are triangulated on the facade plane; every wall point that the surface covers is
-   moved along the surface normal by its signed distance to it. The loop stops when
+   moved along the surface normal by its signed distance to it. Points of raised
+   features (``raised_codes``: ledges) get a surface of their own, onto which the wall
+   points it covers are moved afterwards, so the wall between them and the wall
+   survey points is not bent towards them. The loop stops when
    the largest distance changes by less than ``tolerance`` (relative) between two
    iterations, when it grows (divergence), or after ``max_iterations``; the reason
    and ``converged`` are recorded.
@@ -207,6 +210,8 @@ class RegistrationSettings:
     tolerance: float = 0.005
     max_iterations: int = 20
     survey_distance_m: float = 0.2
+    raised_codes: tuple[str, ...] = ("ledge",)
+    raised_max_edge_m: float = 1.0
     min_coverage: float = 0.5
     on_no_convergence: str = "warn"
     protrude: bool = True
@@ -269,9 +274,18 @@ def register_facade(cloud: np.ndarray, grid, depth: np.ndarray, gcps, survey, ph
     low, high = xyz[wall].min(axis=0) - 0.5, xyz[wall].max(axis=0) + 0.5
     near &= ((survey_local >= low) & (survey_local <= high)).all(axis=1)
     coverage = 0.0
-    if near.sum() >= 3:
-        surface = SurveySurface(survey_local[near])
-        refined, outcome = refine(xyz, wall, surface, similarity.apply(np.zeros((1, 3)))[0], settings.tolerance, settings.max_iterations)
+    raised = near & np.isin(survey["code"].to_numpy().astype(str), settings.raised_codes)
+    raised_points = 0
+    if (near & ~raised).sum() >= 3:
+        camera_centre = similarity.apply(np.zeros((1, 3)))[0]
+        surface = SurveySurface(survey_local[near & ~raised])
+        refined, outcome = refine(xyz, wall, surface, camera_centre, settings.tolerance, settings.max_iterations)
+        if raised.sum() >= 3:  # ledges: their own surface, so the wall beside them stays flat
+            ledges = SurveySurface(survey_local[raised], max_edge_m=settings.raised_max_edge_m)
+            on_ledge = wall & ledges.covers(refined)
+            refined[on_ledge], _ = refine(refined[on_ledge], np.ones(int(on_ledge.sum()), dtype=bool), ledges, camera_centre,
+                                          settings.tolerance, settings.max_iterations)
+            raised_points = int(on_ledge.sum())
         coverage = float(surface.covers(xyz[wall]).mean()) if wall.any() else 0.0
         if coverage < settings.min_coverage:
             outcome = Refinement(False, f"the survey surface covers only {coverage:.0%} of the wall points (minimum {settings.min_coverage:.0%}): "
@@ -307,6 +321,7 @@ def register_facade(cloud: np.ndarray, grid, depth: np.ndarray, gcps, survey, ph
         "check_accuracy": accuracy(check_errors),
         "survey_points_on_facade": int(near.sum()),
         "survey_coverage": round(coverage, 4),
+        "raised_points": raised_points,
         "refinement": {"converged": outcome.converged, "reason": outcome.reason, "iterations": outcome.iterations,
                        "tolerance": settings.tolerance, "max_iterations": settings.max_iterations},
         "converged": outcome.converged,

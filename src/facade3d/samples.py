@@ -132,6 +132,14 @@ def read_sample_sheet(path: str | PathLike[str]) -> pd.DataFrame:
     return sheet.set_index("facade", drop=False)
 
 
+def sheet_files(sheet: pd.DataFrame) -> list[str]:
+    """Every file a sample sheet names (photos, surveys, control points, stereo partners, reference meshes)."""
+    files = []
+    for _, row in sheet.iterrows():
+        files += row_images(row) + [row[c] for c in ("survey", "gcp", "stereo_image", "reference_mesh") if row[c]]
+    return files
+
+
 def row_images(row: pd.Series) -> list[str]:
     """The photos of a sheet row: one, or several (``;``-separated) to stitch into a mosaic."""
     return [p.strip() for p in str(row["image"]).split(";") if p.strip()]

@@ -3,7 +3,7 @@ import os
 import re
 
 from facade3d.depth.facade import oracle_depth_path, oracle_labels_path
-from facade3d.samples import check_campaign, read_sample_sheet, row_images
+from facade3d.samples import check_campaign, read_sample_sheet, row_images, sheet_files
 from facade3d.segment.datasets import DATA_FOLDERS
 from facade3d.synth.campaign import campaign_files, load_recipe
 
@@ -21,8 +21,19 @@ if config["synthetic_campaign"]["enabled"]:
 else:
     CAMPAIGN_FILES = []
 
-# Files the synthetic campaign writes are checked by its rule; all others now.
-check_campaign(samples, config["samples"], config["crs"], pending=CAMPAIGN_FILES)
+# Files the synthetic campaign writes are checked by its rule; all others now
+# (before_run), or each facade's by its inputs job (per_facade: one bad file stops
+# only its facade, so --keep-going finishes the others).
+check_campaign(
+    samples,
+    config["samples"],
+    config["crs"],
+    pending=(
+        CAMPAIGN_FILES + sheet_files(samples)
+        if config["input_checks"] == "per_facade"
+        else CAMPAIGN_FILES
+    ),
+)
 
 
 wildcard_constraints:
@@ -79,13 +90,16 @@ def facade_inputs(wildcards):
 
 
 def rectify_inputs(wildcards):
-    """The image the corners refer to: the photo, or the mosaic of several."""
+    """The image the corners refer to (the photo, or the mosaic of several), once the
+    facade's inputs are checked."""
+    checked = {"inputs": f"results/{wildcards.facade}/inputs.json"}
     if wildcards.facade in MOSAIC_FACADES:
         return {
+            **checked,
             "image": f"results/{wildcards.facade}/mosaic.png",
             "mosaic": f"results/{wildcards.facade}/mosaic.json",
         }
-    return {"image": row_images(samples.loc[wildcards.facade])[0]}
+    return {**checked, "image": row_images(samples.loc[wildcards.facade])[0]}
 
 
 def depth_inputs(wildcards):

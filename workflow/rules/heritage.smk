@@ -43,7 +43,13 @@ rule drawing:
         transform=rules.rectify.output.transform,
         survey=lambda wildcards: samples.loc[wildcards.facade, "survey"],
     output:
-        dxf="results/{facade}/elevation.dxf",
+        dxf=report(
+            "results/{facade}/elevation.dxf",
+            caption="../report/drawing.rst",
+            category="Heritage outputs",
+            subcategory="{facade}",
+            labels={"facade": "{facade}", "figure": "DXF elevation drawing"},
+        ),
     log:
         "logs/drawing/{facade}.log",
     benchmark:
@@ -69,7 +75,13 @@ rule cityjson:
         registration=rules.register.output.record,
         transform=rules.rectify.output.transform,
     output:
-        cityjson="results/{facade}/facade.city.json",
+        cityjson=report(
+            "results/{facade}/facade.city.json",
+            caption="../report/cityjson.rst",
+            category="Heritage outputs",
+            subcategory="{facade}",
+            labels={"facade": "{facade}", "figure": "CityJSON LoD3"},
+        ),
     log:
         "logs/cityjson/{facade}.log",
     benchmark:
