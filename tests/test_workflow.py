@@ -253,9 +253,10 @@ def test_an_interrupted_run_resumes_to_the_same_outputs(workdir, tmp_path, recip
     while not (workdir / "results" / "campaign" / "manifest.json").exists() and time.time() < deadline and run.poll() is None:
         time.sleep(0.2)
     time.sleep(1.0)
-    if run.poll() is None:
-        os.killpg(run.pid, signal.SIGKILL)
+    assert run.poll() is None, "the run ended before it could be interrupted"
+    os.killpg(run.pid, signal.SIGKILL)
     run.wait()
+    assert snakemake(workdir, *targets, "--unlock", "--configfile", str(config)).returncode == 0  # a killed run leaves its lock
     resumed = snakemake(workdir, *targets, "--rerun-incomplete", "--configfile", str(config))
     assert resumed.returncode == 0, resumed.stderr[-3000:]
     assert digest(workdir) == digest(reference)
