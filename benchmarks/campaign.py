@@ -31,7 +31,7 @@ import pandas as pd
 import yaml
 
 REPO = Path(__file__).resolve().parents[1]
-PER_FACADE_TARGETS = ["results/{facade}/registration.json"]
+PER_FACADE_TARGETS = ["results/{facade}/" + name for name in ("deviation.json", "orthophoto.png", "elevation.dxf", "facade.city.json")]
 
 
 def workdir(root: Path, facades: int, extra: dict | None = None) -> Path:
@@ -55,7 +55,7 @@ def workdir(root: Path, facades: int, extra: dict | None = None) -> Path:
 
 def snakemake(root: Path, cores: int, *args: str) -> float:
     """Wall seconds of one Snakemake run in ``root``; stops on failure with its log tail."""
-    command = [sys.executable, "-m", "snakemake", "--cores", str(cores), "--rerun-triggers", "mtime", *args, "--configfile", "config/bench.yaml"]
+    command = [sys.executable, "-m", "snakemake", *args, "--cores", str(cores), "--rerun-triggers", "mtime", "--configfile", "config/bench.yaml"]
     start = time.perf_counter()
     result = subprocess.run(command, cwd=root, capture_output=True, text=True)
     elapsed = time.perf_counter() - start
@@ -106,7 +106,7 @@ def dryrun(args) -> None:
     for facades in args.facades:
         with tempfile.TemporaryDirectory() as tmp:
             root = workdir(Path(tmp), facades)
-            times = [snakemake(root, 1, "-n", "--quiet", "all") for _ in range(args.repeat)]
+            times = [snakemake(root, 1, "all", "-n", "--quiet") for _ in range(args.repeat)]
         rows.append({"façades": facades, "dry run (s, median)": round(statistics.median(times), 2)})
     print(pd.DataFrame(rows).to_markdown(index=False))
 

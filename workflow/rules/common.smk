@@ -69,6 +69,20 @@ def campaign_report_outputs():
     return marked
 
 
+# Peak RSS of FCRN training at batch 4 (benchmarks/depth.py speed), MB, by ResNet depth.
+FCRN_TRAINING_RSS_MB = {18: 950, 34: 1170, 50: 2710}
+
+
+def train_depth_mem_mb(wildcards):
+    """Memory request of train_depth: the measured peak for the configured encoder,
+    scaled with the batch size, plus half again."""
+    train = config["depth"]["train"]
+    peak = FCRN_TRAINING_RSS_MB[train["resnet_depth"]] * max(
+        1.0, train["batch_size"] / 4
+    )
+    return int(round(1.5 * peak, -2))
+
+
 def training_set_outputs():
     if config["training_set"]["enabled"]:
         return [f"{TRAINING_DIR}/index.csv"]

@@ -10,7 +10,7 @@ rule train_depth:
         "../../environment.yml"
     threads: 2
     resources:
-        mem_mb=6000,
+        mem_mb=train_depth_mem_mb,
         runtime=240,
         gpu=0,
     params:
@@ -42,7 +42,7 @@ rule depth:
         "../../environment.yml"
     threads: 2
     resources:
-        mem_mb=3000,
+        mem_mb=1500,
         runtime=10,
     params:
         row=lambda wildcards: samples.loc[wildcards.facade],

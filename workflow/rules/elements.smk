@@ -16,7 +16,7 @@ rule elements:
         "../../environment.yml"
     threads: 1
     resources:
-        mem_mb=1000,
+        mem_mb=500,
         runtime=5,
     params:
         options=config["elements"],
@@ -42,7 +42,7 @@ rule cloud:
         "../../environment.yml"
     threads: 1
     resources:
-        mem_mb=1000,
+        mem_mb=500,
         runtime=5,
     script:
         "../scripts/cloud.py"

@@ -29,7 +29,7 @@ rule evaluate:
         "../../environment.yml"
     threads: 1
     resources:
-        mem_mb=3000,
+        mem_mb=1500,
         runtime=10,
     params:
         grid=config["grid"],

@@ -25,7 +25,7 @@ rule orthophoto:
         "../../environment.yml"
     threads: 1
     resources:
-        mem_mb=4000,
+        mem_mb=2000,
         runtime=10,
     params:
         grid=config["grid"],
@@ -58,7 +58,7 @@ rule drawing:
         "../../environment.yml"
     threads: 1
     resources:
-        mem_mb=1000,
+        mem_mb=500,
         runtime=5,
     params:
         grid=config["grid"],
@@ -90,7 +90,7 @@ rule cityjson:
         "../../environment.yml"
     threads: 1
     resources:
-        mem_mb=1000,
+        mem_mb=500,
         runtime=5,
     params:
         grid=config["grid"],

@@ -12,7 +12,7 @@ rule inputs:
         "../../environment.yml"
     threads: 1
     resources:
-        mem_mb=1000,
+        mem_mb=500,
         runtime=5,
     params:
         row=lambda wildcards: samples.loc[[wildcards.facade]],

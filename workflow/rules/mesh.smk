@@ -23,7 +23,7 @@ rule mesh:
         "../../environment.yml"
     threads: 1
     resources:
-        mem_mb=3000,
+        mem_mb=1000,
         runtime=10,
     params:
         grid=config["grid"],

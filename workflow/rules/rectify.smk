@@ -44,7 +44,7 @@ rule rectify:
         "../../environment.yml"
     threads: 1
     resources:
-        mem_mb=2000,
+        mem_mb=750,
         runtime=5,
     params:
         row=lambda wildcards: samples.loc[wildcards.facade],

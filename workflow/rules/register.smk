@@ -26,7 +26,7 @@ rule register:
         "../../environment.yml"
     threads: 1
     resources:
-        mem_mb=2000,
+        mem_mb=1000,
         runtime=10,
     params:
         row=lambda wildcards: samples.loc[wildcards.facade],

@@ -13,7 +13,7 @@ rule train_segmentation:
         "../../environment.yml"
     threads: 2
     resources:
-        mem_mb=4000,
+        mem_mb=1500,
         runtime=240,
         gpu=0,
     params:
@@ -48,7 +48,7 @@ rule segment:
         "../../environment.yml"
     threads: 1
     resources:
-        mem_mb=1500,
+        mem_mb=1000,
         runtime=5,
     params:
         source=config["segmentation"]["source"],

@@ -10,7 +10,7 @@ rule synth_campaign:
         "../../environment.yml"
     threads: 2
     resources:
-        mem_mb=4000,
+        mem_mb=3000,
         runtime=20,
     params:
         outdir=lambda wildcards, output: os.path.dirname(output[0]),
@@ -38,7 +38,7 @@ rule synth_training_set:
         "../../environment.yml"
     threads: 1
     resources:
-        mem_mb=2000,
+        mem_mb=750,
         runtime=30,
     params:
         outdir=lambda wildcards, output: os.path.dirname(output.index),
