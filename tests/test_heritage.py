@@ -284,9 +284,22 @@ def newell(points: np.ndarray) -> np.ndarray:
     return normal / np.linalg.norm(normal)
 
 
-def test_cityjson_lod3(tmp_path, elements_csv):
-    from cjio import cityjson
+@pytest.fixture
+def cityjson():
+    """cjio's cityjson module. Importing cjio patches the json module for the whole process
+    (6-decimal floats, which broke other tests' JSON round trips): undone at once."""
+    import json.encoder
 
+    c_encoder = json.encoder.c_make_encoder
+    from cjio import cityjson as module
+
+    json.encoder.c_make_encoder = c_encoder  # reading does not need cjio's float format
+    if hasattr(json.encoder, "float"):
+        del json.encoder.float
+    return module
+
+
+def test_cityjson_lod3(tmp_path, elements_csv, cityjson):
     openings = [replace(o, protrusion_m=0.4) if o.cls == "window" else o for o in read_openings(elements_csv, GRID, (WIDTH, HEIGHT))]
     frame = true_frame()
     data = facade_cityjson(frame, openings, "test_facade")
@@ -328,12 +341,15 @@ def test_cityjson_lod3(tmp_path, elements_csv):
     assert np.allclose(bbox[:3], np.minimum(corners.min(axis=0), window.min(axis=0)), atol=0.001)
 
 
-def test_cityjson_official_validator(tmp_path, elements_csv):
+def test_cityjson_official_validator(tmp_path, elements_csv, cityjson):
     pytest.importorskip("cjvalpy")  # cjio's validate (the official cjval schemas) needs it; it is not among our pins yet
-    from cjio import cityjson
 
     path = tmp_path / "facade.city.json"
     write_cityjson(path, facade_cityjson(true_frame(), read_openings(elements_csv, GRID, (WIDTH, HEIGHT)), "test_facade"))
     with open(path) as handle:
         report = str(cityjson.reader(handle).validate())
     assert "invalid" not in report.lower() and "error" not in report.lower(), report
+
+
+def test_reading_with_cjio_leaves_json_alone(cityjson):
+    assert json.dumps([1.0677339912345]) == "[1.0677339912345]"
