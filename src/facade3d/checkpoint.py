@@ -78,3 +78,12 @@ def load_checkpoint(path: str | PathLike[str], kind: str, architecture: dict | N
         if stored != value and not (isinstance(stored, (list, tuple)) and list(stored) == list(value)):
             raise InputError(path, f"architecture mismatch: {key} is {stored!r} in the file, {value!r} in the configuration")
     return payload
+
+
+def pick_device(requested: str = "auto"):
+    """``auto``: the GPU when torch sees one, else the CPU (a torch.device)."""
+    import torch
+
+    if requested == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(requested)

@@ -19,7 +19,8 @@ from .errors import InputError, InputErrors
 
 def _depth(args: argparse.Namespace) -> int:
     from .depth.facade import preview
-    from .depth.network import NETWORK_SIZES, load_fcrn, pick_device, predict_depth
+    from .checkpoint import pick_device
+    from .depth.network import NETWORK_SIZES, load_fcrn, predict_depth
     from .exchange import read_rgb, write_json, write_npy, write_png
 
     model, checkpoint = load_fcrn(args.weights, device=pick_device(args.device))
@@ -50,7 +51,8 @@ def _check_inputs(args: argparse.Namespace) -> int:
 
 def _segment(args: argparse.Namespace) -> int:
     from .exchange import read_rgb, write_png
-    from .segment.network import load_segmenter, pick_device, predict_labels, upsample_labels
+    from .checkpoint import pick_device
+    from .segment.network import load_segmenter, predict_labels, upsample_labels
 
     model, _ = load_segmenter(args.weights, device=pick_device(args.device), reference=args.reference, scheme=args.scheme)
     out = Path(args.out)
@@ -70,7 +72,8 @@ def _segment(args: argparse.Namespace) -> int:
 def _train_segmentation(args: argparse.Namespace) -> int:
     from .classes import SCHEMES
     from .segment.datasets import load_split
-    from .segment.network import SegmentationSettings, pick_device, train_segmentation
+    from .checkpoint import pick_device
+    from .segment.network import SegmentationSettings, train_segmentation
     from .segment.train_data import Augment, SegmentationTensors
 
     logging.getLogger("facade3d").setLevel(logging.INFO)  # per-epoch progress
@@ -99,7 +102,8 @@ def _eval_segmentation(args: argparse.Namespace) -> int:
     from .exchange import write_json
     from .segment.datasets import load_split
     from .segment.metrics import evaluate
-    from .segment.network import load_segmenter, pick_device
+    from .checkpoint import pick_device
+    from .segment.network import load_segmenter
 
     model, _ = load_segmenter(args.weights, device=pick_device(args.device), reference=args.reference, scheme=args.scheme)
     records = load_split(args.layout, args.dataset, args.seed)[args.split]

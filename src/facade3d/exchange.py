@@ -128,3 +128,35 @@ def write_labelled_mesh_ply(
     data = PlyData([PlyElement.describe(vertex, "vertex"), PlyElement.describe(face, "face")], text=False, comments=list(comments))
     with atomic_path(path) as tmp:
         data.write(str(tmp))
+
+
+def read_training_index(root: str | PathLike[str], files: tuple[str, ...]) -> tuple[Path, list[dict]]:
+    """The rows of a training set's ``index.csv`` (:func:`facade3d.synth.training.generate_training_set`):
+    ids unique and non-empty, and every file column in ``files`` naming an existing file under ``root``.
+    Returns the index's path and its rows (str values); InputError naming the file and row otherwise."""
+    import pandas as pd
+
+    from .errors import InputError
+
+    index_path = Path(root) / "index.csv"
+    if not index_path.is_file():
+        raise InputError(index_path, "index not found")
+    try:
+        index = pd.read_csv(index_path, dtype=str, keep_default_na=False)
+    except (OSError, ValueError) as exc:
+        raise InputError(index_path, f"not a readable CSV file ({exc})") from None
+    missing = [column for column in ("id", *files) if column not in index.columns]
+    if missing:
+        raise InputError(index_path, f"missing column(s): {', '.join(missing)}")
+    if index.empty:
+        raise InputError(index_path, "no rows")
+    rows, seen = index.to_dict("records"), {}
+    for i, row in enumerate(rows):
+        where = f"row {i + 1}"
+        if not row["id"] or row["id"] in seen:
+            raise InputError(index_path, f"id {row['id']!r} is empty or duplicates {seen.get(row['id'])}", row=where)
+        seen[row["id"]] = where
+        for column in files:
+            if not row[column] or not (Path(root) / row[column]).is_file():
+                raise InputError(index_path, f"{column} file {row[column]!r} does not exist", row=where)
+    return index_path, rows

@@ -2,8 +2,8 @@
 
 import logging
 
+from facade3d.checkpoint import pick_device
 from facade3d.classes import SCHEMES
-from facade3d.depth.network import pick_device
 from facade3d.logs import log_to
 from facade3d.segment.datasets import load_split
 from facade3d.segment.network import SegmentationSettings, train_segmentation

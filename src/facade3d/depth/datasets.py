@@ -33,13 +33,12 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-import pandas as pd
 import scipy.io
 import torch
 from PIL import Image
 
 from ..errors import InputError
-from ..exchange import read_rgb
+from ..exchange import read_rgb, read_training_index
 
 log = logging.getLogger(__name__)
 
@@ -137,27 +136,9 @@ def load_synthetic(root: str | PathLike[str], rectified: bool = False) -> DepthD
     wholly in the picture are left out.
     """
     root = Path(root)
-    index_path = root / "index.csv"
-    if not index_path.is_file():
-        raise InputError(index_path, "index not found")
-    try:
-        index = pd.read_csv(index_path, dtype=str, keep_default_na=False)
-    except (OSError, ValueError) as exc:
-        raise InputError(index_path, f"not a readable CSV file ({exc})") from None
-    missing = [column for column in ("id", "image", "depth") if column not in index.columns]
-    if missing:
-        raise InputError(index_path, f"missing column(s): {', '.join(missing)}")
-    if index.empty:
-        raise InputError(index_path, "no rows")
-    records, seen = [], {}
-    for i, row in enumerate(index.to_dict("records")):
-        where = f"row {i + 1}"
-        if not row["id"] or row["id"] in seen:
-            raise InputError(index_path, f"id {row['id']!r} is empty or duplicates {seen.get(row['id'])}", row=where)
-        seen[row["id"]] = where
-        for column in ("image", "depth"):
-            if not row[column] or not (root / row[column]).is_file():
-                raise InputError(index_path, f"{column} file {row[column]!r} does not exist", row=where)
+    _, rows = read_training_index(root, ("image", "depth"))
+    records = []
+    for row in rows:
         if rectified and not row.get("corners"):
             continue
         records.append(DepthRecord(row["id"], root / row["image"], root / row["depth"], row.get("corners", "")))

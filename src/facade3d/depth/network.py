@@ -19,7 +19,7 @@ import cv2
 import numpy as np
 import torch
 
-from ..checkpoint import load_checkpoint, save_checkpoint
+from ..checkpoint import load_checkpoint, pick_device, save_checkpoint
 from ..exchange import atomic_path
 from .datasets import TorchDepthDataset
 from .fcrn import FCRN, INPUT_SIZE, OUTPUT_SIZE, berhu_loss, normalize_image
@@ -46,13 +46,6 @@ class TrainingSettings:
     learning_rate: float = 1e-3
     seed: int = 2100
     threads: int = 2
-
-
-def pick_device(requested: str = "auto") -> torch.device:
-    """``auto``: the GPU when torch sees one, else the CPU."""
-    if requested == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    return torch.device(requested)
 
 
 def _loader(dataset: TorchDepthDataset, batch_size: int, seed: int, epoch: int, shuffle: bool):

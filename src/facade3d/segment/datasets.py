@@ -19,11 +19,11 @@ from os import PathLike
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 from PIL import Image
 
 from ..classes import CMP, ETRIMS, RUEMONGE, ClassScheme, labels_from_colours
 from ..errors import InputError
+from ..exchange import read_training_index
 
 
 @dataclass(frozen=True)
@@ -100,21 +100,9 @@ def load_synthetic(root: str | PathLike[str], rectified: bool = True) -> list[Se
     eTRIMS index PNGs). ``rectified``: each sample is warped onto its wall rectangle (the index's corners), as the
     workflow's rectified views are; samples whose wall is not wholly in the picture are left out."""
     root = Path(root)
-    index_path = root / "index.csv"
-    if not index_path.is_file():
-        raise InputError(index_path, "index not found")
-    try:
-        index = pd.read_csv(index_path, dtype=str, keep_default_na=False)
-    except (OSError, ValueError) as exc:
-        raise InputError(index_path, f"not a readable CSV file ({exc})") from None
-    missing = [column for column in ("id", "image", "labels") if column not in index.columns]
-    if missing:
-        raise InputError(index_path, f"missing column(s): {', '.join(missing)}")
+    index_path, rows = read_training_index(root, ("image", "labels"))
     records = []
-    for i, row in enumerate(index.to_dict("records")):
-        for column in ("image", "labels"):
-            if not row[column] or not (root / row[column]).is_file():
-                raise InputError(index_path, f"{column} file {row[column]!r} does not exist", row=f"row {i + 1}")
+    for row in rows:
         if rectified and not row.get("corners"):
             continue
         records.append(SegmentationRecord(row["id"], root / row["image"], root / row["labels"], ETRIMS, False,

@@ -31,7 +31,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from ..checkpoint import load_checkpoint, save_checkpoint
+from ..checkpoint import load_checkpoint, pick_device, save_checkpoint
 from ..classes import SCHEMES, ClassScheme
 from ..errors import InputError
 from ..exchange import atomic_path
@@ -110,13 +110,6 @@ class Segmenter(nn.Module):
     def config(self) -> dict:
         return {"model": self.kind, "ngf": self.ngf, "generator": "unet_256", "num_downs": NUM_DOWNS, "norm": "batch",
                 "input_size": INPUT_SIZE, "scheme": self.scheme.name, "classes": list(self.scheme.names)}
-
-
-def pick_device(requested: str = "auto") -> torch.device:
-    """``auto``: the GPU when torch sees one, else the CPU."""
-    if requested == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    return torch.device(requested)
 
 
 def _loader(dataset: SegmentationTensors, batch_size: int, seed: int, epoch: int, shuffle: bool):
