@@ -22,3 +22,14 @@ def small_campaign(tmp_path_factory):
     outdir = tmp_path_factory.mktemp("campaign")
     manifest = generate_campaign(RECIPE, outdir, SMALL)
     return outdir, manifest
+
+
+@pytest.fixture
+def one_thread():
+    """One torch thread: the test machines' cores are shared, and oversubscribed threads slow torch down tenfold."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)

@@ -41,13 +41,7 @@ REFERENCE_UNET_256 = (
 REFERENCE_PARAMETERS = 54_413_955  # learnable parameters of unet_256, ngf 64, 3 -> 3 channels
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    """One torch thread: the test machines' cores are shared, and oversubscribed threads slow torch down tenfold."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def reference_layout(ngf: int = 64) -> list[tuple[str, tuple[int, ...]]]:

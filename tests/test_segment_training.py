@@ -23,13 +23,7 @@ needs_data = pytest.mark.skipif(not DATA.is_dir(), reason=f"{DATA} not present")
 TINY = dict(ngf=4, ndf=4, batch_size=2, threads=1)
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    """One torch thread: the test machines' cores are shared, and oversubscribed threads slow torch down tenfold."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def facade(rng: np.random.Generator, width: int = 64, height: int = 48) -> tuple[np.ndarray, np.ndarray]:

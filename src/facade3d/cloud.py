@@ -36,6 +36,16 @@ def labelled_cloud(points: np.ndarray, labels: np.ndarray, instances: np.ndarray
     return cloud
 
 
+def wall_mask(cloud: np.ndarray) -> np.ndarray:
+    """The wall points (n,) bool of a labelled cloud: the building class, outside any feature (openings)."""
+    from .classes import ETRIMS
+
+    wall = cloud["class"] == ETRIMS.index("building")
+    if "feature" in cloud.dtype.names:
+        wall &= cloud["feature"] == 0
+    return wall
+
+
 def write_cloud_ply(path: str | PathLike[str], cloud: np.ndarray, comments: list[str] = ()) -> None:
     """Binary little-endian PLY of a structured vertex array (plyfile; open3d and CloudCompare read it)."""
     from plyfile import PlyData, PlyElement

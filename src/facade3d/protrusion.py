@@ -117,22 +117,23 @@ def _protrude_one(feature: int, region: np.ndarray, instances: np.ndarray, flat:
     near = tree.query(survey_flat, distance_upper_bound=settings.outline_reach_m)[0] < np.inf if len(survey_flat) else np.zeros(0, bool)
     outline = survey_flat[near]
     record["survey_outline_points"] = int(near.sum())
-    if len(outline) < 3 or _area(outline) <= 0:
+    hull = _convex_hull(outline)
+    if hull is None:
         record["status"] = "no survey outline: whole feature protruded"
         record["_inside"] = region.copy()
         return record
-    hull = outline[ConvexHull(outline).vertices]
     record["status"] = "protruded inside the survey outline"
-    record["outline_area_m2"] = round(_area(hull), 4)
-    record["_inside"] = Path(hull).contains_points(flat, radius=1e-9)
+    record["outline_area_m2"] = round(float(hull.volume), 4)
+    record["_inside"] = Path(outline[hull.vertices]).contains_points(flat, radius=1e-9)
     return record
 
 
-def _area(points: np.ndarray) -> float:
-    """Area of the convex hull of 2D points (0 when degenerate)."""
+def _convex_hull(points: np.ndarray) -> ConvexHull | None:
+    """The convex hull of 2D points (n, 2), or None when they span no area."""
     if len(points) < 3:
-        return 0.0
+        return None
     try:
-        return float(ConvexHull(points).volume)
+        hull = ConvexHull(points)
     except QhullError:
-        return 0.0
+        return None
+    return hull if hull.volume > 0 else None

@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import Delaunay
 
+from .cloud import wall_mask
 from .plane import fit_plane
 from .protrusion import ProtrusionSettings, protrude_features
 
@@ -260,11 +261,7 @@ def register_facade(cloud: np.ndarray, grid, depth: np.ndarray, gcps, survey, ph
 
     xyz = similarity.apply(np.column_stack([cloud["x"], cloud["y"], cloud["z"]]))
     survey_local = origin.to_local(survey[["E", "N", "H"]].to_numpy())
-    from .classes import ETRIMS
-
-    wall = cloud["class"] == ETRIMS.index("building")
-    if "feature" in cloud.dtype.names:
-        wall &= cloud["feature"] == 0
+    wall = wall_mask(cloud)
     if wall.sum() < 3:
         raise ValueError(f"only {int(wall.sum())} wall point(s) (class building, no feature) in the cloud: the segmentation found no wall "
                          "(see labels_rgb.png); no plane to refine on")
@@ -276,8 +273,8 @@ def register_facade(cloud: np.ndarray, grid, depth: np.ndarray, gcps, survey, ph
     coverage = 0.0
     raised = near & np.isin(survey["code"].to_numpy().astype(str), settings.raised_codes)
     raised_points = 0
+    camera_centre = similarity.apply(np.zeros((1, 3)))[0]
     if (near & ~raised).sum() >= 3:
-        camera_centre = similarity.apply(np.zeros((1, 3)))[0]
         surface = SurveySurface(survey_local[near & ~raised])
         refined, outcome = refine(xyz, wall, surface, camera_centre, settings.tolerance, settings.max_iterations)
         if raised.sum() >= 3:  # ledges: their own surface, so the wall beside them stays flat
@@ -300,7 +297,7 @@ def register_facade(cloud: np.ndarray, grid, depth: np.ndarray, gcps, survey, ph
     keep, hollow, protrusions = np.ones(len(cloud), dtype=bool), np.zeros(len(cloud), dtype=bool), []
     if settings.protrude and elements is not None:
         protrusion = ProtrusionSettings(tuple(settings.outline_codes), settings.outline_reach_m, settings.hollow_offset_m)
-        refined, keep, hollow, protrusions = protrude_features(refined, cloud, wall, similarity.apply(np.zeros((1, 3)))[0], elements,
+        refined, keep, hollow, protrusions = protrude_features(refined, cloud, wall, camera_centre, elements,
                                                                survey_local[near], survey["code"].to_numpy()[near], protrusion)
     registered = np.empty(int(keep.sum()), dtype=cloud.dtype.descr + [("hollow", "u1")])
     for name in cloud.dtype.names:

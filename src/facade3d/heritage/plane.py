@@ -273,11 +273,9 @@ def frame_of_registered(cloud: np.ndarray, origin: LocalOrigin, registration: di
     pixels fix s and the origin (the rectified rectangle's bottom-left), else the camera centre
     (the similarity's translation) fixes the outward side and the origin is the wall's extent.
     """
-    from ..classes import ETRIMS
+    from ..cloud import wall_mask
 
-    wall = cloud["class"] == ETRIMS.index("building")
-    if "feature" in cloud.dtype.names:
-        wall &= cloud["feature"] == 0
+    wall = wall_mask(cloud)
     points = origin.to_campaign(np.column_stack([cloud[k][wall] for k in "xyz"]))
     if size_m is not None:
         return ElevationFrame.fit(points, registration["crs"], st=grid_st(cloud["u"][wall], cloud["v"][wall], grid_shape, size_m), size_m=size_m)
