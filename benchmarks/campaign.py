@@ -13,7 +13,8 @@ stages run. ``stages`` reads the Snakemake ``benchmark:`` files every rule write
 median per façade at the paper's network sizes (304x228 depth input, 256x256
 grid) for the given rectified size. ``scaling`` runs N façades (the demo's rows
 repeated under new ids) with each core count and prints wall time and speed-up.
-``dryrun`` times ``snakemake -n`` on a sheet of N façades.
+``dryrun`` times ``snakemake -n`` on a sheet of N façades, with and without Table 1's compared
+depth sources, and a generated workflow of as many empty rules per façade (Snakemake's floor).
 """
 
 from __future__ import annotations
@@ -102,13 +103,50 @@ def scaling(args) -> None:
 
 
 def dryrun(args) -> None:
+    """``snakemake -n`` on N façades: the demo's rows (with Table 1's compared depth sources),
+    a campaign without them (a real survey has no exact depth), and Snakemake's own floor."""
     rows = []
     for facades in args.facades:
         with tempfile.TemporaryDirectory() as tmp:
             root = workdir(Path(tmp), facades)
-            times = [snakemake(root, 1, "all", "-n", "--quiet") for _ in range(args.repeat)]
-        rows.append({"façades": facades, "dry run (s, median)": round(statistics.median(times), 2)})
+            (root / "config" / "no_compare.yaml").write_text(yaml.safe_dump({"table1": {"compare_sources": []}}))
+            for variant, extra in (("demo rows, Table 1 comparisons", ()), ("no Table 1 comparisons", ("config/no_compare.yaml",))):
+                runs = [dry_run(root, ["--configfile", "config/bench.yaml", *extra]) for _ in range(args.repeat)]
+                rows.append(dry_run_row(facades, variant, runs))
+            rules_per_facade = round(rows[-1]["jobs"] / facades)
+            floor = floor_workflow(root / "floor", facades, rules_per_facade)
+            runs = [dry_run(floor, []) for _ in range(args.repeat)]
+            rows.append(dry_run_row(facades, f"floor: {rules_per_facade} empty shell rules per façade", runs))
     print(pd.DataFrame(rows).to_markdown(index=False))
+
+
+def dry_run(root: Path, config_args: list[str]) -> tuple[float, int]:
+    """Wall seconds and job count of ``snakemake all -n`` in ``root``."""
+    command = [sys.executable, "-m", "snakemake", "all", "-n", "--quiet", "rules", "--cores", "1", "--rerun-triggers", "mtime", *config_args]
+    start = time.perf_counter()
+    result = subprocess.run(command, cwd=root, capture_output=True, text=True)
+    elapsed = time.perf_counter() - start
+    if result.returncode:
+        raise SystemExit(f"snakemake -n failed in {root}:\n{result.stderr[-3000:]}")
+    total = [line.split()[1] for line in (result.stdout + result.stderr).splitlines() if line.startswith("total ")]
+    return elapsed, int(total[-1])
+
+
+def dry_run_row(facades: int, variant: str, runs: list[tuple[float, int]]) -> dict:
+    seconds, jobs = statistics.median(r[0] for r in runs), runs[0][1]
+    return {"façades": facades, "workflow": variant, "jobs": jobs, "dry run (s, median)": round(seconds, 2), "ms per job": round(1000 * seconds / jobs, 2)}
+
+
+def floor_workflow(root: Path, facades: int, rules: int) -> Path:
+    """A Snakefile with ``rules`` chained per-façade rules, one file each, ``shell: "true"``:
+    what Snakemake needs for the DAG alone, whatever the rules do."""
+    root.mkdir()
+    lines = [f'FACADES = [f"f{{i:05d}}" for i in range({facades})]', "", "rule all:",
+             f'    input: expand("r/{{facade}}/s{rules - 1}.txt", facade=FACADES)', ""]
+    for k in range(rules):
+        lines += [f"rule s{k}:", *([f'    input: "r/{{facade}}/s{k - 1}.txt"'] if k else []), f'    output: "r/{{facade}}/s{k}.txt"', '    shell: "true"', ""]
+    (root / "Snakefile").write_text("\n".join(lines))
+    return root
 
 
 def main(argv=None) -> int:

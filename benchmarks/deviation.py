@@ -36,8 +36,8 @@ import trimesh
 
 from facade3d.classes import ETRIMS
 from facade3d.crs import LocalOrigin
-from facade3d.deviation import (deviation_stats, distance_to_survey, evaluate_facade, facade_survey_mask, read_ply,
-                                signed_distance_to_mesh)
+from facade3d.deviation import (deviation_stats, distance_to_survey, evaluate_facade, facade_survey_mask, signed_distance_to_mesh)
+from facade3d.exchange import read_ply
 from facade3d.survey import read_survey
 
 FACADES = {"historic_front": "historic", "historic_side": "historic", "modern_front": "modern", "modern_side": "modern"}

@@ -7,7 +7,8 @@ import pandas as pd
 import pytest
 
 from facade3d.camera import PinholeCamera
-from facade3d.depth.facade import control_points_on_grid, fit_to_control_points, oracle_depth_path, preview
+from facade3d.depth.facade import control_points_on_grid, fit_to_control_points, preview
+from facade3d.samples import oracle_depth_path
 from facade3d.depth.metrics import depth_metrics
 from facade3d.gcp import read_gcp_list
 from facade3d.grid import FacadeGrid

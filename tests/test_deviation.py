@@ -22,7 +22,6 @@ from facade3d.deviation import (
     distance_to_survey,
     evaluate_facade,
     facade_survey_mask,
-    read_ply,
     scale_colours,
     signed_distance_to_mesh,
     summary_markdown,
@@ -33,6 +32,7 @@ from facade3d.deviation import (
     write_map_png,
 )
 from facade3d.errors import InputError
+from facade3d.exchange import read_ply
 from facade3d.survey import read_survey
 
 # Campaign coordinates in the national grid: the origin must be taken off in float64.

@@ -1,10 +1,12 @@
 """Feature clearing: planted outlier clusters go, planted regions stay, each region one instance."""
 
 import numpy as np
+import pytest
 
 from facade3d.classes import ETRIMS
 from facade3d.cloud import VERTEX
 from facade3d.features import FeatureSettings, alpha_regions, identify_features
+from facade3d.plane import ransac_plane
 
 BUILDING, WINDOW, SKY = ETRIMS.index("building"), ETRIMS.index("window"), ETRIMS.index("sky")
 
@@ -45,3 +47,17 @@ def test_planted_regions_kept_outliers_cleared():
     stray = (out["u"] == 140) & (out["v"] == 90)
     assert (out["feature"][speck | stray] == 0).all()
     assert (features["blue"] == 255).all() and (features["red"] == 0).all()
+
+
+def test_ransac_plane_finds_the_wall_among_outliers_and_repeats_exactly():
+    rng = np.random.default_rng(3)
+    wall = np.column_stack([rng.uniform(-5, 5, 4000), rng.uniform(0, 8, 4000), 10 + rng.normal(0, 0.005, 4000)])
+    clutter = rng.uniform([-5, 0, 4], [5, 8, 9.5], (3000, 3))  # 43 % of the points, all in front of the wall
+    points = np.vstack([wall, clutter])
+    normal, offset, inliers = ransac_plane(points, 0.03, 200, seed=7)
+    assert abs(abs(normal[2]) - 1) < 1e-4 and abs(abs(offset) - 10) < 2e-3
+    assert inliers[:4000].all() and inliers[4000:].mean() < 0.01
+    again = ransac_plane(points, 0.03, 200, seed=7)
+    assert np.array_equal(again[0], normal) and again[1] == offset and np.array_equal(again[2], inliers)
+    with pytest.raises(ValueError, match="collinear"):
+        ransac_plane(np.column_stack([np.arange(5.0), np.zeros(5), np.zeros(5)]), 0.1)

@@ -12,7 +12,7 @@ from facade3d.camera import PinholeCamera
 from facade3d.classes import ETRIMS
 from facade3d.cloud import labelled_cloud
 from facade3d.crs import parse_crs
-from facade3d.depth.facade import oracle_depth_path, oracle_labels_path
+from facade3d.samples import oracle_depth_path, oracle_labels_path
 from facade3d.elements import elements_table, find_elements, with_protrusions
 from facade3d.features import FeatureSettings, identify_features
 from facade3d.gcp import GcpList, GroundControlPoint, read_gcp_list

@@ -9,7 +9,7 @@ from PIL import Image
 
 from facade3d.camera import PinholeCamera
 from facade3d.classes import ETRIMS
-from facade3d.depth.facade import oracle_depth_path, oracle_labels_path
+from facade3d.samples import oracle_depth_path, oracle_labels_path
 from facade3d.elements import elements_table, find_elements, with_protrusions
 from facade3d.grid import FacadeGrid
 from facade3d.rectify import rectify_from_corners

@@ -13,7 +13,7 @@ from os import PathLike
 import numpy as np
 
 from .classes import ClassScheme
-from .exchange import atomic_path
+from .exchange import atomic_path, read_ply
 
 VERTEX = [("x", "f4"), ("y", "f4"), ("z", "f4"), ("red", "u1"), ("green", "u1"), ("blue", "u1"),
           ("class", "u1"), ("instance", "i4"), ("u", "u2"), ("v", "u2")]
@@ -56,10 +56,8 @@ def write_cloud_ply(path: str | PathLike[str], cloud: np.ndarray, comments: list
 
 
 def read_cloud_ply(path: str | PathLike[str]) -> np.ndarray:
-    """The vertex array of a PLY cloud."""
-    from plyfile import PlyData
-
-    return PlyData.read(str(path))["vertex"].data
+    """The vertex array of a PLY cloud (:func:`facade3d.exchange.read_ply`: InputError naming a bad file)."""
+    return read_ply(path).fields
 
 
 #: ASPRS LAS classification of each facade class name (LAS 1.4 R15, table 17); others 1 (unclassified).

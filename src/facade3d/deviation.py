@@ -60,7 +60,6 @@ import numpy as np
 import pandas as pd
 
 from .crs import LocalOrigin
-from .errors import InputError
 from .exchange import atomic_path
 from .plane import fit_plane
 
@@ -604,57 +603,6 @@ def write_facade_outputs(deviation: FacadeDeviation, csv: str | PathLike[str], p
         if deviation.model.to_truth is not None:
             maps["model: |to truth|"] = deviation_grid(deviation.model.to_truth, deviation.uv, grid_shape)
         write_map_png(deviation_map, maps, deviation.scale_max_m, "deviation (m)", extent_m, title=facade)
-
-
-@dataclass(frozen=True)
-class PlyModel:
-    """A PLY read for evaluation: vertices (n, 3) float64, triangles (t, 3) or None, the vertex
-    array, and the ``crs`` and ``local_origin`` of its comments (None when absent)."""
-
-    vertices: np.ndarray
-    triangles: np.ndarray | None
-    fields: np.ndarray
-    crs: str | None
-    origin: LocalOrigin | None
-
-
-def read_ply(path: str | PathLike[str]) -> PlyModel:
-    """A model, cloud or true mesh PLY (plyfile); InputError naming the file when it is not one."""
-    from plyfile import PlyData, PlyParseError
-
-    try:
-        data = PlyData.read(str(path))
-    except FileNotFoundError:
-        raise InputError(path, "file not found") from None
-    except (PlyParseError, ValueError, EOFError) as exc:
-        raise InputError(path, f"not a readable PLY ({exc})") from None
-    if "vertex" not in data or not {"x", "y", "z"} <= set(data["vertex"].data.dtype.names):
-        raise InputError(path, "no vertex element with x, y, z")
-    fields = data["vertex"].data
-    vertices = np.column_stack([np.asarray(fields[k], dtype=np.float64) for k in "xyz"])
-    triangles = None
-    if "face" in data and len(data["face"].data):
-        faces = data["face"].data["vertex_indices"]
-        try:
-            triangles = np.vstack(faces).astype(np.int64)
-        except ValueError:
-            raise InputError(path, "faces are not all triangles") from None
-        if triangles.shape[1] != 3:
-            raise InputError(path, f"faces have {triangles.shape[1]} vertices; triangles expected")
-    crs, origin = None, None
-    for comment in data.comments:
-        key, _, value = comment.partition(" ")
-        if key == "crs":
-            crs = value.strip()
-        elif key == "local_origin":
-            try:
-                offset = tuple(float(v) for v in value.split())
-            except ValueError:
-                offset = ()
-            if len(offset) != 3:
-                raise InputError(path, f"malformed comment {comment!r}: expected 'local_origin E N H'")
-            origin = LocalOrigin(offset)
-    return PlyModel(vertices, triangles, fields, crs, origin)
 
 
 # --- the campaign --------------------------------------------------------------------------------

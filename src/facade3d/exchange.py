@@ -1,4 +1,4 @@
-"""Writers for files other tools open: binary PLY (plyfile), PNG/JPEG images, JSON.
+"""Files other tools open: binary PLY (plyfile; one reader, one writer), PNG/JPEG images, JSON.
 
 Every writer writes to a temporary file beside the target and renames it, so
 a failure never leaves a finished-looking, half-written output.
@@ -11,11 +11,15 @@ import os
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
+from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
 
 import numpy as np
 from PIL import Image
+
+from .crs import LocalOrigin
+from .errors import InputError
 
 
 @contextmanager
@@ -160,3 +164,54 @@ def read_training_index(root: str | PathLike[str], files: tuple[str, ...]) -> tu
             if not row[column] or not (Path(root) / row[column]).is_file():
                 raise InputError(index_path, f"{column} file {row[column]!r} does not exist", row=where)
     return index_path, rows
+
+
+@dataclass(frozen=True)
+class PlyModel:
+    """A PLY read for evaluation: vertices (n, 3) float64, triangles (t, 3) or None, the vertex
+    array, and the ``crs`` and ``local_origin`` of its comments (None when absent)."""
+
+    vertices: np.ndarray
+    triangles: np.ndarray | None
+    fields: np.ndarray
+    crs: str | None
+    origin: LocalOrigin | None
+
+
+def read_ply(path: str | PathLike[str]) -> PlyModel:
+    """A model, cloud or true mesh PLY (plyfile); InputError naming the file when it is not one."""
+    from plyfile import PlyData, PlyParseError
+
+    try:
+        data = PlyData.read(str(path))
+    except FileNotFoundError:
+        raise InputError(path, "file not found") from None
+    except (PlyParseError, ValueError, EOFError) as exc:
+        raise InputError(path, f"not a readable PLY ({exc})") from None
+    if "vertex" not in data or not {"x", "y", "z"} <= set(data["vertex"].data.dtype.names):
+        raise InputError(path, "no vertex element with x, y, z")
+    fields = data["vertex"].data
+    vertices = np.column_stack([np.asarray(fields[k], dtype=np.float64) for k in "xyz"])
+    triangles = None
+    if "face" in data and len(data["face"].data):
+        faces = data["face"].data["vertex_indices"]
+        try:
+            triangles = np.vstack(faces).astype(np.int64)
+        except ValueError:
+            raise InputError(path, "faces are not all triangles") from None
+        if triangles.shape[1] != 3:
+            raise InputError(path, f"faces have {triangles.shape[1]} vertices; triangles expected")
+    crs, origin = None, None
+    for comment in data.comments:
+        key, _, value = comment.partition(" ")
+        if key == "crs":
+            crs = value.strip()
+        elif key == "local_origin":
+            try:
+                offset = tuple(float(v) for v in value.split())
+            except ValueError:
+                offset = ()
+            if len(offset) != 3:
+                raise InputError(path, f"malformed comment {comment!r}: expected 'local_origin E N H'")
+            origin = LocalOrigin(offset)
+    return PlyModel(vertices, triangles, fields, crs, origin)

@@ -3,8 +3,9 @@
 1. Classes that are not the building (sky, road, pavement, vegetation, car, ...)
    are dropped by class index.
 2. Feature candidates: points of the feature classes (window, door) together
-   with points lying more than ``depth_limit_m`` behind the wall plane (a RANSAC
-   plane through the building points) — depth can show an opening the labels miss.
+   with points lying more than ``depth_limit_m`` behind the wall plane (a seeded
+   RANSAC plane through the building points, :func:`facade3d.plane.ransac_plane`)
+   — depth can show an opening the labels miss.
 3. Statistical outlier removal (open3d) clears single points and specks.
 4. Alpha shapes on the facade plane: a Delaunay triangulation of the candidates
    (grid metres), triangles with circumradius above ``alpha_radius_m`` dropped,
@@ -24,6 +25,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import Delaunay
 
 from .classes import ClassScheme
+from .plane import ransac_plane
 
 log = logging.getLogger(__name__)
 
@@ -91,10 +93,7 @@ def identify_features(cloud: np.ndarray, scheme: ClassScheme, metres_per_pixel: 
     building = kept["class"] == scheme.index("building")
     behind = np.zeros(len(kept), dtype=bool)
     if building.sum() >= 3:
-        o3d.utility.random.seed(settings.seed)
-        wall = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(xyz[building]))
-        plane, _ = wall.segment_plane(settings.plane_threshold_m, 3, 500)
-        normal, offset = np.asarray(plane[:3]), float(plane[3])
+        normal, offset, _ = ransac_plane(xyz[building], settings.plane_threshold_m, 500, settings.seed)
         away = -np.sign(offset) * (xyz @ normal + offset)  # distance from the wall on the side away from the camera (at 0)
         behind = away > settings.depth_limit_m
     candidate = np.isin(kept["class"], [scheme.index(c) for c in settings.feature_classes]) | behind

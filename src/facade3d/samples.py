@@ -25,7 +25,17 @@ OPTIONAL_COLUMNS = ("width_m", "height_m", "focal_px", "cx_px", "cy_px", "stereo
 NUMERIC_COLUMNS = ("width_m", "height_m", "focal_px", "cx_px", "cy_px", "stereo_baseline_m")
 FACADE_ID = re.compile(r"^[A-Za-z0-9_-]+$")
 #: Ids that would collide with campaign-wide folders under ``results/``.
-RESERVED_IDS = ("campaign", "training")
+RESERVED_IDS = ("campaign", "models", "training")
+
+
+def facade_id_regex() -> str:
+    """A regex matching any valid, unreserved facade id (Snakemake's ``facade`` wildcard constraint).
+
+    A pattern, not the alternation of the sheet's ids: Snakemake pastes the constraint
+    into every pattern it matches, so a 1 000-id alternation made the DAG 4x slower.
+    """
+    reserved = "|".join(RESERVED_IDS)
+    return rf"(?!(?:{reserved})(?![A-Za-z0-9_-]))[A-Za-z0-9_-]+"
 
 
 def parse_corners(text: str) -> np.ndarray | None:
@@ -132,17 +142,38 @@ def read_sample_sheet(path: str | PathLike[str]) -> pd.DataFrame:
     return sheet.set_index("facade", drop=False)
 
 
+def row_files(row: pd.Series) -> dict[str, str | list[str]]:
+    """The files a sheet row names, by role: ``images`` (a list), ``survey``, ``gcp``, and
+    ``stereo_image`` and ``reference_mesh`` when given."""
+    files = {"images": row_images(row), "survey": row["survey"], "gcp": row["gcp"]}
+    files.update({column: row[column] for column in ("stereo_image", "reference_mesh") if row[column]})
+    return files
+
+
 def sheet_files(sheet: pd.DataFrame) -> list[str]:
     """Every file a sample sheet names (photos, surveys, control points, stereo partners, reference meshes)."""
     files = []
     for _, row in sheet.iterrows():
-        files += row_images(row) + [row[c] for c in ("survey", "gcp", "stereo_image", "reference_mesh") if row[c]]
+        for named in row_files(row).values():
+            files += named if isinstance(named, list) else [named]
     return files
 
 
 def row_images(row: pd.Series) -> list[str]:
     """The photos of a sheet row: one, or several (``;``-separated) to stitch into a mosaic."""
     return [p.strip() for p in str(row["image"]).split(";") if p.strip()]
+
+
+def oracle_depth_path(photo: str) -> Path:
+    """Where the exact depth of a synthetic photo lies."""
+    path = Path(photo)
+    return path.with_name(f"{path.stem}_depth.npy")
+
+
+def oracle_labels_path(photo: str) -> Path:
+    """Where the exact labels of a synthetic photo lie."""
+    path = Path(photo)
+    return path.with_name(f"{path.stem}_labels.png")
 
 
 def image_size(path: str | PathLike[str]) -> tuple[int, int]:

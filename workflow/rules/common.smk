@@ -2,8 +2,16 @@
 import os
 import re
 
-from facade3d.depth.facade import oracle_depth_path, oracle_labels_path
-from facade3d.samples import check_campaign, read_sample_sheet, row_images, sheet_files
+from facade3d.samples import (
+    check_campaign,
+    facade_id_regex,
+    oracle_depth_path,
+    oracle_labels_path,
+    read_sample_sheet,
+    row_files,
+    row_images,
+    sheet_files,
+)
 from facade3d.segment.datasets import DATA_FOLDERS
 from facade3d.synth.campaign import campaign_files, load_recipe
 
@@ -12,6 +20,9 @@ TRAINING_DIR = "results/training/synthetic"
 
 samples = read_sample_sheet(config["samples"])
 validate(samples, "../../config/schemas/samples.schema.yaml", set_default=False)
+# Each facade's row, looked up by id: input functions run once per job, and a dict
+# lookup costs a fraction of samples.loc (measured: benchmarks/campaign.py dryrun).
+ROWS = {facade: row for facade, row in samples.iterrows()}
 
 if config["synthetic_campaign"]["enabled"]:
     CAMPAIGN_FILES = [
@@ -37,7 +48,7 @@ check_campaign(
 
 
 wildcard_constraints:
-    facade="|".join(re.escape(facade) for facade in samples.index),
+    facade=facade_id_regex(),
     source="network|stereo|ground_truth",
 
 
@@ -89,16 +100,14 @@ def training_set_outputs():
     return []
 
 
-MOSAIC_FACADES = [f for f in samples.index if len(row_images(samples.loc[f])) > 1]
+MOSAIC_FACADES = [f for f in samples.index if len(row_images(ROWS[f])) > 1]
 
 
 def facade_inputs(wildcards):
-    """The files a facade row names (photos, survey, control points, stereo partner)."""
-    row = samples.loc[wildcards.facade]
-    files = {"images": row_images(row), "survey": row["survey"], "gcp": row["gcp"]}
-    if row["stereo_image"]:
-        files["stereo_image"] = row["stereo_image"]
-    if set(files["images"]) & set(CAMPAIGN_FILES):
+    """The files a facade row names (photos, survey, control points, stereo partner,
+    reference mesh), and the campaign's sheet when the campaign rule writes them."""
+    files = row_files(ROWS[wildcards.facade])
+    if any(image in CAMPAIGN_FILES for image in files["images"]):
         files["campaign_sheet"] = f"{CAMPAIGN_DIR}/samples.tsv"
     return files
 
@@ -113,12 +122,12 @@ def rectify_inputs(wildcards):
             "image": f"results/{wildcards.facade}/mosaic.png",
             "mosaic": f"results/{wildcards.facade}/mosaic.json",
         }
-    return {**checked, "image": row_images(samples.loc[wildcards.facade])[0]}
+    return {**checked, "image": row_images(ROWS[wildcards.facade])[0]}
 
 
 def depth_inputs(wildcards):
     """What the configured depth source reads, plus the control points for the scale fit."""
-    row = samples.loc[wildcards.facade]
+    row = ROWS[wildcards.facade]
     photos = row_images(row)
     files = {
         "rectified": rules.rectify.output.image,
@@ -150,7 +159,7 @@ def segment_inputs(wildcards):
     if config["segmentation"]["source"] == "network":
         inputs["weights"] = config["segmentation"]["weights"]
     else:
-        photos = row_images(samples.loc[wildcards.facade])
+        photos = row_images(ROWS[wildcards.facade])
         inputs["oracle"] = [str(oracle_labels_path(p)) for p in photos]
     return inputs
 
@@ -161,7 +170,7 @@ def has_labels(facade):
     campaign's, or a user's)."""
     if config["segmentation"]["source"] == "network":
         return True
-    label_files = [str(oracle_labels_path(p)) for p in row_images(samples.loc[facade])]
+    label_files = [str(oracle_labels_path(p)) for p in row_images(ROWS[facade])]
     return all(f in CAMPAIGN_FILES or os.path.exists(f) for f in label_files)
 
 
@@ -218,9 +227,7 @@ def source_available(source):
     if source == "stereo":
         return all(samples["stereo_image"] != "")
     if source == "ground_truth":
-        paths = [
-            str(oracle_depth_path(row_images(samples.loc[f])[0])) for f in samples.index
-        ]
+        paths = [str(oracle_depth_path(row_images(ROWS[f])[0])) for f in samples.index]
         return all(p in CAMPAIGN_FILES or os.path.exists(p) for p in paths)
     return True
 
@@ -261,7 +268,7 @@ def table1_outputs():
 
 
 def evaluate_inputs(wildcards):
-    row = samples.loc[wildcards.facade]
+    row = ROWS[wildcards.facade]
     inputs = {
         "mesh": f"results/{wildcards.facade}/mesh.ply",
         "transform": rules.rectify.output.transform,
@@ -278,7 +285,7 @@ def summary_outputs():
 
 
 def register_inputs(wildcards):
-    row = samples.loc[wildcards.facade]
+    row = ROWS[wildcards.facade]
     return {
         "cloud": f"results/{wildcards.facade}/cloud_features.ply",
         "elements": rules.elements.output.table,

@@ -45,7 +45,7 @@ rule depth:
         mem_mb=1500,
         runtime=10,
     params:
-        row=lambda wildcards: samples.loc[wildcards.facade],
+        row=lambda wildcards: ROWS[wildcards.facade],
         source=depth_source,
         grid=config["grid"],
         scale_fit=config["depth"]["scale_fit"],

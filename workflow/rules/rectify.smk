@@ -1,7 +1,7 @@
 # Several overlapping photos of one facade stitched into one view (rows listing photos with ';').
 rule mosaic:
     input:
-        images=lambda wildcards: row_images(samples.loc[wildcards.facade]),
+        images=lambda wildcards: row_images(ROWS[wildcards.facade]),
     output:
         image="results/{facade}/mosaic.png",
         transforms="results/{facade}/mosaic.json",
@@ -47,7 +47,7 @@ rule rectify:
         mem_mb=750,
         runtime=5,
     params:
-        row=lambda wildcards: samples.loc[wildcards.facade],
+        row=lambda wildcards: ROWS[wildcards.facade],
         max_size=config["rectify"]["max_size"],
         min_confidence=config["rectify"]["auto_min_confidence"],
         seed=config["seed"],

@@ -29,7 +29,7 @@ rule register:
         mem_mb=1000,
         runtime=10,
     params:
-        row=lambda wildcards: samples.loc[wildcards.facade],
+        row=lambda wildcards: ROWS[wildcards.facade],
         crs=config["crs"],
         options=config["registration"],
     script:

@@ -9,7 +9,8 @@ import numpy as np
 import pandas as pd
 
 from facade3d.camera import intrinsics_for
-from facade3d.depth.facade import fit_to_control_points, oracle_depth_path, preview
+from facade3d.depth.facade import fit_to_control_points, preview
+from facade3d.samples import oracle_depth_path
 from facade3d.exchange import read_exif_focal_px, read_rgb, write_json, write_npy, write_png
 from facade3d.gcp import read_gcp_list
 from facade3d.grid import FacadeGrid

@@ -25,18 +25,6 @@ log = logging.getLogger(__name__)
 SOURCES = ("network", "stereo", "ground_truth")
 
 
-def oracle_depth_path(photo: str) -> Path:
-    """Where the exact depth of a synthetic photo lies."""
-    path = Path(photo)
-    return path.with_name(f"{path.stem}_depth.npy")
-
-
-def oracle_labels_path(photo: str) -> Path:
-    """Where the exact labels of a synthetic photo lie."""
-    path = Path(photo)
-    return path.with_name(f"{path.stem}_labels.png")
-
-
 def control_points_on_grid(grid: FacadeGrid, gcps: GcpList, photos: list[str], role: str = "control") -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Control points (``role="check"``: check points) of the row's photos that fall on the grid.
 

@@ -24,7 +24,7 @@ default-resources:
 # Snakemake starts twice inside it, plus queueing and status checks) run together as one
 # SLURM job per facade (`inputs`, which nothing downstream reads, as a second one). A group
 # starts once its outside inputs (the campaign, the trained weights) exist and asks for
-# what its jobs need at the same time (rectify ... orthophoto: 2 CPUs, 4000 MB).
+# what its jobs need at the same time (rectify ... heritage: 2 CPUs, 4000 MB).
 groups:
   inputs: facade
   rectify: facade
@@ -39,9 +39,7 @@ groups:
   register: facade
   mesh: facade
   evaluate: facade
-  orthophoto: facade
-  drawing: facade
-  cityjson: facade
+  heritage: facade
 
 # GPUs for the training rules: train_depth and train_segmentation declare gpu=0 (CPU). To train on a GPU node,
 # uncomment (set-resources wins over the rule's resources). `gpu: 1` becomes
