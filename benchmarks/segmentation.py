@@ -6,6 +6,10 @@
             --data labelmefacade /path/to/labelmefacade --data cmp /path/to/cmp_facade_base [--json out.json]
         test-split pixel accuracy, mean IoU and window / door IoU of each checkpoint on each dataset
         (labels mapped onto the checkpoint's scheme; test split of facade3d.segment.datasets.load_split)
+    .venv/bin/python benchmarks/segmentation.py demo [--samples config/samples.tsv] [--results results]
+        a campaign's segment outputs (results/<facade>/labels.png) against the exact labels beside
+        each photo, on the facade grid: pixel accuracy, building / window / door IoU, and opening
+        instances (window and door components, IoU >= 0.5) found of the true ones
 """
 
 from __future__ import annotations
@@ -14,11 +18,17 @@ import argparse
 import json
 import sys
 import time
+from pathlib import Path
 
+import numpy as np
 import torch
+from PIL import Image
 from tabulate import tabulate
 
 from facade3d.classes import ETRIMS
+from facade3d.elements import find_elements
+from facade3d.grid import FacadeGrid
+from facade3d.samples import oracle_labels_path, read_sample_sheet, row_images
 from facade3d.segment.datasets import load_split
 from facade3d.segment.metrics import evaluate
 from facade3d.segment.network import SegmentationSettings, Segmenter, pix2pix_step, load_segmenter
@@ -79,6 +89,41 @@ def compare(args: argparse.Namespace) -> None:
             json.dump(results, out, indent=2)
 
 
+def demo(args: argparse.Namespace) -> None:
+    from facade3d.segment.metrics import confusion_matrix, scores
+
+    rows, found, true_total, predicted_total = [], 0, 0, 0
+    for facade, row in read_sample_sheet(args.samples).iterrows():
+        folder = args.results / facade
+        truth_path = oracle_labels_path(row_images(row)[0])
+        if not (folder / "labels.png").is_file() or not truth_path.is_file():
+            continue
+        grid = FacadeGrid.load(folder / "rectify.json", folder / "depth.json")
+        truth = grid.resample(np.array(Image.open(truth_path)), fill=ETRIMS.index("various")).astype(np.uint8)
+        predicted = np.array(Image.open(folder / "labels.png"))
+        result = scores(confusion_matrix(truth, predicted, len(ETRIMS.names)), ETRIMS)
+        true_openings, predicted_openings = (find_elements(labels, ETRIMS)[1] for labels in (truth, predicted))
+        matched = opening_matches(true_openings, predicted_openings)
+        found, true_total, predicted_total = found + matched, true_total + true_openings.max(), predicted_total + predicted_openings.max()
+        rows.append([facade, result["pixel_accuracy"], *(result["iou"].get(c) for c in ("building", "window", "door")),
+                     f"{matched} of {true_openings.max()} ({predicted_openings.max()} predicted)"])
+    print(tabulate(rows, headers=["facade", "pixel acc.", "IoU building", "IoU window", "IoU door", "openings found (IoU >= 0.5)"],
+                   floatfmt=".3f", missingval="-"))
+    print(f"opening recall {found} / {true_total}, precision {found} / {predicted_total}")
+
+
+def opening_matches(truth: np.ndarray, predicted: np.ndarray) -> int:
+    """True instances (ids 1.. in an instance map) with a predicted one of IoU >= 0.5 (one-to-one: IoU > 0.5 is unique)."""
+    matched = 0
+    for k in range(1, truth.max() + 1):
+        mask = truth == k
+        for j in np.unique(predicted[mask]):
+            if j and (mask & (predicted == j)).sum() / (mask | (predicted == j)).sum() >= 0.5:
+                matched += 1
+                break
+    return matched
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     commands = parser.add_subparsers(dest="command", required=True)
@@ -94,6 +139,10 @@ def main(argv: list[str] | None = None) -> int:
     c.add_argument("--max-images", type=int, help="first N test images only")
     c.add_argument("--json")
     c.set_defaults(run=compare)
+    d = commands.add_parser("demo")
+    d.add_argument("--samples", default="config/samples.tsv")
+    d.add_argument("--results", type=Path, default=Path("results"))
+    d.set_defaults(run=demo)
     args = parser.parse_args(argv)
     args.run(args)
     return 0

@@ -71,6 +71,25 @@ def test_augmentation_keeps_classes_and_is_seeded(records):
         Augment(zoom_range=(0.0, 1.0))
 
 
+def test_photometric_augmentation_changes_light_and_colour_only():
+    rng = np.random.default_rng(0)
+    image = rng.integers(40, 200, (64, 64, 3), dtype=np.uint8)
+    labels = rng.integers(0, 3, (64, 64), dtype=np.uint8)
+    still = dict(zoom_range=(1.0, 1.0), max_rotation_deg=0.0, max_shift=0.0, hflip_probability=0.0)
+    unchanged, same_labels = Augment(**still, brightness=0, contrast=0, saturation=0)(image, labels, np.random.default_rng(1))
+    assert np.array_equal(unchanged, image) and np.array_equal(same_labels, labels)
+    means = [Augment(**still, contrast=0, saturation=0)(image, labels, np.random.default_rng(k))[0].mean() for k in range(20)]
+    assert max(means) / min(means) > 1.2  # brightness within 1 +- 0.3
+    muted = rng.integers(100, 160, (64, 64, 3), dtype=np.uint8)  # no channel clips at saturation 1.5
+    grey_only = Augment(**still, brightness=0, contrast=0, saturation=0.5)
+    out = np.stack([grey_only(muted, labels, np.random.default_rng(k))[0] for k in range(10)]).astype(float)
+    grey = muted.astype(float) @ [0.299, 0.587, 0.114]
+    assert np.abs(out @ [0.299, 0.587, 0.114] - grey).max() <= 1.0  # saturation keeps each pixel's grey
+    assert np.abs(out - muted).max() > 10
+    with pytest.raises(ValueError, match="brightness"):
+        Augment(brightness=1.5)
+
+
 @pytest.mark.parametrize("model", ["pix2pix", "unet_ce"])
 def test_training_steps_decrease_the_loss_on_a_fixed_batch(records, model):
     torch.manual_seed(0)

@@ -46,7 +46,10 @@ class Augment:
     about the centre, shift up to ``max_shift`` of the side in x and y (one affine map;
     image bilinear, labels nearest, borders reflected so no void appears), then a
     horizontal flip with ``hflip_probability`` and a vertical one with
-    ``vflip_probability`` (0 by default: facades are not seen upside down).
+    ``vflip_probability`` (0 by default: facades are not seen upside down). Then, on the
+    image only, factors drawn in 1 +- ``brightness``, 1 +- ``contrast`` (about the mean
+    grey) and 1 +- ``saturation`` (about each pixel's grey), as torchvision's ColorJitter:
+    the same stone in shade or sun, which geometry alone does not teach.
     """
 
     zoom_range: tuple[float, float] = (1.0, 1.25)
@@ -54,6 +57,9 @@ class Augment:
     max_shift: float = 0.1
     hflip_probability: float = 0.5
     vflip_probability: float = 0.0
+    brightness: float = 0.3
+    contrast: float = 0.3
+    saturation: float = 0.3
 
     def __post_init__(self) -> None:
         if not 0 < self.zoom_range[0] <= self.zoom_range[1]:
@@ -62,6 +68,8 @@ class Augment:
             raise ValueError(f"Augment: bad max_rotation_deg {self.max_rotation_deg} or max_shift {self.max_shift}")
         if not (0 <= self.hflip_probability <= 1 and 0 <= self.vflip_probability <= 1):
             raise ValueError("Augment: flip probabilities must be in [0, 1]")
+        if not all(0 <= v < 1 for v in (self.brightness, self.contrast, self.saturation)):
+            raise ValueError("Augment: brightness, contrast and saturation must be in [0, 1)")
 
     def __call__(self, image: np.ndarray, labels: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         size = image.shape[0]
@@ -76,7 +84,16 @@ class Augment:
             image, labels = image[:, ::-1], labels[:, ::-1]
         if rng.random() < self.vflip_probability:
             image, labels = image[::-1], labels[::-1]
-        return image, labels
+        return self._photometric(image, rng), labels
+
+    def _photometric(self, image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        brightness, contrast, saturation = (float(rng.uniform(1 - v, 1 + v)) for v in (self.brightness, self.contrast, self.saturation))
+        pixels = image.astype(np.float32) * brightness
+        grey = pixels @ np.float32([0.299, 0.587, 0.114])
+        pixels = (pixels - grey.mean()) * contrast + grey.mean()
+        grey = (grey - grey.mean()) * contrast + grey.mean()
+        pixels = (pixels - grey[..., None]) * saturation + grey[..., None]
+        return np.clip(np.rint(pixels), 0, 255).astype(np.uint8)
 
 
 class SegmentationTensors(torch.utils.data.Dataset):
