@@ -1,11 +1,14 @@
 """Sample sheet and campaign checks: each bad input stops with file, row and problem."""
 
+import re
+
 import numpy as np
+import pandas as pd
 import pytest
 from PIL import Image
 
 from facade3d.errors import InputErrors
-from facade3d.samples import check_campaign, parse_corners, read_sample_sheet
+from facade3d.samples import RESERVED_IDS, check_campaign, facade_id_regex, parse_corners, read_sample_sheet, row_files, sheet_files
 
 HEADER = "facade\timage\tcorners\twidth_m\theight_m\tsurvey\tgcp\tfocal_px\n"
 CORNERS = "10,10;190,12;188,90;12,88"
@@ -141,3 +144,19 @@ def test_parse_corners_order():
     corners = parse_corners(CORNERS)
     assert corners.shape == (4, 2)
     assert parse_corners("") is None
+
+
+def test_facade_wildcard_pattern_takes_valid_ids_and_no_reserved_folder():
+    pattern = re.compile(facade_id_regex())
+    for good in ("historic_front", "b-12", "models2", "campaign_a", "Training-1"):
+        assert pattern.fullmatch(good), good
+    for bad in (*RESERVED_IDS, "a/b", "x.y", "", "campaign/photo"):
+        assert not pattern.fullmatch(bad), bad
+    assert pattern.match("campaign/historic/photo.jpg") is None  # results/campaign/... is never a facade's
+
+
+def test_row_files_and_sheet_files_agree():
+    sheet = pd.DataFrame([{"facade": "a", "image": "p1.jpg; p2.jpg", "survey": "s.csv", "gcp": "g.txt", "stereo_image": "", "reference_mesh": "m.ply"},
+                          {"facade": "b", "image": "q.jpg", "survey": "t.csv", "gcp": "h.txt", "stereo_image": "q_r.jpg", "reference_mesh": ""}])
+    assert row_files(sheet.iloc[0]) == {"images": ["p1.jpg", "p2.jpg"], "survey": "s.csv", "gcp": "g.txt", "reference_mesh": "m.ply"}
+    assert sheet_files(sheet) == ["p1.jpg", "p2.jpg", "s.csv", "g.txt", "m.ply", "q.jpg", "t.csv", "h.txt", "q_r.jpg"]
