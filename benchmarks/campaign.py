@@ -55,14 +55,18 @@ def workdir(root: Path, facades: int, extra: dict | None = None) -> Path:
 
 
 def snakemake(root: Path, cores: int, *args: str) -> float:
-    """Wall seconds of one Snakemake run in ``root``; stops on failure with its log tail."""
-    command = [sys.executable, "-m", "snakemake", *args, "--cores", str(cores), "--rerun-triggers", "mtime", "--configfile", "config/bench.yaml"]
+    """Wall seconds of one Snakemake run of the benchmark sheet in ``root``."""
+    return run_snakemake(root, [*args, "--cores", str(cores), "--rerun-triggers", "mtime", "--configfile", "config/bench.yaml"])[0]
+
+
+def run_snakemake(root: Path, args: list[str]) -> tuple[float, str]:
+    """Wall seconds and output of ``snakemake ARGS`` in ``root``; stops on failure with its log tail."""
     start = time.perf_counter()
-    result = subprocess.run(command, cwd=root, capture_output=True, text=True)
+    result = subprocess.run([sys.executable, "-m", "snakemake", *args], cwd=root, capture_output=True, text=True)
     elapsed = time.perf_counter() - start
     if result.returncode:
         raise SystemExit(f"snakemake failed in {root}:\n{result.stderr[-3000:]}")
-    return elapsed
+    return elapsed, result.stdout + result.stderr
 
 
 def targets(root: Path) -> list[str]:
@@ -113,7 +117,7 @@ def dryrun(args) -> None:
             for variant, extra in (("demo rows, Table 1 comparisons", ()), ("no Table 1 comparisons", ("config/no_compare.yaml",))):
                 runs = [dry_run(root, ["--configfile", "config/bench.yaml", *extra]) for _ in range(args.repeat)]
                 rows.append(dry_run_row(facades, variant, runs))
-            rules_per_facade = round(rows[-1]["jobs"] / facades)
+            rules_per_facade = rows[-1]["jobs"] // facades  # the few campaign-wide jobs drop out
             floor = floor_workflow(root / "floor", facades, rules_per_facade)
             runs = [dry_run(floor, []) for _ in range(args.repeat)]
             rows.append(dry_run_row(facades, f"floor: {rules_per_facade} empty shell rules per façade", runs))
@@ -122,14 +126,8 @@ def dryrun(args) -> None:
 
 def dry_run(root: Path, config_args: list[str]) -> tuple[float, int]:
     """Wall seconds and job count of ``snakemake all -n`` in ``root``."""
-    command = [sys.executable, "-m", "snakemake", "all", "-n", "--quiet", "rules", "--cores", "1", "--rerun-triggers", "mtime", *config_args]
-    start = time.perf_counter()
-    result = subprocess.run(command, cwd=root, capture_output=True, text=True)
-    elapsed = time.perf_counter() - start
-    if result.returncode:
-        raise SystemExit(f"snakemake -n failed in {root}:\n{result.stderr[-3000:]}")
-    total = [line.split()[1] for line in (result.stdout + result.stderr).splitlines() if line.startswith("total ")]
-    return elapsed, int(total[-1])
+    elapsed, output = run_snakemake(root, ["all", "-n", "--quiet", "rules", "--cores", "1", "--rerun-triggers", "mtime", *config_args])
+    return elapsed, int([line.split()[1] for line in output.splitlines() if line.startswith("total ")][-1])
 
 
 def dry_run_row(facades: int, variant: str, runs: list[tuple[float, int]]) -> dict:

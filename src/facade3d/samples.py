@@ -23,7 +23,8 @@ from .survey import read_survey
 REQUIRED_COLUMNS = ("facade", "image", "corners", "survey", "gcp")
 OPTIONAL_COLUMNS = ("width_m", "height_m", "focal_px", "cx_px", "cy_px", "stereo_image", "stereo_baseline_m", "reference_mesh")
 NUMERIC_COLUMNS = ("width_m", "height_m", "focal_px", "cx_px", "cy_px", "stereo_baseline_m")
-FACADE_ID = re.compile(r"^[A-Za-z0-9_-]+$")
+ID_CHARACTERS = "[A-Za-z0-9_-]"
+FACADE_ID = re.compile(rf"^{ID_CHARACTERS}+$")
 #: Ids that would collide with campaign-wide folders under ``results/``.
 RESERVED_IDS = ("campaign", "models", "training")
 
@@ -32,10 +33,10 @@ def facade_id_regex() -> str:
     """A regex matching any valid, unreserved facade id (Snakemake's ``facade`` wildcard constraint).
 
     A pattern, not the alternation of the sheet's ids: Snakemake pastes the constraint
-    into every pattern it matches, so a 1 000-id alternation made the DAG 4x slower.
+    into every pattern it matches, and a 1 000-id alternation took ~20 % of the dry run.
     """
     reserved = "|".join(RESERVED_IDS)
-    return rf"(?!(?:{reserved})(?![A-Za-z0-9_-]))[A-Za-z0-9_-]+"
+    return rf"(?!(?:{reserved})(?!{ID_CHARACTERS})){ID_CHARACTERS}+"
 
 
 def parse_corners(text: str) -> np.ndarray | None:

@@ -28,6 +28,12 @@ PIDS=$DIR/daemons.pid
 alive() { # name pid: that PID is still this daemon (not a reused PID)
     [ -r "/proc/$2/comm" ] && [ "$(cat "/proc/$2/comm")" = "$1" ]
 }
+wait_gone() { # name pid tenths: wait up to tenths x 0.1 s for it to exit
+    for _ in $(seq "$3"); do
+        alive "$1" "$2" || return 0
+        sleep 0.1
+    done
+}
 ours() { # file: written by start_slurm.sh for this DIR
     [ -f "$1" ] && [ "$(head -n 1 "$1")" = "$MARK $DIR" ]
 }
@@ -51,17 +57,11 @@ if [ -f "$PIDS" ]; then
             fi
             say "stopping $name (pid $pid)"
             kill -TERM "$pid" 2>/dev/null || true
-            for _ in $(seq 150); do
-                alive "$name" "$pid" || break
-                sleep 0.1
-            done
+            wait_gone "$name" "$pid" 150
             if alive "$name" "$pid"; then
                 say "$name (pid $pid) ignored SIGTERM for 15 s: SIGKILL"
                 kill -KILL "$pid" 2>/dev/null || true
-                for _ in $(seq 50); do
-                    alive "$name" "$pid" || break
-                    sleep 0.1
-                done
+                wait_gone "$name" "$pid" 50
                 ! alive "$name" "$pid" || say "warning: $name (pid $pid) still running"
             fi
         done
