@@ -121,9 +121,10 @@ elements:
   min_area_px: 30
   # Width (grid pixels) of the wall band around an element that its protrusion is measured against.
   band_px: 6
-  # Median instead of mean distance behind the wall plane: the mean (the paper's) takes in
-  # the reveals seen at an angle and comes out 3-20 cm short even on exact depth; the median does not.
-  robust: true
+  # back_face: the depth of the opening's back face (the densest mode of its points' distances
+  # behind the wall); median or mean (the paper's) of all its points, which the reveals seen at an
+  # angle pull towards the wall (a 1.8 m door seen at 30 degrees comes out ~0.7 m short).
+  protrusion: back_face
   # Openings deeper than this (metres) are hollow (the room behind is seen): no wall is this
   # thick, while recessed doors reach ~1.8 m. Hollow openings become holes in the mesh.
   hollow_depth_m: 2.0
@@ -144,8 +145,32 @@ features:
   min_area_fraction: 0.02
   max_regions: 50
 
-# Georeferencing on the survey (cloud_registered.ply, registration.json).
+# Georeferencing on the survey (resection.json, cloud_registered.ply, registration.json).
 registration:
+  # resection: the camera resected from the control points, wall pixels cut with the survey's
+  # wall planes, the relief of everything else from the depth source. similarity: the paper's
+  # method (depth-lifted control points, then the point-to-surface refinement below).
+  method: resection
+  resection:
+    # Control points farther than this from the pose of the others are blunders (pixels).
+    blunder_px: 8.0
+    # Focal lengths searched when neither the sheet nor EXIF gives one (x the longer side).
+    focal_range: [0.3, 4.0]
+    max_evaluations: 2000
+    # Survey codes on the wall, and how far (m) a wall point may lie off its plane.
+    wall_codes: [wall]
+    wall_inlier_m: 0.05
+    # Corners and setbacks: further planes of at least min_plane_points within max_setback_m.
+    max_planes: 3
+    min_plane_points: 6
+    max_setback_m: 5.0
+  # Wall points within this distance (m) of the depth's own wall plane fit it (the relief's zero).
+  relief_inlier_m: 0.05
+  # Points beyond the survey's extent of their wall by more than this (m) are dropped.
+  extent_margin_m: 0.75
+  # A facade whose check points' 3D RMS exceeds this (m) is not converged.
+  check_tolerance_m: 0.05
+  # The similarity method's settings:
   # Try every triple of control points and drop those disagreeing by more than inlier_m.
   robust: true
   inlier_m: 0.25

@@ -81,7 +81,7 @@ def oracle_view(outdir, facade, view, size):
     labels = grid.resample(np.array(Image.open(oracle_labels_path(row["image"]))), fill=0).astype(np.uint8)
     points = grid.back_project(depth)
     elements, instances = find_elements(labels, ETRIMS)
-    elements = with_protrusions(elements, instances, points, labels == ETRIMS.index("building"), 6, robust=True)
+    elements = with_protrusions(elements, instances, points, labels == ETRIMS.index("building"), 6, "median")
     table = elements_table(facade, elements, grid.rectification.metres_per_pixel, grid.shape, "median")
     cloud = labelled_cloud(points, labels, instances, ETRIMS)
     features, _ = identify_features(cloud, ETRIMS, grid.rectification.metres_per_pixel, FeatureSettings())

@@ -17,7 +17,7 @@ from facade3d.samples import parse_corners
 from facade3d.table1 import match_elements, table1_markdown, unmatched_estimates
 
 
-def oracle_elements(outdir, row, robust):
+def oracle_elements(outdir, row, method):
     photo = row["image"]
     camera = PinholeCamera.from_dict(json.loads((outdir / row["scene"] / f"{row['view']}_camera.json").read_text())["camera"])
     rect = rectify_from_corners(parse_corners(row["corners"]), (float(row["width_m"]), float(row["height_m"])), 1024, sources={f"{row['view']}.jpg": np.eye(3)})
@@ -25,8 +25,8 @@ def oracle_elements(outdir, row, robust):
     depth = grid.resample_depth(np.load(oracle_depth_path(photo)))
     labels = grid.resample(np.array(Image.open(oracle_labels_path(photo))), fill=0).astype(np.uint8)
     elements, instances = find_elements(labels, ETRIMS)
-    elements = with_protrusions(elements, instances, grid.back_project(depth), labels == ETRIMS.index("building"), 6, robust)
-    return elements_table(row.name, elements, grid.rectification.metres_per_pixel, grid.shape, "median" if robust else "mean")
+    elements = with_protrusions(elements, instances, grid.back_project(depth), labels == ETRIMS.index("building"), 6, method)
+    return elements_table(row.name, elements, grid.rectification.metres_per_pixel, grid.shape, method)
 
 
 @pytest.fixture(scope="module")
@@ -41,7 +41,7 @@ def oracle(small_campaign):
 
 def test_oracle_table1_within_5_mm(oracle):
     outdir, sheet, truth = oracle
-    estimates = pd.concat([oracle_elements(outdir, row, robust=True) for _, row in sheet.iterrows()], ignore_index=True)
+    estimates = pd.concat([oracle_elements(outdir, row, "back_face") for _, row in sheet.iterrows()], ignore_index=True)
     matched = match_elements(estimates, truth, "ground_truth")
     with_truth = matched[matched["status"] == "matched"]
     assert len(with_truth) == 4 and (matched["status"] != "not found").all()
@@ -59,6 +59,6 @@ def test_oracle_table1_within_5_mm(oracle):
 
 def test_the_papers_mean_is_pulled_short_by_the_reveals(oracle):
     outdir, sheet, truth = oracle
-    estimates = oracle_elements(outdir, sheet.loc["historic_side"], robust=False)
+    estimates = oracle_elements(outdir, sheet.loc["historic_side"], "mean")
     door = match_elements(estimates, truth[truth["facade"] == "historic_side"], "ground_truth").set_index("element").loc["door"]
     assert door["estimate_m"] < 1.75 - 0.05

@@ -269,10 +269,10 @@ properties:
         maximum: 100
         description: Width of the wall band around an element, grid pixels.
         default: 6
-      robust:
-        type: boolean
-        description: Median instead of mean distance behind the wall plane (the mean is the paper's).
-        default: true
+      protrusion:
+        enum: [back_face, median, mean]
+        description: How an opening's depth behind the wall is measured from its points (back_face, the densest mode; the median; the paper's mean).
+        default: back_face
       hollow_depth_m:
         type: number
         exclusiveMinimum: 0
@@ -331,6 +331,73 @@ properties:
     default: {}
     description: Georeferencing on the survey.
     properties:
+      method:
+        enum: [resection, similarity]
+        description: resection (the camera resected from the control points, the wall from the survey, the relief from the depth) or similarity (the paper's, on depth-lifted control points).
+        default: resection
+      resection:
+        type: object
+        additionalProperties: false
+        default: {}
+        description: Space resection and the survey's wall planes (method resection).
+        properties:
+          blunder_px:
+            type: number
+            exclusiveMinimum: 0
+            description: Control points farther than this from the pose of the others are rejected as blunders, pixels.
+            default: 8.0
+          focal_range:
+            type: array
+            items: {type: number, exclusiveMinimum: 0}
+            minItems: 2
+            maxItems: 2
+            description: Focal lengths searched when the focal is unknown, times the photo's longer side.
+            default: [0.3, 4.0]
+          max_evaluations:
+            type: integer
+            minimum: 10
+            description: Levenberg-Marquardt function evaluations at most.
+            default: 2000
+          wall_codes:
+            type: array
+            items: {type: string}
+            description: Survey codes of points on the wall.
+            default: [wall]
+          wall_inlier_m:
+            type: number
+            exclusiveMinimum: 0
+            description: Largest distance of a survey point from its wall plane, metres.
+            default: 0.05
+          max_planes:
+            type: integer
+            minimum: 1
+            description: Wall planes per facade at most (corners, setbacks).
+            default: 3
+          min_plane_points:
+            type: integer
+            minimum: 3
+            description: Survey points a further wall plane needs.
+            default: 6
+          max_setback_m:
+            type: number
+            exclusiveMinimum: 0
+            description: A further wall plane lies at most this far from the first, metres.
+            default: 5.0
+      relief_inlier_m:
+        type: number
+        exclusiveMinimum: 0
+        description: Wall points within this distance of the depth's wall plane fit it (method resection), metres.
+        default: 0.05
+      extent_margin_m:
+        type: number
+        minimum: 0
+        description: Points beyond the survey's extent of their wall by more than this are dropped (method resection), metres.
+        default: 0.75
+      check_tolerance_m:
+        type: number
+        exclusiveMinimum: 0
+        description: A facade whose check points' 3D RMS exceeds this is not converged (method resection), metres.
+        default: 0.05
       robust:
         type: boolean
         description: Reject control points that disagree with the best triple (exhaustive RANSAC).

@@ -7,11 +7,20 @@ rectangular (arched doors and windows).
 
 Protrusion: the element's points against the building wall in a band of
 ``band_px`` pixels around it. The wall's plane is fitted to the band's 3D
-points (least squares), and the protrusion is the mean (or the median:
-``robust``) signed distance of the element's points behind that plane, metres,
-positive into the wall (the paper's Table 1 sign). On a frontal view this is
-the paper's mean depth difference; on an oblique one it is still measured
-along the wall's normal.
+points (least squares), and the element's points' signed distances behind that
+plane (metres, positive into the wall: the paper's Table 1 sign) give the
+protrusion, by ``method``:
+
+- ``back_face`` (default): the depth of the opening's back face, the densest 1 cm
+  mode of the distances refined by the median of the points within
+  ``BACK_FACE_BAND_M`` of it. The reveals seen at an angle spread over every depth
+  between the wall and the back face, so they neither form the mode nor pull it.
+- ``median`` or ``mean`` (the paper's mean depth difference) of all the points:
+  reveals pull these towards the wall (a 1.8 m door seen at 30 degrees: 0.7 m short).
+
+Where the survey measured points on an opening's back face (``survey_protrusions``:
+outline-coded points behind the wall plane that project into the blob) their median
+depth takes precedence; ``protrusion_source`` says which (``survey``, ``depth``).
 
 Hollow openings (the room is seen through them) are those deeper than
 ``hollow_depth_m``: no wall is that thick, and the mesh stage cuts them out.
@@ -33,6 +42,9 @@ from .plane import fit_plane
 log = logging.getLogger(__name__)
 
 RECTANGULAR = 0.95  # blobs filling at least this share of their rectangle count as rectangles
+PROTRUSION_METHODS = ("back_face", "median", "mean")
+BACK_FACE_BIN_M = 0.01
+BACK_FACE_BAND_M = 0.03
 
 
 @dataclass(frozen=True)
@@ -51,6 +63,9 @@ class Element:
     rectangular: bool
     protrusion_m: float = float("nan")
     wall_points: int = 0
+    spread_m: float = float("nan")
+    source: str = "depth"
+    depth_protrusion_m: float = float("nan")
 
     @property
     def name(self) -> str:
@@ -84,8 +99,25 @@ def find_elements(labels: np.ndarray, scheme: ClassScheme, classes=("window", "d
     return elements, instances
 
 
-def with_protrusions(elements: list[Element], instances: np.ndarray, points: np.ndarray, wall: np.ndarray, band_px: int = 6, robust: bool = False) -> list[Element]:
-    """Elements with their protrusion from the 3D points (h, w, 3) of the grid; ``wall`` (h, w) bool."""
+def back_face_depth(distance: np.ndarray) -> tuple[float, float]:
+    """Depth of an opening's back face from its points' distances (n,) behind the wall, and its spread
+    (1.4826 x the median absolute deviation of the points near the face)."""
+    distance = np.asarray(distance, dtype=np.float64)
+    edges = np.arange(distance.min(), distance.max() + 2 * BACK_FACE_BIN_M, BACK_FACE_BIN_M)
+    counts = np.convolve(np.histogram(distance, edges)[0], np.ones(3), mode="same")
+    mode = edges[int(np.argmax(counts))] + BACK_FACE_BIN_M / 2
+    near = distance[np.abs(distance - mode) <= BACK_FACE_BAND_M]
+    value = float(np.median(near))
+    return value, float(1.4826 * np.median(np.abs(near - value)))
+
+
+def with_protrusions(elements: list[Element], instances: np.ndarray, points: np.ndarray, wall: np.ndarray, band_px: int = 6,
+                     method: str = "back_face", hollow_depth_m: float = 2.0) -> list[Element]:
+    """Elements with their protrusion from the 3D points (h, w, 3) of the grid; ``wall`` (h, w) bool; ``method``
+    one of PROTRUSION_METHODS. Openings whose median point lies beyond ``hollow_depth_m`` (a room seen through
+    them) have no back face: their median is kept, and marks them hollow."""
+    if method not in PROTRUSION_METHODS:
+        raise ValueError(f"protrusion method {method!r} is not one of {', '.join(PROTRUSION_METHODS)}")
     out = []
     finite = np.isfinite(points).all(axis=2)
     for element in elements:
@@ -97,8 +129,41 @@ def with_protrusions(elements: list[Element], instances: np.ndarray, points: np.
             continue
         centre, normal = _plane(points[band])
         distance = (points[inside] - centre) @ normal
-        value = float(np.median(distance) if robust else np.mean(distance))
-        out.append(replace(element, protrusion_m=value, wall_points=int(band.sum())))
+        if method == "back_face" and np.median(distance) <= hollow_depth_m:
+            value, spread = back_face_depth(distance)
+        else:
+            value = float(np.median(distance) if method == "median" else np.mean(distance))
+            spread = float(np.std(distance))
+        out.append(replace(element, protrusion_m=value, wall_points=int(band.sum()), spread_m=spread, depth_protrusion_m=value))
+    return out
+
+
+def survey_protrusions(elements: list[Element], instances: np.ndarray, grid, camera, planes, survey_local: np.ndarray, codes: np.ndarray,
+                       outline_codes=("opening",), min_depth_m: float = 0.05, max_depth_m: float = 3.0, band_px: int = 2) -> list[Element]:
+    """Elements whose back face the survey measured: outline-coded survey points (k, 3) local metres at least
+    ``min_depth_m`` (and at most ``max_depth_m``) behind the nearest wall plane that project (through ``camera``, the resected reference photo)
+    into the element's blob grown by ``band_px``. Their median depth becomes the protrusion (source ``survey``)."""
+    candidates = np.isin(np.asarray(codes).astype(str), outline_codes)
+    if not candidates.any() or not planes:
+        return elements
+    chosen = np.asarray(survey_local, dtype=np.float64)[candidates]
+    behind = np.stack([-p.signed_distance(chosen) for p in planes])
+    depth = behind[np.argmin(np.abs(behind), axis=0), np.arange(len(chosen))]
+    pixels, z = camera.project(chosen)
+    on_grid = np.rint(grid.from_photo(grid.reference, pixels)).astype(int)
+    height, width = instances.shape
+    visible = (z > 0) & (on_grid[:, 0] >= 0) & (on_grid[:, 0] < width) & (on_grid[:, 1] >= 0) & (on_grid[:, 1] < height) & (depth >= min_depth_m) & (depth <= max_depth_m)
+    out = []
+    for element in elements:
+        blob = ndimage.binary_dilation(instances == element.instance, iterations=band_px)
+        hits = visible.copy()
+        hits[visible] = blob[on_grid[visible, 1], on_grid[visible, 0]]
+        if hits.sum() >= 1:
+            value = float(np.median(depth[hits]))
+            spread = float(1.4826 * np.median(np.abs(depth[hits] - value)))
+            log.info("%s: back face from %d survey point(s): %.3f m (depth source: %.3f m)", element.name, hits.sum(), value, element.protrusion_m)
+            element = replace(element, protrusion_m=value, spread_m=spread, source="survey")
+        out.append(element)
     return out
 
 
@@ -110,7 +175,7 @@ def _plane(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 COLUMNS = ["facade", "element", "class", "instance", "cx_px", "cy_px", "width_px", "height_px", "angle_deg", "rectangular", "polygon_px",
-           "area_px", "area_m2", "s_min_m", "s_max_m", "t_min_m", "t_max_m", "protrusion_m", "protrusion_method", "wall_points", "hollow"]
+           "area_px", "area_m2", "s_min_m", "s_max_m", "t_min_m", "t_max_m", "protrusion_m", "protrusion_method", "protrusion_source", "protrusion_spread_m", "depth_protrusion_m", "wall_points", "hollow"]
 
 
 def elements_table(facade: str, elements: list[Element], metres_per_pixel: tuple[float, float] | None, grid_shape: tuple[int, int], method: str,
@@ -136,7 +201,8 @@ def elements_table(facade: str, elements: list[Element], metres_per_pixel: tuple
                 t_min_m=round((height - 1 - ys.max()) * my, 4),
                 t_max_m=round((height - ys.min()) * my, 4),
             )
-        row.update(protrusion_m=round(e.protrusion_m, 4), protrusion_method=method, wall_points=e.wall_points,
+        row.update(protrusion_m=round(e.protrusion_m, 4), protrusion_method=method, protrusion_source=e.source,
+                   protrusion_spread_m=round(e.spread_m, 4), depth_protrusion_m=round(e.depth_protrusion_m, 4), wall_points=e.wall_points,
                    hollow=bool(e.protrusion_m > hollow_depth_m))
         rows.append(row)
     return pd.DataFrame(rows, columns=COLUMNS)

@@ -35,6 +35,7 @@ from scipy.spatial import Delaunay
 from .cloud import wall_mask
 from .plane import fit_plane
 from .protrusion import ProtrusionSettings, protrude_features
+from .resection import accuracy
 
 log = logging.getLogger(__name__)
 
@@ -97,23 +98,6 @@ def robust_similarity(source: np.ndarray, target: np.ndarray, inlier_m: float) -
     if best_count < MIN_CONTROL_POINTS:
         raise ValueError(f"no 3 control points agree within {inlier_m} m")
     return umeyama(source[best], target[best]), best
-
-
-def accuracy(errors: np.ndarray) -> dict:
-    """Statistics of (n, 3) errors (E, N, H): mean, sigma, RMSE per axis, 3D RMS, CE90, LE90."""
-    errors = np.asarray(errors, dtype=np.float64).reshape(-1, 3)
-    if not len(errors):
-        return {"points": 0}
-    rmse = np.sqrt((errors**2).mean(axis=0))
-    return {
-        "points": int(len(errors)),
-        "mean_m": errors.mean(axis=0).tolist(),
-        "sigma_m": errors.std(axis=0).tolist(),
-        "rmse_m": rmse.tolist(),
-        "rms_3d_m": float(np.sqrt((errors**2).sum(axis=1).mean())),
-        "ce90_m": float(2.1460 * np.sqrt((rmse[0] ** 2 + rmse[1] ** 2) / 2)),
-        "le90_m": float(1.6449 * rmse[2]),
-    }
 
 
 @dataclass
@@ -206,6 +190,7 @@ def refine(points: np.ndarray, movable: np.ndarray, surface: SurveySurface, came
 class RegistrationSettings:
     """Settings of :func:`register_facade` (the ``registration`` config section)."""
 
+    method: str = "resection"
     robust: bool = True
     inlier_m: float = 0.25
     tolerance: float = 0.005
@@ -219,6 +204,10 @@ class RegistrationSettings:
     outline_codes: tuple[str, ...] = ("opening",)
     outline_reach_m: float = 0.25
     hollow_offset_m: float = 0.3
+    relief_inlier_m: float = 0.05
+    extent_margin_m: float = 0.75
+    check_tolerance_m: float = 0.05
+    seed: int = 0
 
 
 def register_facade(cloud: np.ndarray, grid, depth: np.ndarray, gcps, survey, photos: list[str], campaign_crs, settings: RegistrationSettings,
@@ -307,8 +296,10 @@ def register_facade(cloud: np.ndarray, grid, depth: np.ndarray, gcps, survey, ph
     registered["x"], registered["y"], registered["z"] = local.T
     record = {
         "crs": crs_label(campaign_crs),
+        "method": "similarity",
         "local_origin": origin.as_dict(),
         "coordinates": "x, y, z of cloud_registered.ply are campaign CRS minus local_origin (float32 metres)",
+        "camera_centre_local": camera_centre.tolist(),
         "similarity": similarity.as_dict(),
         "control_points": [{"name": n, "residual_m": r.tolist(), "used": bool(k)} for n, r, k in zip(names, residuals, inliers)],
         "control_rms_m": float(np.sqrt((residuals[inliers] ** 2).sum(axis=1).mean())),

@@ -284,6 +284,30 @@ def summary_outputs():
     return ["results/summary.json"] if any(has_labels(f) for f in samples.index) else []
 
 
+RESECTION = config["registration"]["method"] == "resection"
+
+
+def resect_inputs(wildcards):
+    """The photos (their sizes and EXIF), control points, survey and the facade's rectangle."""
+    row = ROWS[wildcards.facade]
+    return {
+        "photos": row_images(row),
+        "gcp": row["gcp"],
+        "survey": row["survey"],
+        "transform": f"results/{wildcards.facade}/rectify.json",
+    }
+
+
+def survey_geometry_inputs(wildcards):
+    """The resection and the survey, for the stages that use the survey's wall (method resection)."""
+    if not RESECTION:
+        return {}
+    return {
+        "resection": f"results/{wildcards.facade}/resection.json",
+        "survey": ROWS[wildcards.facade]["survey"],
+    }
+
+
 def register_inputs(wildcards):
     row = ROWS[wildcards.facade]
     return {
@@ -294,6 +318,7 @@ def register_inputs(wildcards):
         "transform": rules.rectify.output.transform,
         "gcp": row["gcp"],
         "survey": row["survey"],
+        **survey_geometry_inputs(wildcards),
     }
 
 

@@ -1,6 +1,7 @@
 # Element instances (blobs, fitted rectangles, polygons) and their protrusions: elements.csv.
 rule elements:
     input:
+        unpack(survey_geometry_inputs),
         labels=rules.segment.output.labels,
         depth=rules.depth.output.depth,
         depth_info=rules.depth.output.info,
@@ -20,6 +21,7 @@ rule elements:
         runtime=5,
     params:
         options=config["elements"],
+        outline_codes=config["registration"]["outline_codes"],
     script:
         "../scripts/elements.py"
 
@@ -51,6 +53,7 @@ rule cloud:
 # Elements measured on the depth of each compared source.
 use rule elements as elements_compare with:
     input:
+        unpack(survey_geometry_inputs),
         labels=rules.segment.output.labels,
         depth=rules.depth_compare.output.depth,
         depth_info=rules.depth_compare.output.info,

@@ -1,5 +1,34 @@
-# The cloud georeferenced on the survey: similarity from control points, then the
-# terminating point-to-surface refinement and the protrusions: cloud_registered.ply/.las, registration.json.
+# The camera resected from the control points and the wall planes fitted to the survey:
+# resection.json (poses, planes, every control point's errors or the reason it is unused).
+rule resect:
+    input:
+        unpack(resect_inputs),
+    output:
+        record="results/{facade}/resection.json",
+    log:
+        "logs/resect/{facade}.log",
+    benchmark:
+        "logs/benchmark/resect/{facade}.tsv"
+    conda:
+        "../../environment.yml"
+    threads: 1
+    resources:
+        mem_mb=500,
+        runtime=5,
+    params:
+        row=lambda wildcards: ROWS[wildcards.facade],
+        crs=config["crs"],
+        options=config["registration"]["resection"],
+        seed=config["seed"],
+        default_focal_factor=config["camera"]["default_focal_factor"],
+    script:
+        "../scripts/resect.py"
+
+
+# The cloud georeferenced on the survey: wall pixels on the resected camera's rays cut with the
+# survey's wall planes and the depth's relief (method resection), or the paper's similarity from
+# control points with the point-to-surface refinement (method similarity): cloud_registered.ply/.las,
+# registration.json.
 rule register:
     input:
         unpack(register_inputs),
@@ -31,6 +60,7 @@ rule register:
     params:
         row=lambda wildcards: ROWS[wildcards.facade],
         crs=config["crs"],
-        options=config["registration"],
+        options={k: v for k, v in config["registration"].items() if k != "resection"},
+        seed=config["seed"],
     script:
         "../scripts/register.py"

@@ -1,10 +1,12 @@
 """Element instances and protrusions (rule elements)."""
 
+import json
+
 import numpy as np
 from PIL import Image
 
 from facade3d.classes import ETRIMS
-from facade3d.elements import elements_table, find_elements, with_protrusions
+from facade3d.elements import elements_table, find_elements, survey_protrusions, with_protrusions
 from facade3d.exchange import atomic_path, write_png
 from facade3d.grid import FacadeGrid
 from facade3d.logs import log_to
@@ -16,8 +18,20 @@ grid = FacadeGrid.load(snakemake.input.transform, snakemake.input.depth_info)
 labels = np.array(Image.open(snakemake.input.labels))
 points = grid.back_project(np.load(snakemake.input.depth))
 elements, instances = find_elements(labels, ETRIMS, options["classes"], options["min_area_px"])
-elements = with_protrusions(elements, instances, points, labels == ETRIMS.index("building"), options["band_px"], options["robust"])
-table = elements_table(snakemake.wildcards.facade, elements, grid.rectification.metres_per_pixel, grid.shape, "median" if options["robust"] else "mean",
+elements = with_protrusions(elements, instances, points, labels == ETRIMS.index("building"), options["band_px"],
+                            options["protrusion"], options["hollow_depth_m"])
+if "resection" in snakemake.input.keys():  # the survey's back-face points of openings take precedence
+    from facade3d.crs import LocalOrigin
+    from facade3d.resection import load_resection
+    from facade3d.survey import read_survey
+
+    record = json.loads(open(snakemake.input.resection, encoding="utf-8").read())
+    camera, planes = load_resection(record)
+    survey = read_survey(snakemake.input.survey)
+    origin = LocalOrigin(tuple(float(record["local_origin"][k]) for k in "ENH"))
+    elements = survey_protrusions(elements, instances, grid, camera, planes, origin.to_local(survey[["E", "N", "H"]].to_numpy()),
+                                  survey["code"].to_numpy(), snakemake.params.outline_codes)
+table = elements_table(snakemake.wildcards.facade, elements, grid.rectification.metres_per_pixel, grid.shape, options["protrusion"],
                        options["hollow_depth_m"])
 with atomic_path(snakemake.output.table) as tmp:
     table.to_csv(tmp, index=False, lineterminator="\n")

@@ -1,5 +1,7 @@
 """Georeference one facade's cloud on the survey (rule register)."""
 
+import json
+
 import numpy as np
 import pandas as pd
 
@@ -8,6 +10,7 @@ from facade3d.cloud import read_cloud_ply, write_cloud_las, write_cloud_ply
 from facade3d.crs import parse_crs
 from facade3d.exchange import write_json
 from facade3d.gcp import read_gcp_list
+from facade3d.georeference import register_on_walls
 from facade3d.grid import FacadeGrid
 from facade3d.logs import log_to
 from facade3d.report import plot_registration
@@ -18,19 +21,18 @@ from facade3d.survey import read_survey
 log_to(snakemake.log[0])
 
 row = snakemake.params.row
-settings = RegistrationSettings(**snakemake.params.options)  # the config keys are its fields
+settings = RegistrationSettings(**snakemake.params.options, seed=snakemake.params.seed)  # the config keys are its fields
 campaign_crs = parse_crs(snakemake.params.crs)
-registered, record, origin = register_facade(
-    read_cloud_ply(snakemake.input.cloud),
-    FacadeGrid.load(snakemake.input.transform, snakemake.input.depth_info),
-    np.load(snakemake.input.depth),
-    read_gcp_list(snakemake.input.gcp),
-    read_survey(snakemake.input.survey),
-    row_images(row),
-    campaign_crs,
-    settings,
-    pd.read_csv(snakemake.input.elements),
-)
+cloud = read_cloud_ply(snakemake.input.cloud)
+grid = FacadeGrid.load(snakemake.input.transform, snakemake.input.depth_info)
+survey = read_survey(snakemake.input.survey)
+elements = pd.read_csv(snakemake.input.elements)
+if settings.method == "resection":
+    registered, record, origin = register_on_walls(cloud, grid, json.loads(open(snakemake.input.resection, encoding="utf-8").read()), survey,
+                                                   elements, settings)
+else:
+    registered, record, origin = register_facade(cloud, grid, np.load(snakemake.input.depth), read_gcp_list(snakemake.input.gcp), survey,
+                                                 row_images(row), campaign_crs, settings, elements)
 offset = origin.offset
 write_cloud_ply(
     snakemake.output.cloud,

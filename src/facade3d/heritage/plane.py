@@ -271,7 +271,7 @@ def frame_of_registered(cloud: np.ndarray, origin: LocalOrigin, registration: di
 
     Wall points (building class, no feature) fix the plane; with the facade's real size the grid
     pixels fix s and the origin (the rectified rectangle's bottom-left), else the camera centre
-    (the similarity's translation) fixes the outward side and the origin is the wall's extent.
+    (``camera_centre_local``) fixes the outward side and the origin is the wall's extent.
     """
     from ..cloud import wall_mask
 
@@ -279,7 +279,7 @@ def frame_of_registered(cloud: np.ndarray, origin: LocalOrigin, registration: di
     points = origin.to_campaign(np.column_stack([cloud[k][wall] for k in "xyz"]))
     if size_m is not None:
         return ElevationFrame.fit(points, registration["crs"], st=grid_st(cloud["u"][wall], cloud["v"][wall], grid_shape, size_m), size_m=size_m)
-    camera = origin.to_campaign(np.asarray(registration["similarity"]["translation"], dtype=np.float64)[None])[0]
+    camera = origin.to_campaign(np.asarray(registration["camera_centre_local"], dtype=np.float64)[None])[0]
     return ElevationFrame.fit(points, registration["crs"], outside=camera)
 
 

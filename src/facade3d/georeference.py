@@ -1,0 +1,194 @@
+"""Registration by resection (``registration.method: resection``, the default).
+
+The wall comes from the survey, the relief from the depth source:
+
+1. The reference photo's pose and the facade's wall planes come from ``resection.json``
+   (:mod:`facade3d.resection`). Each wall point of the cloud (building class, no
+   feature) is assigned to the plane of the nearest of its survey points on the grid
+   and placed where its pixel's ray meets that plane: exact up to the survey's noise,
+   whatever the depth map says.
+2. The depth source supplies the relief of every other point: the depth is scaled so
+   the wall pixels' depths agree with the planes (the median ratio), a plane is fitted
+   to the scaled wall points (seeded RANSAC), and each point's signed offset behind it
+   (metres along the normal, recess positive) moves its ray's cut with the survey plane
+   by as much into the wall. Rays are never averaged: each pixel keeps the surface it sees.
+3. Openings: hollow ones are put ``hollow_offset_m`` in and flagged for the mesh to cut;
+   where the survey measured an opening's back face (``protrusion_source`` survey in
+   ``elements.csv``) its relief is scaled to the surveyed depth.
+4. Points whose cut with the wall plane falls beyond the survey's extent of that wall
+   (the convex hull of its points grown by ``extent_margin_m``) are dropped; the share
+   of wall points inside it is the coverage. The registration is converged when the
+   resection converged, the coverage reaches ``min_coverage`` and the check points'
+   3D RMS is within ``check_tolerance_m``; the reasons are recorded.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import replace
+
+import numpy as np
+import pandas as pd
+from scipy.spatial import ConvexHull, QhullError, cKDTree
+
+from .cloud import wall_mask
+from .crs import LocalOrigin
+from .plane import ransac_plane
+from .resection import WallPlane, load_resection, rays_plane
+
+log = logging.getLogger(__name__)
+
+
+def _plane_of_points(uv: np.ndarray, plane_pixels: list[np.ndarray]) -> np.ndarray:
+    """Index (n,) of the plane each grid pixel belongs to: that of the nearest survey point of a plane on the grid."""
+    if sum(len(p) > 0 for p in plane_pixels) <= 1:
+        return np.full(len(uv), max(range(len(plane_pixels)), key=lambda k: len(plane_pixels[k])), dtype=int)
+    owners = np.concatenate([np.full(len(p), k) for k, p in enumerate(plane_pixels)])
+    tree = cKDTree(np.vstack([p.reshape(-1, 2) for p in plane_pixels]))
+    return owners[tree.query(uv)[1]]
+
+
+def _inside_extent(points: np.ndarray, plane: WallPlane, outline: np.ndarray, margin_m: float) -> np.ndarray:
+    """Which points (n, 3) on ``plane`` lie inside the convex hull of ``outline`` (k, 3) grown by ``margin_m``."""
+    helper = np.array([0.0, 0.0, 1.0]) if abs(plane.normal[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    first = np.cross(helper, plane.normal)
+    first /= np.linalg.norm(first)
+    axes = np.stack([first, np.cross(plane.normal, first)])
+    try:
+        hull = ConvexHull((outline - plane.centre) @ axes.T)
+    except (QhullError, ValueError):
+        return np.ones(len(points), dtype=bool)
+    flat = (points - plane.centre) @ axes.T
+    with np.errstate(invalid="ignore"):
+        return (flat @ hull.equations[:, :2].T + hull.equations[:, 2] <= margin_m).all(axis=1)
+
+
+def register_on_walls(cloud: np.ndarray, grid, resection: dict, survey: pd.DataFrame, elements: pd.DataFrame | None, settings) -> tuple[np.ndarray, dict, LocalOrigin]:
+    """Registered cloud (x/y/z local float32 around the returned origin, plus ``hollow``) and its record.
+
+    cloud : the facade's feature cloud (camera frame of the depth stage, fields u, v); grid : its FacadeGrid;
+    resection : the ``resection.json`` record; survey : survey DataFrame (campaign CRS);
+    elements : ``elements.csv`` (None: openings are not treated); settings : RegistrationSettings.
+    """
+    camera, planes = load_resection(resection)
+    origin = LocalOrigin(tuple(float(resection["local_origin"][k]) for k in "ENH"))
+    grid = replace(grid, intrinsics=camera.intrinsics)
+    uv = np.column_stack([cloud["u"], cloud["v"]]).astype(np.float64)
+    rays = grid.rays(uv)
+    survey_local = origin.to_local(survey[["E", "N", "H"]].to_numpy())
+    by_id = dict(zip(survey["id"].astype(str), survey_local))
+    plane_points = [np.array([by_id[i] for i in p.point_ids if i in by_id]).reshape(-1, 3) for p in planes]
+    reference = resection["reference_photo"]
+    plane_pixels = [grid.from_photo(reference, camera.project(points)[0]) for points in plane_points]
+    owner = _plane_of_points(uv, plane_pixels)
+
+    wall = wall_mask(cloud)
+    depth_z = np.asarray(cloud["z"], dtype=np.float64)  # depth along the optical axis
+    on_wall = np.full((len(cloud), 3), np.nan)
+    for k, plane in enumerate(planes):
+        mine = owner == k
+        on_wall[mine] = rays_plane(camera, rays[mine], plane)
+    wall_z = camera.to_camera(np.nan_to_num(on_wall))[:, 2]
+    wall_z[~np.isfinite(on_wall).all(axis=1)] = np.nan
+    usable = wall & np.isfinite(wall_z) & np.isfinite(depth_z) & (depth_z > 0)
+    if usable.sum() < 3:
+        raise ValueError(f"only {int(usable.sum())} wall point(s) (class building, no feature) meet a wall plane: the segmentation found no "
+                         "wall (see labels_rgb.png), or the wall planes are not in view")
+    scale = float(np.median(wall_z[usable] / depth_z[usable]))
+    relief = np.zeros(len(cloud))
+    relief_planes = []
+    for k, plane in enumerate(planes):
+        mine = owner == k
+        fitted = usable & mine
+        scaled = scale * depth_z[mine, None] * rays[mine]
+        if fitted.sum() >= 3:
+            normal, offset, inliers = ransac_plane(scale * depth_z[fitted, None] * rays[fitted], settings.relief_inlier_m, seed=settings.seed)
+            normal, offset = (normal, offset) if offset < 0 else (-normal, -offset)  # normal away from the camera (into the wall)
+            relief[mine] = scaled @ normal + offset
+            relief_planes.append({"plane": k, "wall_points": int(fitted.sum()), "inliers": int(inliers.sum())})
+        else:
+            camera_plane_normal = camera.rotation @ -plane.normal
+            relief[mine] = scaled @ camera_plane_normal - (camera.rotation @ (plane.centre - camera.center)) @ camera_plane_normal
+            relief_planes.append({"plane": k, "wall_points": int(fitted.sum()), "inliers": 0})
+    relief[wall] = 0.0
+    relief = np.nan_to_num(relief, nan=0.0)
+
+    hollow = np.zeros(len(cloud), dtype=bool)
+    openings = []
+    if elements is not None and len(elements) and settings.protrude:
+        for _, element in elements.iterrows():
+            inside = cloud["instance"] == int(element["instance"])
+            if "feature" in cloud.dtype.names:
+                inside &= cloud["feature"] > 0
+            entry = {"element": element["element"], "points": int(inside.sum()), "source": element.get("protrusion_source", "depth")}
+            if bool(element["hollow"]):
+                relief[inside] = settings.hollow_offset_m
+                hollow |= inside
+                entry["treatment"] = f"hollow: {settings.hollow_offset_m} m in, cut from the mesh"
+            elif entry["source"] == "survey" and np.isfinite(element.get("depth_protrusion_m", np.nan)) and element["depth_protrusion_m"] > 0.01:
+                factor = float(element["protrusion_m"]) / float(element["depth_protrusion_m"])
+                relief[inside] *= factor
+                entry["treatment"] = f"relief scaled by {factor:.3f} to the surveyed back face"
+            else:
+                entry["treatment"] = "relief from the depth source"
+            openings.append(entry)
+
+    points = np.full((len(cloud), 3), np.nan)
+    extent = np.zeros(len(cloud), dtype=bool)
+    for k, plane in enumerate(planes):
+        mine = owner == k
+        points[mine] = rays_plane(camera, rays[mine], plane, relief[mine])
+        outline = plane_points[k] if len(plane_points[k]) >= 3 else None
+        extent[mine] = _inside_extent(on_wall[mine], plane, outline, settings.extent_margin_m) if outline is not None else True
+    keep = np.isfinite(points).all(axis=1) & extent
+    coverage = float(extent[wall].mean()) if wall.any() else 0.0
+
+    reasons = []
+    pose = resection["photos"][reference]
+    if not pose["converged"]:
+        reasons.append(f"the resection did not converge ({pose['reason']})")
+    if coverage < settings.min_coverage:
+        reasons.append(f"only {coverage:.0%} of the wall points lie within the survey's extent of the wall (minimum {settings.min_coverage:.0%}): "
+                       "the photo's wall and the survey disagree (wrong corners or segmentation?)")
+    check_rms = resection["check_accuracy"].get("rms_3d_m")
+    if check_rms is not None and check_rms > settings.check_tolerance_m:
+        reasons.append(f"check points RMS {check_rms:.3f} m exceeds {settings.check_tolerance_m} m")
+    converged = not reasons
+    reason = "; ".join(reasons) or (f"resected from {pose['points_used']} control points ({pose['rms_px']:.2f} px RMS); "
+                                    f"{coverage:.0%} of the wall within the survey's extent")
+    if not converged:
+        log.warning("registration not converged: %s", reason)
+        if settings.on_no_convergence == "fail":
+            raise RuntimeError(f"registration did not converge: {reason}")
+
+    registered = np.empty(int(keep.sum()), dtype=cloud.dtype.descr + [("hollow", "u1")])
+    for name in cloud.dtype.names:
+        registered[name] = cloud[name][keep]
+    registered["hollow"] = hollow[keep]
+    registered["x"], registered["y"], registered["z"] = points[keep].astype(np.float32).T
+    controls = [{"name": p["name"], "residual_m": p["error_m"], "used": p["used"]} for p in resection["control_points"]]
+    used_errors = np.array([p["error_m"] for p in resection["control_points"] if p["used"]]).reshape(-1, 3)
+    record = {
+        "method": "resection",
+        "crs": resection["crs"],
+        "local_origin": resection["local_origin"],
+        "coordinates": "x, y, z of cloud_registered.ply are campaign CRS minus local_origin (float32 metres)",
+        "camera_centre_local": camera.center.tolist(),
+        "camera": pose,
+        "control_points": controls,
+        "control_rms_m": float(np.sqrt((used_errors**2).sum(axis=1).mean())) if len(used_errors) else None,
+        "rejected_control_points": [p["name"] for p in resection["control_points"] if not p["used"]],
+        "unused_control_points": resection["unused_control_points"],
+        "check_points": [{"name": p["name"], "error_m": p["error_m"]} for p in resection["check_points"]],
+        "check_accuracy": resection["check_accuracy"],
+        "wall_planes": [{k: v for k, v in p.items() if k != "point_ids"} for p in resection["wall_planes"]],
+        "relief": {"depth_scale": scale, "planes": relief_planes, "inlier_m": settings.relief_inlier_m},
+        "points": {"in": int(len(cloud)), "kept": int(keep.sum()), "beyond_survey_extent": int((~extent).sum()),
+                   "no_intersection": int((~np.isfinite(points).all(axis=1)).sum())},
+        "survey_points_on_facade": int(sum(len(p) for p in plane_points)),
+        "survey_coverage": round(coverage, 4),
+        "refinement": {"converged": converged, "reason": reason, "iterations": []},
+        "converged": converged,
+        "protrusions": openings,
+    }
+    return registered, record, origin
