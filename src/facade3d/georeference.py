@@ -3,8 +3,8 @@
 The wall comes from the survey, the relief from the depth source:
 
 1. The reference photo's pose and the facade's wall planes come from ``resection.json``
-   (:mod:`facade3d.resection`). Each wall point of the cloud (building class, no
-   feature) is assigned to the plane of the nearest of its survey points on the grid
+   (:mod:`facade3d.resection`). Each wall point of the cloud (building class, outside
+   every element instance, whatever the depth says) is assigned to the plane of the nearest of its survey points on the grid
    and placed where its pixel's ray meets that plane: exact up to the survey's noise,
    whatever the depth map says.
 2. The depth source supplies the relief of every other point: the depth is scaled so
@@ -31,7 +31,7 @@ import numpy as np
 import pandas as pd
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
-from .cloud import wall_mask
+from .classes import ETRIMS
 from .crs import LocalOrigin
 from .plane import ransac_plane
 from .resection import WallPlane, load_resection, rays_plane
@@ -82,7 +82,7 @@ def register_on_walls(cloud: np.ndarray, grid, resection: dict, survey: pd.DataF
     plane_pixels = [grid.from_photo(reference, camera.project(points)[0]) for points in plane_points]
     owner = _plane_of_points(uv, plane_pixels)
 
-    wall = wall_mask(cloud)
+    wall = (cloud["class"] == ETRIMS.index("building")) & (cloud["instance"] == 0)  # depth-only features stay on the survey's wall
     depth_z = np.asarray(cloud["z"], dtype=np.float64)  # depth along the optical axis
     on_wall = np.full((len(cloud), 3), np.nan)
     for k, plane in enumerate(planes):

@@ -27,7 +27,16 @@ ROWS = {facade: row for facade, row in samples.iterrows()}
 if config["synthetic_campaign"]["enabled"]:
     CAMPAIGN_FILES = [
         f"{CAMPAIGN_DIR}/{name}"
-        for name in campaign_files(load_recipe(config["synthetic_campaign"]["recipe"]))
+        for name in campaign_files(
+            load_recipe(
+                config["synthetic_campaign"]["recipe"],
+                config["seed"],
+                (
+                    config["synthetic_campaign"]["width"],
+                    config["synthetic_campaign"]["height"],
+                ),
+            )
+        )
     ]
 else:
     CAMPAIGN_FILES = []

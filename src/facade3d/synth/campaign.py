@@ -49,8 +49,14 @@ PER_SCENE_FILES = ("mesh_true.ply", "scene.json", "survey.csv", "gcp_list.txt")
 CAMPAIGN_FILES = ("samples.tsv", "ground_truth.csv", "manifest.json")
 
 
-def load_recipe(path: str | PathLike[str]) -> dict:
-    """Read a campaign recipe (YAML); InputError when it lacks what the generator needs."""
+def load_recipe(path: str | PathLike[str], seed: int | None = None, photo: tuple[int, int] = (2048, 1536)) -> dict:
+    """Read a campaign recipe (YAML); InputError when it lacks what the generator needs.
+
+    A generator recipe (a ``draw`` section, :mod:`facade3d.synth.variety`) is drawn with
+    ``seed`` for photos of size ``photo`` into a concrete one.
+    """
+    from .variety import draw_recipe, is_generator
+
     try:
         with open(path, encoding="utf-8") as handle:
             recipe = yaml.safe_load(handle)
@@ -58,6 +64,13 @@ def load_recipe(path: str | PathLike[str]) -> dict:
         raise InputError(path, "campaign recipe not found") from None
     except yaml.YAMLError as exc:
         raise InputError(path, f"not valid YAML ({exc})") from None
+    if is_generator(recipe):
+        if seed is None:
+            raise InputError(path, "a generator recipe (with a draw section) needs a seed")
+        for key in ("facades", "materials", "storeys", "storey_height_m", "width_m", "openings", "recess_m", "yaw_deg", "pitch_deg", "focal_px_per_1600"):
+            if key not in recipe["draw"]:
+                raise InputError(path, f"draw section lacks {key!r}")
+        recipe = draw_recipe(recipe, seed, photo)
     for key in ("version", "crs", "scenes", "survey_sigma_m", "gcp_pixel_sigma_px", "stereo_baseline_m"):
         if key not in (recipe or {}):
             raise InputError(path, f"missing key {key!r}")
@@ -106,7 +119,7 @@ class CampaignSettings:
 
 def generate_campaign(recipe_path: str | PathLike[str], outdir: str | PathLike[str], settings: CampaignSettings) -> dict:
     """Render the campaign of ``recipe_path`` into ``outdir``; returns the manifest."""
-    recipe = load_recipe(recipe_path)
+    recipe = load_recipe(recipe_path, settings.seed, (settings.width, settings.height))
     outdir = Path(outdir)
     crs = parse_crs(recipe["crs"])
     truth_rows = []
@@ -123,7 +136,7 @@ def generate_campaign(recipe_path: str | PathLike[str], outdir: str | PathLike[s
             scene.mesh.classes,
             comments=[f"crs {crs_label(crs)}", "face property class: ETRIMS index (facade3d.classes.ETRIMS)"],
         )
-        survey, survey_ids = _survey(scene, spec, rng, recipe["survey_sigma_m"])
+        survey, survey_ids = _survey(scene, spec, rng, recipe["survey_sigma_m"], SurveyOptions.of(recipe))
         gcp_points = []
         for view_index, (view_name, view) in enumerate(spec["views"].items()):
             camera = view_camera(scene, view, settings.width, settings.height)
@@ -149,7 +162,8 @@ def generate_campaign(recipe_path: str | PathLike[str], outdir: str | PathLike[s
             )
             for wall_name in view["facades"]:
                 wall = scene.walls[wall_name]
-                gcp_points += _gcps(renderer, camera, wall, survey, survey_ids[wall_name], f"{view_name}.jpg", rng, recipe["gcp_pixel_sigma_px"])
+                gcp_points += _gcps(renderer, camera, wall, survey, survey_ids[wall_name], f"{view_name}.jpg", rng, recipe["gcp_pixel_sigma_px"],
+                                    SurveyOptions.of(recipe))
                 truth_rows += _truth(facade_id(scene_name, wall_name), wall)
         gcp_ids = {p.name for p in gcp_points}
         survey.loc[survey["id"].isin(gcp_ids), "code"] = "gcp"
@@ -296,14 +310,37 @@ def _truth(facade: str, wall: Facade) -> list[dict]:
     return rows
 
 
-def _survey(scene: Scene, spec: dict, rng: np.random.Generator, sigma: float) -> tuple[pd.DataFrame, dict[str, list[int]]]:
-    """Survey points on every wall a view shows (local metres, noisy), and the wall points per wall."""
+@dataclass(frozen=True)
+class SurveyOptions:
+    """How a recipe's surveyor works (recipe keys of the same names; the defaults are the demo's).
+
+    corners : also survey the wall's four corners; back_points : survey each closed opening's
+    back face (3 x 3 points); gcp_inset_m : how far inside the wall's corners the control
+    points are sought; gcp_at_openings : also put control points at openings' corners.
+    """
+
+    corners: bool = False
+    back_points: bool = False
+    gcp_inset_m: float = GCP_INSET_M
+    gcp_at_openings: bool = False
+
+    @classmethod
+    def of(cls, recipe: dict) -> "SurveyOptions":
+        keys = {"corners": "survey_corners", "back_points": "survey_back_points", "gcp_inset_m": "gcp_inset_m", "gcp_at_openings": "gcp_at_openings"}
+        return cls(**{field: recipe[key] for field, key in keys.items() if key in recipe})
+
+
+def _survey(scene: Scene, spec: dict, rng: np.random.Generator, sigma: float, options: SurveyOptions = SurveyOptions()) -> tuple[pd.DataFrame, dict[str, list[int]]]:
+    """Survey points on every wall a view shows (local metres, noisy), and the control point candidates per wall
+    (its wall points, and with ``gcp_at_openings`` the openings' corners)."""
     shown = sorted({w for view in spec["views"].values() for w in view["facades"]}, key=list(scene.walls).index)
     rows, wall_points = [], {}
     for name in shown:
         wall = scene.walls[name]
         s, t = np.meshgrid(np.arange(SURVEY_GRID_M / 2, wall.width, SURVEY_GRID_M), np.arange(SURVEY_GRID_M / 2, wall.height, SURVEY_GRID_M))
         st = np.column_stack([s.ravel(), t.ravel()])
+        if options.corners:
+            st = np.vstack([st, [[0.0, 0.0], [wall.width, 0.0], [wall.width, wall.height], [0.0, wall.height]]])
         free = np.ones(len(st), dtype=bool)
         for element in wall.openings + wall.ledges:
             free &= ~element.contains(st, margin=0.1)
@@ -312,8 +349,16 @@ def _survey(scene: Scene, spec: dict, rng: np.random.Generator, sigma: float) ->
         wall_points[name] = list(range(start, len(rows)))
         for opening in wall.openings:
             outline = opening.outline()
+            first = len(rows)
             for a, b in _densify(np.vstack([outline, outline[:1]]), OUTLINE_STEP_M):
                 rows.append((wall.point(a, b), "opening"))
+            if options.gcp_at_openings:  # the outline's first two vertices: the opening's bottom corners
+                wall_points[name] += [first + k for k, (a, b) in enumerate(_densify(np.vstack([outline, outline[:1]]), OUTLINE_STEP_M))
+                                      if min(np.hypot(a - outline[:2, 0], b - outline[:2, 1])) < 1e-9]
+            if options.back_points and not opening.hollow:
+                for a in np.linspace(opening.s0 + 0.25 * opening.width, opening.s0 + 0.75 * opening.width, 3):
+                    for b in np.linspace(opening.t0 + 0.2 * opening.height, opening.t0 + 0.6 * opening.height, 3):
+                        rows.append((wall.point(a, b, -opening.depth), "opening"))
         for ledge in wall.ledges:
             a = np.array([ledge.s0 + 0.02, ledge.s0 + ledge.width - 0.02])
             for b in np.linspace(ledge.t0 + 0.1, ledge.t0 + ledge.height - 0.02, 5):
@@ -332,12 +377,14 @@ def _densify(polyline: np.ndarray, step: float) -> np.ndarray:
     return np.array(out)
 
 
-def _gcps(renderer, camera, wall: Facade, survey: pd.DataFrame, candidates: list[int], image: str, rng, pixel_sigma: float) -> list[GroundControlPoint]:
+def _gcps(renderer, camera, wall: Facade, survey: pd.DataFrame, candidates: list[int], image: str, rng, pixel_sigma: float,
+          options: SurveyOptions = SurveyOptions()) -> list[GroundControlPoint]:
     """Up to 8 control points among the wall's survey points (corners of the wall first,
     then spread over it), each visible in the photo; every 4th is a check point."""
     local = survey[["E", "N", "H"]].to_numpy()[candidates]
     st = wall.to_facade(local)[:, :2]
-    targets = [(GCP_INSET_M, GCP_INSET_M), (wall.width - GCP_INSET_M, GCP_INSET_M), (wall.width - GCP_INSET_M, wall.height - GCP_INSET_M), (GCP_INSET_M, wall.height - GCP_INSET_M),
+    inset = options.gcp_inset_m
+    targets = [(inset, inset), (wall.width - inset, inset), (wall.width - inset, wall.height - inset), (inset, wall.height - inset),
                (wall.width / 2, wall.height / 2), (wall.width / 4, wall.height * 0.7), (wall.width * 0.75, wall.height * 0.3), (wall.width / 2, wall.height * 0.85)]
     chosen: list[int] = []
     for target in targets:

@@ -92,6 +92,34 @@ def plaster(uv: np.ndarray, size: np.ndarray, seed: int, tint=(0.80, 0.80, 0.77)
     return np.clip(np.asarray(tint)[None, :] * tone[:, None], 0, 1), np.zeros((len(uv), 2))
 
 
+def brick(uv: np.ndarray, size: np.ndarray, seed: int, tint=(0.58, 0.27, 0.18)) -> tuple[np.ndarray, np.ndarray]:
+    """Brick in running bond: 215 x 65 mm bricks, 10 mm mortar joints, brick-to-brick tone."""
+    course, length = 0.075, 0.225
+    row = np.floor(uv[:, 1] / course)
+    shifted = uv[:, 0] + 0.5 * length * (row % 2)
+    block = np.floor(shifted / length)
+    along, across = shifted - block * length, uv[:, 1] - row * course
+    mortar = (np.minimum(along, length - along) < 0.005) | (np.minimum(across, course - across) < 0.005)
+    tone = 0.75 + 0.45 * hash01(row, block, seed=seed + 61)
+    albedo = np.asarray(tint)[None, :] * (tone * (0.85 + 0.3 * fbm(uv, 0.05, seed + 62, octaves=2)))[:, None]
+    albedo[mortar] = np.array([0.62, 0.60, 0.55])
+    slope = np.zeros((len(uv), 2))
+    slope[mortar] = 0.4 * np.sign(np.column_stack([along - length / 2, across - course / 2]))[mortar]
+    return np.clip(albedo, 0, 1), slope
+
+
+def timber(uv: np.ndarray, size: np.ndarray, seed: int, tint=(0.50, 0.36, 0.22)) -> tuple[np.ndarray, np.ndarray]:
+    """Horizontal weatherboard cladding: 150 mm boards with shadow lines and grain."""
+    board = np.floor(uv[:, 1] / 0.15)
+    within = uv[:, 1] - board * 0.15
+    grain = fbm(np.column_stack([uv[:, 0] * 0.5, uv[:, 1] * 10.0]), 1.0, seed + 71)
+    tone = (0.8 + 0.3 * hash01(board, seed=seed + 72)) * (0.8 + 0.35 * grain) * (0.75 + 0.25 * np.clip(within / 0.03, 0, 1))
+    albedo = np.asarray(tint)[None, :] * tone[:, None]
+    slope = np.zeros((len(uv), 2))
+    slope[within < 0.02, 1] = -0.5
+    return np.clip(albedo, 0, 1), slope
+
+
 def glass(uv: np.ndarray, size: np.ndarray, seed: int) -> tuple[np.ndarray, np.ndarray]:
     """Window: painted frame with a mullion and a transom around dark glazing."""
     bar = 0.07
@@ -159,6 +187,8 @@ def roof_tiles(uv: np.ndarray, size: np.ndarray, seed: int) -> tuple[np.ndarray,
 MATERIALS = {
     "stone": stone,
     "plaster": plaster,
+    "brick": brick,
+    "timber": timber,
     "glass": glass,
     "wood": wood,
     "interior": interior,
@@ -171,7 +201,7 @@ MATERIALS = {
 
 
 def material(name: str):
-    """The material function ``name``; ``stone:r,g,b`` / ``plaster:r,g,b`` / ``paint:r,g,b`` set a tint."""
+    """The material function ``name``; ``stone``, ``plaster``, ``brick``, ``timber`` and ``paint`` take a tint (``name:r,g,b``)."""
     base, _, tint = name.partition(":")
     if base not in MATERIALS:
         raise ValueError(f"unknown material {base!r}; known: {', '.join(MATERIALS)}")

@@ -1,0 +1,236 @@
+"""Generalization: the workflow on façades it was never tuned on (the v2 generator recipe, unseen seeds).
+
+Usage (network mode reuses the models `make demo` trained):
+
+    .venv/bin/python benchmarks/generalization.py --seeds 7001 7002 [--modes oracle network] [--size 2048 1536]
+        [--facades 6] [--method resection] [--keep DIR]
+
+For each seed a copy of the workflow renders the campaign of
+``resources/generalization_campaign.v2.yaml`` (``--facades`` façades drawn from the seed) and
+runs every façade to its deviation report and Table 1, in oracle mode (exact depth and
+labels) and network mode (the demo's trained networks). Printed per façade and in total:
+openings found / spurious, protrusion error per class, the model's distance to the true
+surface (mean and p95; all vertices, and those on the true wall by the exact labels), the share of the true visible wall and
+opening surfaces within 5 cm of the model, converged, and the check points' RMSE.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import yaml
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from campaign import REPO, run_snakemake  # noqa: E402
+
+RECIPE = "resources/generalization_campaign.v2.yaml"
+#: Seeds that configure training (config seed, the training set's) are not measured on.
+TRAINING_SEEDS = {2100}
+WITHIN_M = 0.05
+#: True surfaces seen further than this from their normal cover under a pixel per reveal; they are not counted.
+GRAZING_DEG = 75.0
+
+
+def prepare(root: Path, seed: int, size: tuple[int, int], facades: int, mode: str, method: str) -> list[str]:
+    """A copy of the workflow in ``root`` configured for the seed's campaign; returns the façade ids."""
+    from facade3d.synth.campaign import CampaignSettings, load_recipe, sample_sheet
+
+    for name in ("Snakefile", "workflow", "config", "resources", "environment.yml"):
+        source = REPO / name
+        (shutil.copytree if source.is_dir() else shutil.copy)(source, root / name)
+    generator = yaml.safe_load((root / RECIPE).read_text())
+    generator["draw"]["facades"] = facades
+    (root / RECIPE).write_text(yaml.safe_dump(generator, sort_keys=False))
+    if mode == "network":
+        for made in ("results/models", "results/training"):
+            if not (REPO / made).exists():
+                raise SystemExit(f"{REPO / made} is missing: run `make demo` first (network mode reuses its models)")
+            shutil.copytree(REPO / made, root / made, copy_function=shutil.copy2)
+    recipe = load_recipe(root / RECIPE, seed, size)
+    sheet = sample_sheet(recipe, "results/campaign", CampaignSettings(width=size[0], height=size[1], seed=seed))
+    sheet.to_csv(root / "config" / "bench.tsv", sep="\t", index=False)
+    config = {
+        "samples": "config/bench.tsv",
+        "seed": seed,
+        "synthetic_campaign": {"enabled": True, "recipe": RECIPE, "width": size[0], "height": size[1]},
+        "ground_truth": "results/campaign/ground_truth.csv",
+        "table1": {"compare_sources": []},
+        "registration": {"method": method},
+    }
+    if mode == "oracle":
+        config.update(depth={"source": "ground_truth"}, segmentation={"source": "ground_truth"}, training_set={"enabled": False})
+    (root / "config" / "bench.yaml").write_text(yaml.safe_dump(config))
+    return list(sheet["facade"])
+
+
+def true_surface_within(root: Path, facade: str, within_m: float = WITHIN_M, samples: int = 40000) -> dict:
+    """Share of the true visible wall and opening surfaces of a façade within ``within_m`` of its model.
+
+    Visible: in the photo, not occluded, and seen within ``GRAZING_DEG`` of the surface's normal.
+    """
+    import open3d as o3d
+
+    from facade3d.camera import PinholeCamera
+    from facade3d.classes import ETRIMS
+    from facade3d.exchange import read_ply
+
+    scene_name = facade.rsplit("_", 1)[0]
+    campaign = root / "results" / "campaign" / scene_name
+    scene = json.loads((campaign / "scene.json").read_text())
+    scene_origin = np.array([scene["local_origin"][k] for k in "ENH"])
+    wall = scene["walls"]["front"]
+    true = read_ply(campaign / "mesh_true.ply")
+    vertices = true.vertices - scene_origin
+    faces = true.triangles
+    classes = _face_classes(campaign / "mesh_true.ply")
+    a, b, c = (vertices[faces[:, k]] for k in range(3))
+    centroid = (a + b + c) / 3
+    rel = centroid - np.array(wall["origin_local"])
+    s, t, d = rel @ np.array(wall["axis"]), rel[:, 2], rel @ np.array(wall["normal"])
+    wanted = np.isin(classes, [ETRIMS.index(n) for n in ("building", "window", "door")])
+    on_facade = wanted & (s >= 0) & (s <= wall["width_m"]) & (t >= 0) & (t <= wall["height_m"]) & (d >= -2.0) & (d <= 0.3)
+    normals = np.cross(b - a, c - a)
+    area = 0.5 * np.linalg.norm(normals, axis=1) * on_facade
+    normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
+    rng = np.random.default_rng(0)
+    chosen = rng.choice(len(faces), samples, p=area / area.sum())
+    u, v = rng.random(samples), rng.random(samples)
+    flip = u + v > 1
+    u[flip], v[flip] = 1 - u[flip], 1 - v[flip]
+    points = a[chosen] + u[:, None] * (b[chosen] - a[chosen]) + v[:, None] * (c[chosen] - a[chosen])
+    camera = PinholeCamera.from_dict(json.loads((campaign / "photo_camera.json").read_text())["camera"])
+    truth_scene = o3d.t.geometry.RaycastingScene()
+    truth_scene.add_triangles(o3d.core.Tensor(vertices.astype(np.float32)), o3d.core.Tensor(faces.astype(np.uint32)))
+    direction = points - camera.center
+    distance = np.linalg.norm(direction, axis=1)
+    rays = np.hstack([np.tile(camera.center, (samples, 1)), direction / distance[:, None]]).astype(np.float32)
+    hit = truth_scene.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy()
+    pixels, depth = camera.project(points)
+    in_photo = (depth > 0) & (pixels[:, 0] >= 0) & (pixels[:, 0] < camera.width) & (pixels[:, 1] >= 0) & (pixels[:, 1] < camera.height)
+    facing = np.abs(np.einsum("ij,ij->i", direction / distance[:, None], normals[chosen])) >= np.cos(np.radians(GRAZING_DEG))
+    visible = in_photo & facing & (hit >= distance - 0.01)
+    model = read_ply(root / "results" / facade / "mesh.ply")
+    model_origin = np.asarray(model.origin.offset)
+    model_scene = o3d.t.geometry.RaycastingScene()
+    model_scene.add_triangles(o3d.core.Tensor((model.vertices + model_origin - scene_origin).astype(np.float32)),
+                              o3d.core.Tensor(model.triangles.astype(np.uint32)))
+    gap = model_scene.compute_distance(o3d.core.Tensor(points[visible].astype(np.float32))).numpy()
+    kind = classes[chosen][visible]
+    is_wall = kind == ETRIMS.index("building")
+    return {"wall_within": float((gap[is_wall] <= within_m).mean()) if is_wall.any() else float("nan"),
+            "openings_within": float((gap[~is_wall] <= within_m).mean()) if (~is_wall).any() else float("nan")}
+
+
+def model_to_truth(root: Path, facade: str, photo: str) -> dict:
+    """Distance of the model's vertices to the true surface: all of them, and those whose pixel the
+    exact labels call wall (so a wall the segmentation missed still counts, and an opening it took
+    for wall does not: that error lives inside the opening)."""
+    import open3d as o3d
+    from PIL import Image
+
+    from facade3d.classes import ETRIMS
+    from facade3d.exchange import read_ply
+    from facade3d.grid import FacadeGrid
+    from facade3d.samples import oracle_labels_path
+
+    results = root / "results" / facade
+    model = read_ply(results / "mesh.ply")
+    truth = read_ply(root / photo.rsplit("/", 1)[0] / "mesh_true.ply")
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(o3d.core.Tensor((truth.vertices - model.origin.offset).astype(np.float32)), o3d.core.Tensor(truth.triangles.astype(np.uint32)))
+    gap = scene.compute_distance(o3d.core.Tensor(model.vertices.astype(np.float32))).numpy()
+    grid = FacadeGrid.load(results / "rectify.json", results / "depth.json")
+    labels = grid.resample(np.array(Image.open(root / oracle_labels_path(photo))), fill=0).astype(np.uint8)
+    wall = labels[model.fields["v"].astype(int), model.fields["u"].astype(int)] == ETRIMS.index("building")
+    return {"wall_mean_m": float(gap[wall].mean()), "wall_p95_m": float(np.percentile(gap[wall], 95)),
+            "all_mean_m": float(gap.mean()), "all_p95_m": float(np.percentile(gap, 95))}
+
+
+def _face_classes(path: Path) -> np.ndarray:
+    from plyfile import PlyData
+
+    return np.asarray(PlyData.read(str(path))["face"]["class"])
+
+
+def measure(root: Path, facades: list[str]) -> pd.DataFrame:
+    """One row per façade of a finished run."""
+    table1 = pd.read_csv(root / "results" / "table1.csv")
+    photos = pd.read_csv(root / "config" / "bench.tsv", sep="\t").set_index("facade")["image"]
+    rows = []
+    for facade in facades:
+        registration = json.loads((root / "results" / facade / "registration.json").read_text())
+        elements = pd.read_csv(root / "results" / facade / "elements.csv")
+        mine = table1[(table1["facade"] == facade) & table1["status"].isin(["matched", "not found"])]
+        matched = mine[mine["status"] == "matched"]
+        used = set(table1.loc[table1["facade"] == facade, "estimate_element"].dropna())
+        spurious = int((~elements["element"].isin(used)).sum())
+        coverage = true_surface_within(root, facade)
+        distances = model_to_truth(root, facade, photos[facade])
+        check = registration.get("check_accuracy", {})
+        rows.append({
+            "facade": facade,
+            "openings": len(mine),
+            "found": len(matched),
+            "spurious": spurious,
+            "window_mae_m": matched.loc[matched["class"] == "window", "abs_error_m"].mean(),
+            "door_mae_m": matched.loc[matched["class"] == "door", "abs_error_m"].mean(),
+            "worst_m": matched["abs_error_m"].max(),
+            **distances,
+            "wall_within_5cm": coverage["wall_within"],
+            "openings_within_5cm": coverage["openings_within"],
+            "converged": bool(registration["converged"]),
+            "check_rmse_m": check.get("rms_3d_m"),
+            "unused_gcps_named": len(registration.get("unused_control_points", [])),
+        })
+    return pd.DataFrame(rows)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--seeds", type=int, nargs="+", required=True)
+    parser.add_argument("--modes", nargs="+", default=["oracle", "network"], choices=["oracle", "network"])
+    parser.add_argument("--size", type=int, nargs=2, default=[2048, 1536])
+    parser.add_argument("--facades", type=int, default=6)
+    parser.add_argument("--method", default="resection", choices=["resection", "similarity"])
+    parser.add_argument("--cores", type=int, default=2)
+    parser.add_argument("--keep", type=Path, help="keep each run's folder under this directory")
+    args = parser.parse_args()
+    if TRAINING_SEEDS & set(args.seeds):
+        raise SystemExit(f"seeds {sorted(TRAINING_SEEDS & set(args.seeds))} configure the training: choose unseen seeds")
+    tables = []
+    for mode in args.modes:
+        for seed in args.seeds:
+            base = Path(tempfile.mkdtemp(prefix=f"facade3d-gen-{mode}-{seed}-"))
+            facades = prepare(base, seed, tuple(args.size), args.facades, mode, args.method)
+            targets = [f"results/{f}/deviation.json" for f in facades] + ["results/table1.csv"]
+            seconds, _ = run_snakemake(base, ["--cores", str(args.cores), "--rerun-triggers", "mtime", "--configfile", "config/bench.yaml",
+                                              "--keep-going", *targets])
+            table = measure(base, facades).assign(mode=mode, seed=seed)
+            tables.append(table)
+            print(f"{mode} seed {seed}: {len(facades)} façades in {seconds:.0f} s", flush=True)
+            if args.keep:
+                shutil.copytree(base, args.keep / base.name, dirs_exist_ok=True, ignore=shutil.ignore_patterns(".snakemake"))
+            shutil.rmtree(base)
+    results = pd.concat(tables, ignore_index=True)
+    columns = ["mode", "seed", "facade", "openings", "found", "spurious", "window_mae_m", "door_mae_m", "worst_m", "wall_mean_m", "wall_p95_m",
+               "all_mean_m", "all_p95_m", "wall_within_5cm", "openings_within_5cm", "converged", "check_rmse_m"]
+    print(f"\n## Per façade ({args.method}, {args.size[0]}x{args.size[1]})\n")
+    print(results[columns].to_markdown(index=False, floatfmt=".3f"))
+    total = results.groupby("mode").agg(
+        facades=("facade", "size"), openings=("openings", "sum"), found=("found", "sum"), spurious=("spurious", "sum"),
+        window_mae_m=("window_mae_m", "mean"), door_mae_m=("door_mae_m", "mean"), worst_m=("worst_m", "max"),
+        wall_p95_m=("wall_p95_m", "max"), all_p95_m=("all_p95_m", "max"), wall_within_5cm=("wall_within_5cm", "min"),
+        openings_within_5cm=("openings_within_5cm", "min"), converged=("converged", "sum"), check_rmse_m=("check_rmse_m", "max"))
+    print("\n## In total (p95 and check RMSE: the worst façade; within 5 cm: the lowest; MAE: the mean over façades)\n")
+    print(total.reset_index().to_markdown(index=False, floatfmt=".3f"))
+
+
+if __name__ == "__main__":
+    main()
