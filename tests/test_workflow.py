@@ -78,7 +78,10 @@ def test_small_real_run(workdir, recipe):
     features = read_cloud_ply(workdir / "results" / "historic_front" / "cloud_features.ply")
     assert "feature" in features.dtype.names and len(features) <= len(cloud)
     registration = json.loads((workdir / "results" / "historic_front" / "registration.json").read_text())
-    assert registration["crs"] == "EPSG:2100" and isinstance(registration["converged"], bool) and registration["refinement"]["iterations"]
+    assert registration["crs"] == "EPSG:2100" and registration["method"] == "resection" and registration["converged"] is True
+    assert registration["camera"]["points_used"] >= 4 and registration["check_accuracy"]["points"] >= 1
+    resection = json.loads((workdir / "results" / "historic_front" / "resection.json").read_text())
+    assert {u["photo"] for u in resection["unused_control_points"]} == {"side.jpg"}  # the other view's points, each with its reason
     assert "local_origin" in (workdir / "results" / "historic_front" / "cloud_registered.ply").read_bytes()[:2000].decode(errors="replace")
     table1 = (workdir / "results" / "table1.md").read_text()
     assert "Table 1" in table1 and "historic_side" in table1
@@ -94,6 +97,7 @@ def test_small_real_run(workdir, recipe):
         assert json.loads((folder / "georef.json").read_text())["crs"] == "EPSG:2100"
         deviation = json.loads((folder / "deviation.json").read_text())
         assert deviation["model"]["to_survey"]["count"] == mesh["vertices"] and deviation["model"]["to_truth"]["rms_m"] is not None
+        assert deviation["model"]["wall_to_truth"]["p95_m"] < 0.05  # the survey's wall, whatever the (8-image) network's depth
         assert (folder / "elevation.dxf").read_text(errors="replace").startswith("  0\nSECTION")
         assert json.loads((folder / "facade.city.json").read_text())["type"] == "CityJSON"
         assert json.loads((folder / "orthophoto.json").read_text())["metres_per_pixel"] > 0

@@ -6,6 +6,7 @@ a failure never leaves a finished-looking, half-written output.
 
 from __future__ import annotations
 
+import glob
 import json
 import os
 import tempfile
@@ -24,9 +25,14 @@ from .errors import InputError
 
 @contextmanager
 def atomic_path(path: str | PathLike[str]) -> Iterator[Path]:
-    """Yield a temporary path beside ``path``; rename it onto ``path`` on success, delete it on error."""
+    """Yield a temporary path beside ``path``; rename it onto ``path`` on success, delete it on error.
+
+    Temporaries of ``path`` left by a killed earlier write (SIGKILL runs no cleanup) are removed first.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    for stale in path.parent.glob(f".{glob.escape(path.name)}.*{glob.escape(path.suffix)}"):
+        stale.unlink(missing_ok=True)
     handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix)
     os.close(handle)
     os.chmod(temporary, 0o666 & ~_umask())
