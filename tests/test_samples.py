@@ -20,7 +20,7 @@ def campaign(tmp_path):
     Image.new("RGB", (200, 100)).save(tmp_path / "photo.jpg")
     (tmp_path / "survey.csv").write_text("id,E,N,H,code\nP1,502000,3931000,4,wall\n")
     (tmp_path / "gcp_list.txt").write_text(
-        "EPSG:2100\n" + "".join(f"50200{i} 3931000 4 {20 * i} 50 photo.jpg G{i}\n" for i in range(1, 5))
+        "EPSG:2100\n" + "".join(f"50200{i} 3931000 {4 + 3 * (i % 2)} {20 * i} {50 - 30 * (i % 2)} photo.jpg G{i}\n" for i in range(1, 5))
     )
 
     def sheet(*rows, header=HEADER):
@@ -35,9 +35,9 @@ def row(tmp_path, facade="f1", image="photo.jpg", corners=CORNERS, survey="surve
     return f"{facade}\t{tmp_path / image}\t{corners}\t{size}\t{tmp_path / survey}\t{tmp_path / gcp}\t{focal}\n"
 
 
-def problems(sheet_path, crs="EPSG:2100"):
+def problems(sheet_path, crs="EPSG:2100", min_control_points=3):
     with pytest.raises(InputErrors) as info:
-        check_campaign(read_sample_sheet(sheet_path), sheet_path, crs)
+        check_campaign(read_sample_sheet(sheet_path), sheet_path, crs, min_control_points=min_control_points)
     return str(info.value)
 
 
@@ -126,6 +126,31 @@ def test_too_few_gcps_for_image(campaign):
     tmp, sheet = campaign
     (tmp / "other.txt").write_text("EPSG:2100\n" + "".join(f"1 2 3 4 5 other.jpg G{i}\n" for i in range(3)))
     assert "0 control point(s) for image photo.jpg" in problems(sheet(row(tmp, gcp="other.txt")))
+
+
+def test_control_points_on_one_line_are_refused_before_the_run(campaign):
+    tmp, sheet = campaign
+    (tmp / "line.txt").write_text("EPSG:2100\n" + "".join(f"50200{i} 3931000 4.2 {20 * i} {80 + 2 * i} photo.jpg G{i}\n" for i in range(1, 6)))
+    message = problems(sheet(row(tmp, gcp="line.txt")))
+    assert "line.txt, row 1 (facade 'f1'): image photo.jpg: the control points G1, G2, G3, G4, G5 lie on one line" in message
+    assert "add points above or below that line" in message
+
+
+def test_a_resection_needs_four_control_points(campaign):
+    tmp, sheet = campaign
+    (tmp / "three.txt").write_text("EPSG:2100\n" + "".join(f"50200{i} 3931000 {4 + i * i} {20 * i} {50 - 10 * i * i} photo.jpg G{i}\n" for i in range(1, 4)))
+    path = sheet(row(tmp, gcp="three.txt"))
+    check_campaign(read_sample_sheet(path), path, "EPSG:2100")  # the similarity's 3 are enough for it
+    assert "3 usable control point(s) (G1, G2, G3); at least 4 are needed" in problems(path, min_control_points=4)
+
+
+@pytest.mark.parametrize("header, shift, expected", [("EPSG:2100", 6000.0, "6.0 km apart: different CRS?"),
+                                                      ("EPSG:4326", 0.0, "not in one place")])
+def test_a_survey_and_control_points_in_different_crs_are_refused(campaign, header, shift, expected):
+    tmp, sheet = campaign
+    (tmp / "far.txt").write_text(f"{header}\n" + "".join(f"{502000 + i + shift} 3931000 {4 + 3 * (i % 2)} {20 * i} {50 - 30 * (i % 2)} photo.jpg G{i}\n"
+                                                         for i in range(1, 5)))
+    assert expected in problems(sheet(row(tmp, gcp="far.txt")))
 
 
 def test_bad_gcp_header(campaign):

@@ -23,7 +23,8 @@ from .crs import crs_label, parse_crs
 from .errors import InputError
 
 ROLES = ("control", "check")
-MIN_CONTROL_POINTS = 3
+MIN_CONTROL_POINTS = 3  # the paper's similarity (registration.method: similarity)
+RESECTION_MIN_POINTS = 4  # a space resection, per photo (registration.method: resection)
 
 
 @dataclass(frozen=True)
@@ -112,3 +113,21 @@ def write_gcp_list(path: str | PathLike[str], gcps: GcpList) -> None:
         lines.append(" ".join(fields))
     with open(path, "w", encoding="utf-8", newline="\n") as handle:
         handle.write("\n".join(lines) + "\n")
+
+
+def control_geometry_problem(world: np.ndarray, pixels: np.ndarray, names: list[str], minimum: int) -> str | None:
+    """Why control points (n, 3) seen at pixels (n, 2) cannot fix a camera, or None: too few,
+    on one line, or seen on one line (the wall edge-on). Each reason says what to add."""
+    world, pixels = np.asarray(world, dtype=np.float64).reshape(-1, 3), np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
+    if len(world) < minimum:
+        return (f"{len(world)} usable control point(s) ({', '.join(names) or 'none'}); at least {minimum} are needed, "
+                "spread over the facade (add points near its corners)")
+    spread = np.linalg.svd(world - world.mean(axis=0), compute_uv=False)
+    if spread[1] < 0.02 * spread[0]:
+        return (f"the control points {', '.join(names)} lie on one line ({spread[0] / np.sqrt(len(world)):.2f} m long, "
+                f"{spread[1] / np.sqrt(len(world)) * 100:.1f} cm off it): add points above or below that line")
+    seen = np.linalg.svd(pixels - pixels.mean(axis=0), compute_uv=False)
+    if seen[1] < 0.01 * seen[0]:
+        return (f"the control points {', '.join(names)} appear on one line in the photo (the wall is seen edge-on, or the points "
+                "lie in one plane with the camera): use a photo taken from in front of the wall")
+    return None

@@ -33,13 +33,13 @@ import numpy as np
 from scipy.spatial import Delaunay
 
 from .cloud import wall_mask
+from .gcp import MIN_CONTROL_POINTS
 from .plane import fit_plane
 from .protrusion import ProtrusionSettings, protrude_features
 from .resection import accuracy
 
 log = logging.getLogger(__name__)
 
-MIN_CONTROL_POINTS = 3
 ON_SURFACE_M = 1e-4  # distances below this count as on the survey surface
 
 

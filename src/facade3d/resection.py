@@ -29,10 +29,10 @@ import cv2
 import numpy as np
 
 from .camera import PinholeCamera
+from .gcp import RESECTION_MIN_POINTS, control_geometry_problem
 
 log = logging.getLogger(__name__)
 
-RESECTION_MIN_POINTS = 4
 FOCAL_MIN_POINTS = 6
 EXHAUSTIVE_MAX_POINTS = 12  # up to this many points every 4-subset is tried (495 subsets)
 SAMPLED_SUBSETS = 600
@@ -162,22 +162,6 @@ def _refine(world: np.ndarray, pixels: np.ndarray, rvec: np.ndarray, tvec: np.nd
     return result.x, sigma, bool(result.success), str(result.message)
 
 
-def check_geometry(world: np.ndarray, pixels: np.ndarray, names: list[str], where: str) -> None:
-    """ResectionError when the points (n, 3) seen at pixels (n, 2) cannot fix a pose: too few, on one line,
-    or seen on one line (the wall edge-on)."""
-    if len(world) < RESECTION_MIN_POINTS:
-        raise ResectionError(f"{where}: {len(world)} usable control point(s) ({', '.join(names) or 'none'}); a resection needs "
-                             f"at least {RESECTION_MIN_POINTS}, spread over the facade (add points near its corners)")
-    spread = np.linalg.svd(world - world.mean(axis=0), compute_uv=False)
-    if spread[1] < 0.02 * spread[0]:
-        raise ResectionError(f"{where}: the control points {', '.join(names)} lie on one line ({spread[0] / np.sqrt(len(world)):.2f} m long, "
-                             f"{spread[1] / np.sqrt(len(world)) * 100:.1f} cm off it): add points above or below that line")
-    seen = np.linalg.svd(pixels - pixels.mean(axis=0), compute_uv=False)
-    if seen[1] < 0.01 * seen[0]:
-        raise ResectionError(f"{where}: the control points {', '.join(names)} appear on one line in the photo (the wall is seen edge-on, "
-                             "or the points lie in one plane with the camera): use a photo taken from in front of the wall")
-
-
 def resect_photo(photo: str, world: np.ndarray, pixels: np.ndarray, names: list[str], size: tuple[int, int],
                  intrinsics: np.ndarray, focal_source: str, focal_known: bool, settings: ResectionSettings) -> PhotoResection:
     """Pose of one photo from its control points: world (n, 3) local metres, pixels (n, 2) in the photo.
@@ -188,7 +172,9 @@ def resect_photo(photo: str, world: np.ndarray, pixels: np.ndarray, names: list[
     world = np.ascontiguousarray(world, dtype=np.float64)
     pixels = np.ascontiguousarray(pixels, dtype=np.float64)
     where = f"photo {photo}"
-    check_geometry(world, pixels, names, where)
+    problem = control_geometry_problem(world, pixels, names, RESECTION_MIN_POINTS)
+    if problem:
+        raise ResectionError(f"{where}: {problem}")
     centre = (float(intrinsics[0, 2]), float(intrinsics[1, 2]))
     rng = np.random.default_rng(settings.seed)
     estimate = not focal_known and len(world) >= FOCAL_MIN_POINTS

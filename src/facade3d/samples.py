@@ -17,7 +17,7 @@ from PIL import Image, UnidentifiedImageError
 
 from .crs import parse_crs
 from .errors import InputError, InputErrors
-from .gcp import MIN_CONTROL_POINTS, read_gcp_list
+from .gcp import MIN_CONTROL_POINTS, control_geometry_problem, read_gcp_list
 from .survey import read_survey
 
 REQUIRED_COLUMNS = ("facade", "image", "corners", "survey", "gcp")
@@ -191,17 +191,22 @@ def check_campaign(
     sheet_path: str | PathLike[str],
     crs: str,
     pending: Collection[str | PathLike[str]] = (),
+    min_control_points: int = MIN_CONTROL_POINTS,
 ) -> None:
     """Check every input a campaign needs before any job runs.
 
     ``pending`` lists files the workflow itself will make (the synthetic demo
     campaign); they are checked by the rule that writes them, not here.
+    ``min_control_points`` : the fewest control points the registration method needs in
+    the row's first photo (4 for a resection); their geometry is checked too (not on one
+    line, not seen edge-on), and the survey must lie near them (the same CRS).
     Raises :class:`InputErrors` listing every problem (file, row, problem).
     """
     pending_paths = {Path(p).resolve() for p in pending}
     problems: list[InputError] = []
+    campaign_crs = None
     try:
-        parse_crs(crs)
+        campaign_crs = parse_crs(crs)
     except ValueError as exc:
         problems.append(InputError("config", f"crs: {exc}"))
     checked: dict[Path, Exception | object] = {}
@@ -248,8 +253,7 @@ def check_campaign(
         if row["reference_mesh"]:
             existing(row["reference_mesh"], where, "reference_mesh")
         survey = existing(row["survey"], where, "survey")
-        if survey is not None:
-            parsed(survey, read_survey)
+        table = parsed(survey, read_survey) if survey is not None else None
         gcp = existing(row["gcp"], where, "gcp")
         if gcp is not None:
             gcps = parsed(gcp, read_gcp_list)
@@ -258,8 +262,34 @@ def check_campaign(
                 controls = sum(len(gcps.controls(name)) for name in names)
                 if controls < MIN_CONTROL_POINTS:
                     problems.append(InputError(row["gcp"], f"{controls} control point(s) for image {', '.join(names)}; at least {MIN_CONTROL_POINTS} are needed", row=where))
+                else:
+                    points = gcps.controls(names[0])
+                    problem = control_geometry_problem(np.array([p.geo for p in points]), np.array([p.pixel for p in points]), [p.name for p in points],
+                                                       min_control_points)
+                    if problem:
+                        problems.append(InputError(row["gcp"], f"image {names[0]}: {problem}", row=where))
+                if table is not None and gcps.points and campaign_crs is not None:
+                    apart = survey_distance_km(table, gcps, campaign_crs)
+                    if apart > SURVEY_REACH_KM:
+                        how_far = f"{apart:.1f} km apart" if np.isfinite(apart) else "not in one place (the control points do not transform into the campaign CRS)"
+                        problems.append(InputError(row["gcp"], f"the survey {row['survey']} and these control points are {how_far}: "
+                                                   "different CRS? (check the first line of the gcp file and the config's crs)", row=where))
     if problems:
         raise InputErrors(problems)
+
+
+SURVEY_REACH_KM = 1.0
+
+
+def survey_distance_km(survey: pd.DataFrame, gcps, crs) -> float:
+    """Horizontal distance (km) from the control points' centre to the nearest survey point, in the campaign CRS
+    (infinite when the control points do not transform into it: numbers of another CRS)."""
+    from .crs import transform_points
+
+    centre = transform_points(np.array([p.geo for p in gcps.points]), gcps.crs, crs).mean(axis=0)
+    if not np.isfinite(centre).all():
+        return float("inf")
+    return float(np.min(np.hypot(survey["E"].to_numpy() - centre[0], survey["N"].to_numpy() - centre[1]))) / 1000.0
 
 
 def input_summary(row: pd.Series, crs: str) -> dict:

@@ -12,6 +12,7 @@ from facade3d.samples import (
     row_images,
     sheet_files,
 )
+from facade3d.gcp import MIN_CONTROL_POINTS, RESECTION_MIN_POINTS
 from facade3d.segment.datasets import DATA_FOLDERS
 from facade3d.synth.campaign import campaign_files, load_recipe
 
@@ -23,6 +24,7 @@ validate(samples, "../../config/schemas/samples.schema.yaml", set_default=False)
 # Each facade's row, looked up by id: input functions run once per job, and a dict
 # lookup costs a fraction of samples.loc (measured: benchmarks/campaign.py dryrun).
 ROWS = {facade: row for facade, row in samples.iterrows()}
+RESECTION = config["registration"]["method"] == "resection"
 
 if config["synthetic_campaign"]["enabled"]:
     CAMPAIGN_FILES = [
@@ -53,6 +55,7 @@ check_campaign(
         if config["input_checks"] == "per_facade"
         else CAMPAIGN_FILES
     ),
+    min_control_points=RESECTION_MIN_POINTS if RESECTION else MIN_CONTROL_POINTS,
 )
 
 
@@ -291,9 +294,6 @@ def evaluate_inputs(wildcards):
 def summary_outputs():
     """The campaign summary, when any facade gets a model."""
     return ["results/summary.json"] if any(has_labels(f) for f in samples.index) else []
-
-
-RESECTION = config["registration"]["method"] == "resection"
 
 
 def resect_inputs(wildcards):

@@ -18,5 +18,6 @@ rule inputs:
         row=lambda wildcards: samples.loc[[wildcards.facade]],
         sheet=config["samples"],
         crs=config["crs"],
+        min_control_points=RESECTION_MIN_POINTS if RESECTION else MIN_CONTROL_POINTS,
     script:
         "../scripts/check_inputs.py"
