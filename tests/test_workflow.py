@@ -190,6 +190,24 @@ def test_rows_with_several_photos_get_a_mosaic(workdir, tmp_path):
     assert "results/long/mosaic.png" in result.stdout and "results/single/mosaic.png" not in result.stdout
 
 
+def test_a_brought_checkpoint_is_never_planned_for_training(workdir, tmp_path, recipe):
+    """Weights outside results/models/ are the user's: an input, never a training rule's output
+    (Snakemake deletes a job's outputs before it runs); a missing one is named before any job."""
+    brought = tmp_path / "elsewhere" / "fcrn.pt"
+    brought.parent.mkdir()
+    brought.write_bytes(b"the user's weights")
+    config = small_config(workdir, recipe, depth={"weights": str(brought)})
+    result = snakemake(workdir, "--configfile", str(config), "-n")
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "rule train_depth" not in result.stdout and "rule depth:" in result.stdout
+    assert str(brought) in result.stdout  # the depth jobs read it
+    config = small_config(workdir, recipe, depth={"weights": str(tmp_path / "elsewhere" / "fcrm.pt")})
+    result = snakemake(workdir, "--configfile", str(config), "-n")
+    output = result.stdout + result.stderr
+    assert result.returncode != 0 and "depth.weights: the brought checkpoint" in output and "fcrm.pt does not exist" in output
+    assert brought.read_bytes() == b"the user's weights"
+
+
 def test_misspelt_config_key_is_refused(workdir, tmp_path):
     config = tmp_path / "typo.yaml"
     config.write_text(yaml.safe_dump({"synthetic_campaign": {"widht": 100}}))

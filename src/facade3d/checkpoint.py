@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 from os import PathLike
 from pathlib import Path
 
@@ -24,6 +25,25 @@ from .errors import InputError
 from .exchange import atomic_path
 
 FORMAT = "facade3d-checkpoint/1"
+#: Where the workflow's own trained models live; weights configured anywhere else are brought by the user.
+MODELS_DIR = "results/models"
+
+
+def training_output(configured: str, default_name: str, key: str) -> str:
+    """The file a training rule writes: the configured weights when they are the workflow's own
+    (under ``MODELS_DIR``), else ``MODELS_DIR/default_name``.
+
+    A brought checkpoint is never a rule's output (Snakemake deletes a job's outputs before it
+    runs, so a retraining would destroy it); it must exist, else InputError naming the config
+    ``key`` and the path.
+    """
+    normal = os.path.normpath(configured)
+    if normal.startswith(MODELS_DIR + os.sep):
+        return normal
+    if not Path(configured).is_file():
+        raise InputError("config", f"{key}: the brought checkpoint {configured} does not exist (weights under {MODELS_DIR}/ are trained "
+                                   "by the workflow; any other path must be a file you bring)")
+    return f"{MODELS_DIR}/{default_name}"
 
 
 def weights_sha256(state_dict) -> str:

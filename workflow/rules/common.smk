@@ -12,6 +12,7 @@ from facade3d.samples import (
     row_images,
     sheet_files,
 )
+from facade3d.checkpoint import training_output
 from facade3d.gcp import MIN_CONTROL_POINTS, RESECTION_MIN_POINTS
 from facade3d.segment.datasets import DATA_FOLDERS
 from facade3d.synth.campaign import campaign_files, load_recipe
@@ -25,6 +26,17 @@ validate(samples, "../../config/schemas/samples.schema.yaml", set_default=False)
 # lookup costs a fraction of samples.loc (measured: benchmarks/campaign.py dryrun).
 ROWS = {facade: row for facade, row in samples.iterrows()}
 RESECTION = config["registration"]["method"] == "resection"
+# The training rules write only the workflow's own models: a brought checkpoint is an input.
+DEPTH_TRAINING_OUTPUT = training_output(
+    config["depth"]["weights"],
+    f"fcrn_resnet{config['depth']['train']['resnet_depth']}.pt",
+    "depth.weights",
+)
+SEGMENTATION_TRAINING_OUTPUT = training_output(
+    config["segmentation"]["weights"],
+    f"segmentation_{config['segmentation']['train']['model']}_ngf{config['segmentation']['train']['ngf']}.pt",
+    "segmentation.weights",
+)
 
 if config["synthetic_campaign"]["enabled"]:
     CAMPAIGN_FILES = [

@@ -3,7 +3,7 @@ rule train_depth:
     input:
         synthetic=f"{TRAINING_DIR}/index.csv",
     output:
-        weights=config["depth"]["weights"],
+        weights=DEPTH_TRAINING_OUTPUT,
     log:
         "logs/train_depth/train_depth.log",
     conda:

@@ -4,7 +4,7 @@ rule train_segmentation:
     input:
         unpack(segmentation_training_inputs),
     output:
-        weights=config["segmentation"]["weights"],
+        weights=SEGMENTATION_TRAINING_OUTPUT,
     log:
         "logs/train_segmentation/train_segmentation.log",
     benchmark:
