@@ -11,7 +11,9 @@ runs every façade to its deviation report and Table 1, in oracle mode (exact de
 labels) and network mode (the demo's trained networks). Printed per façade and in total:
 openings found / spurious, protrusion error per class, the model's distance to the true
 surface (mean and p95; all vertices, and those on the true wall by the exact labels), the share of the true visible wall and
-opening surfaces within 5 cm of the model, converged, and the check points' RMSE.
+opening surfaces within 5 cm of the model, converged, the check points' RMSE, and how far the
+wall's surveyed outline projected by the resected camera falls from the true corners (px: the
+corners a row without them gets).
 """
 
 from __future__ import annotations
@@ -174,6 +176,8 @@ def measure(root: Path, facades: list[str]) -> pd.DataFrame:
         coverage = true_surface_within(root, facade)
         distances = model_to_truth(root, facade, photos[facade])
         check = registration.get("check_accuracy", {})
+        resection = root / "results" / facade / "resection.json"
+        outline = json.loads(resection.read_text()).get("wall_outline", {}) if resection.is_file() else {}
         rows.append({
             "facade": facade,
             "openings": len(mine),
@@ -187,6 +191,7 @@ def measure(root: Path, facades: list[str]) -> pd.DataFrame:
             "openings_within_5cm": coverage["openings_within"],
             "converged": bool(registration["converged"]),
             "check_rmse_m": check.get("rms_3d_m"),
+            "survey_corner_px": max(outline["given_corners_off_px"]) if "given_corners_off_px" in outline else np.nan,
             "unused_gcps_named": len(registration.get("unused_control_points", [])),
         })
     return pd.DataFrame(rows)
@@ -220,14 +225,15 @@ def main() -> None:
             shutil.rmtree(base)
     results = pd.concat(tables, ignore_index=True)
     columns = ["mode", "seed", "facade", "openings", "found", "spurious", "window_mae_m", "door_mae_m", "worst_m", "wall_mean_m", "wall_p95_m",
-               "all_mean_m", "all_p95_m", "wall_within_5cm", "openings_within_5cm", "converged", "check_rmse_m"]
+               "all_mean_m", "all_p95_m", "wall_within_5cm", "openings_within_5cm", "converged", "check_rmse_m", "survey_corner_px"]
     print(f"\n## Per façade ({args.method}, {args.size[0]}x{args.size[1]})\n")
     print(results[columns].to_markdown(index=False, floatfmt=".3f"))
     total = results.groupby("mode").agg(
         facades=("facade", "size"), openings=("openings", "sum"), found=("found", "sum"), spurious=("spurious", "sum"),
         window_mae_m=("window_mae_m", "mean"), door_mae_m=("door_mae_m", "mean"), worst_m=("worst_m", "max"),
         wall_p95_m=("wall_p95_m", "max"), all_p95_m=("all_p95_m", "max"), wall_within_5cm=("wall_within_5cm", "min"),
-        openings_within_5cm=("openings_within_5cm", "min"), converged=("converged", "sum"), check_rmse_m=("check_rmse_m", "max"))
+        openings_within_5cm=("openings_within_5cm", "min"), converged=("converged", "sum"), check_rmse_m=("check_rmse_m", "max"),
+        survey_corner_px=("survey_corner_px", "max"))
     print("\n## In total (p95 and check RMSE: the worst façade; within 5 cm: the lowest; MAE: the mean over façades)\n")
     print(total.reset_index().to_markdown(index=False, floatfmt=".3f"))
 

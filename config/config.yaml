@@ -157,13 +157,16 @@ registration:
     # Focal lengths searched when neither the sheet nor EXIF gives one (x the longer side).
     focal_range: [0.3, 4.0]
     max_evaluations: 2000
-    # Survey codes on the wall, and how far (m) a wall point may lie off its plane.
-    wall_codes: [wall]
+    # Survey codes on the wall (corner: its surveyed corners; gcp: control points, most of them
+    # on the wall; RANSAC leaves out those off it), and how far (m) a wall point may lie off its plane.
+    wall_codes: [wall, corner, gcp]
     wall_inlier_m: 0.05
     # Corners and setbacks: further planes of at least min_plane_points within max_setback_m.
     max_planes: 3
     min_plane_points: 6
     max_setback_m: 5.0
+    # Sheet corners farther than this (px) from the surveyed wall corners get a warning.
+    corner_tolerance_px: 5.0
   # Wall points within this distance (m) of the depth's own wall plane fit it (the relief's zero).
   relief_inlier_m: 0.05
   # Points beyond the survey's extent of their wall by more than this (m) are dropped.

@@ -3,11 +3,13 @@
 from pathlib import Path
 
 import pytest
+import yaml
 
 from facade3d.synth.campaign import CampaignSettings, generate_campaign, load_recipe
 
 REPO = Path(__file__).resolve().parents[1]
 RECIPE = REPO / "resources" / "demo_campaign.v1.yaml"
+GENERATOR = REPO / "resources" / "generalization_campaign.v2.yaml"
 SMALL = CampaignSettings(width=480, height=360, seed=2100)
 
 
@@ -33,3 +35,15 @@ def one_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(threads)
+
+
+@pytest.fixture(scope="session")
+def unseen_campaign(tmp_path_factory):
+    """(outdir, recipe path) of two facades of the generalization recipe, seed 7100, at 640x480."""
+    outdir = tmp_path_factory.mktemp("unseen")
+    generator = yaml.safe_load(GENERATOR.read_text())
+    generator["draw"]["facades"] = 2
+    path = outdir / "generator.yaml"
+    path.write_text(yaml.safe_dump(generator))
+    generate_campaign(path, outdir, CampaignSettings(width=640, height=480, seed=7100))
+    return outdir, path

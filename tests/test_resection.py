@@ -130,7 +130,7 @@ def demo_front(small_campaign):
 def resect_demo(demo_front, gcps=None):
     (outdir, row, grid, *_), survey, demo_gcps, size, origin = demo_front
     facade = resect_facade(gcps or demo_gcps, row["gcp"], [row["image"]], {"front.jpg": size}, {"front.jpg": (grid.intrinsics, "sheet", True)},
-                           parse_crs("EPSG:2100"), origin, survey, grid.rectification, ResectionSettings())
+                           parse_crs("EPSG:2100"), origin, survey, grid.rectification.corners, ResectionSettings())
     return resection_record(facade, "EPSG:2100", origin)
 
 
@@ -189,11 +189,40 @@ def test_a_survey_far_from_the_control_points_is_refused(demo_front):
     (outdir, row, grid, *_), survey, gcps, size, origin = demo_front
     with pytest.raises(ResectionError, match="km apart: are the survey and the control points in different CRS"):
         resect_facade(gcps, row["gcp"], [row["image"]], {"front.jpg": size}, {"front.jpg": (grid.intrinsics, "sheet", True)},
-                      parse_crs("EPSG:2100"), origin, survey.assign(E=survey["E"] + 5000.0), grid.rectification, ResectionSettings())
+                      parse_crs("EPSG:2100"), origin, survey.assign(E=survey["E"] + 5000.0), grid.rectification.corners, ResectionSettings())
 
 
 def test_without_wall_points_the_control_points_give_the_plane(demo_front):
     (outdir, row, grid, *_), survey, gcps, size, origin = demo_front
     facade = resect_facade(gcps, row["gcp"], [row["image"]], {"front.jpg": size}, {"front.jpg": (grid.intrinsics, "sheet", True)},
-                           parse_crs("EPSG:2100"), origin, survey.assign(code="opening"), grid.rectification, ResectionSettings())
+                           parse_crs("EPSG:2100"), origin, survey.assign(code="opening"), grid.rectification.corners, ResectionSettings())
     assert len(facade.planes) == 1 and all(i.startswith("gcp:") for i in facade.planes[0].point_ids) and len(facade.planes[0].point_ids) >= 4
+
+
+def unseen_resection(unseen_campaign, facade, corners):
+    outdir, _ = unseen_campaign
+    row = pd.read_csv(outdir / "samples.tsv", sep="\t", dtype=str, keep_default_na=False).set_index("facade").loc[facade]
+    camera = PinholeCamera.from_dict(json.loads((outdir / facade.split("_")[0] / "photo_camera.json").read_text())["camera"])
+    survey = read_survey(row["survey"])
+    origin = LocalOrigin.around(survey[["E", "N", "H"]].to_numpy())
+    facade_record = resect_facade(read_gcp_list(row["gcp"]), row["gcp"], [row["image"]], {"photo.jpg": (640, 480)},
+                                  {"photo.jpg": (camera.intrinsics, "sheet", True)}, parse_crs("EPSG:2100"), origin, survey, corners, ResectionSettings())
+    true_corners = np.array([[float(v) for v in p.split(",")] for p in row["corners"].split(";")])
+    return facade_record, true_corners
+
+
+@pytest.mark.parametrize("facade", ["facade01_front", "facade02_front"])
+def test_corners_from_the_survey_fall_on_the_true_corners(unseen_campaign, facade):
+    record, true_corners = unseen_resection(unseen_campaign, facade, None)
+    assert record.outline["on_surveyed_corners"]
+    assert np.linalg.norm(np.array(record.outline["corners_px"]) - true_corners, axis=1).max() < 1.5  # 640 px wide: 3 px at 2048
+
+
+def test_a_misclicked_corner_is_warned_about(unseen_campaign, caplog):
+    _, true_corners = unseen_resection(unseen_campaign, "facade01_front", None)
+    clicked = true_corners.copy()
+    clicked[2] += [12.0, -9.0]
+    with caplog.at_level("WARNING"):
+        record, _ = unseen_resection(unseen_campaign, "facade01_front", clicked)
+    assert max(record.outline["given_corners_off_px"]) == pytest.approx(15.0, abs=1.5)
+    assert "a mis-clicked corner?" in caplog.text

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 import yaml
 from PIL import Image
@@ -206,6 +207,24 @@ def test_a_brought_checkpoint_is_never_planned_for_training(workdir, tmp_path, r
     output = result.stdout + result.stderr
     assert result.returncode != 0 and "depth.weights: the brought checkpoint" in output and "fcrm.pt does not exist" in output
     assert brought.read_bytes() == b"the user's weights"
+
+
+def test_a_row_without_corners_is_rectified_on_the_surveyed_wall(workdir, unseen_campaign):
+    """Resection before rectification: the wall's surveyed outline, projected, gives the corners."""
+    outdir, _ = unseen_campaign
+    sheet = pd.read_csv(outdir / "samples.tsv", sep="\t", dtype=str, keep_default_na=False)
+    true_corners = np.array([[float(v) for v in p.split(",")] for p in sheet.loc[0, "corners"].split(";")])
+    sheet.loc[0, "corners"] = ""
+    sheet.to_csv(workdir / "config" / "unseen.tsv", sep="\t", index=False)
+    config = workdir / "config" / "unseen.yaml"
+    config.write_text(yaml.safe_dump({"samples": "config/unseen.tsv", "synthetic_campaign": {"enabled": False}, "training_set": {"enabled": False},
+                                      "ground_truth": ""}))
+    target = f"results/{sheet.loc[0, 'facade']}/rectify.json"
+    result = snakemake(workdir, target, "--configfile", str(config))
+    assert result.returncode == 0, (result.stdout + result.stderr)[-3000:]
+    rectify = json.loads((workdir / target).read_text())
+    assert rectify["method"] == "survey"
+    assert np.linalg.norm(np.array(rectify["corners"]) - true_corners, axis=1).max() < 1.5
 
 
 def test_misspelt_config_key_is_refused(workdir, tmp_path):

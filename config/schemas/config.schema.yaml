@@ -361,8 +361,8 @@ properties:
           wall_codes:
             type: array
             items: {type: string}
-            description: Survey codes of points on the wall.
-            default: [wall]
+            description: Survey codes of points on the wall (corner = the wall's surveyed corners; gcp = control points, off-plane ones are left out by RANSAC).
+            default: [wall, corner, gcp]
           wall_inlier_m:
             type: number
             exclusiveMinimum: 0
@@ -382,6 +382,11 @@ properties:
             type: number
             exclusiveMinimum: 0
             description: A further wall plane lies at most this far from the first, metres.
+            default: 5.0
+          corner_tolerance_px:
+            type: number
+            exclusiveMinimum: 0
+            description: Sample-sheet corners farther than this from the surveyed wall corners projected into the photo get a warning, pixels.
             default: 5.0
       relief_inlier_m:
         type: number

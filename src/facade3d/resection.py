@@ -9,11 +9,15 @@
    ``FOCAL_MIN_POINTS`` points it is estimated: the consensus is searched over a range
    of focal lengths and the focal refined with the pose, its standard deviation from
    the Jacobian recorded. Points that disagree are rejected as blunders and named.
-2. Wall planes: the survey's wall points that project into the facade's rectified
-   rectangle are split into planes by sequential seeded RANSAC (a corner or a setback
+2. Wall planes: the survey's wall points that project into the facade's corners'
+   quadrilateral (into the photo when the sheet gives none) are split into planes by sequential seeded RANSAC (a corner or a setback
    gives a second plane); the control points on the facade stand in when the survey has
    no wall points there.
-3. Accuracy: every control and check point's ray is cut with its wall plane; the
+3. The wall's outline: the rectangle (horizontal and vertical sides) that the facade plane's
+   survey and control points span, projected into the photo, gives the facade's corners when
+   the sample sheet has none; given corners are compared with it when its corners are
+   surveyed (code ``corner``, or control points there), and a mis-click is warned about.
+4. Accuracy: every control and check point's ray is cut with its wall plane; the
    difference to the surveyed coordinates is its 3D error (check points never take
    part in the fit). Every point of the control file that is not used carries its reason.
 """
@@ -67,11 +71,12 @@ class ResectionSettings:
     blunder_px: float = 8.0
     focal_range: tuple[float, float] = (0.3, 4.0)  # searched focal lengths, times the photo's longer side
     max_evaluations: int = 2000  # Levenberg-Marquardt function evaluations
-    wall_codes: tuple[str, ...] = ("wall",)
+    wall_codes: tuple[str, ...] = ("wall", "corner", "gcp")
     wall_inlier_m: float = 0.05
     max_planes: int = 3
     min_plane_points: int = 6
     max_setback_m: float = 5.0
+    corner_tolerance_px: float = 5.0
     seed: int = 0
 
 
@@ -277,7 +282,8 @@ def fit_wall_planes(points: np.ndarray, ids: list[str], camera_centre: np.ndarra
     Sequential seeded RANSAC finds planes of at least ``min_plane_points`` points (3 for the
     first); planes seen at more than ``GRAZING_DEG`` from their normal (another wall, edge-on)
     are dropped. The facade's plane is the one holding most control points (ids starting
-    ``gcp:``), then the largest; others are kept within ``max_setback_m`` of it.
+    ``gcp:``), then the largest; others are kept within ``max_setback_m`` of it unless the
+    facade's wall hides most of their points from the camera (a side wall behind it).
     ValueError when no plane is found.
     """
     from .plane import fit_plane, ransac_plane
@@ -307,9 +313,38 @@ def fit_wall_planes(points: np.ndarray, ids: list[str], camera_centre: np.ndarra
     if not found:
         raise ValueError(f"no wall plane faces the camera among {len(points)} survey point(s) of the facade")
     primary = max(found, key=lambda p: (sum(i.startswith("gcp:") for i in p.point_ids), len(p.point_ids)))
-    others = [p for p in found if p is not primary and np.median(np.abs(primary.signed_distance(np.array([points[ids.index(i)] for i in p.point_ids]))))
-              <= settings.max_setback_m and len(p.point_ids) >= max(settings.min_plane_points, 0.15 * len(primary.point_ids))]
+    index = {i: k for k, i in enumerate(ids)}
+
+    def of(plane):
+        return points[[index[i] for i in plane.point_ids]]
+
+    others = [p for p in found if p is not primary and np.median(np.abs(primary.signed_distance(of(p)))) <= settings.max_setback_m
+              and len(p.point_ids) >= max(settings.min_plane_points, 0.15 * len(primary.point_ids))
+              and _hidden_behind(of(p), primary, of(primary), camera_centre).mean() < 0.5]
     return [primary] + others[: settings.max_planes - 1]
+
+
+def _hidden_behind(points: np.ndarray, plane: WallPlane, outline: np.ndarray, camera_centre: np.ndarray, grow_m: float = 0.3) -> np.ndarray:
+    """Which points (n, 3) behind ``plane`` the wall spanned by ``outline`` (k, 3) on it hides from the camera
+    (their sight line crosses the plane inside the outline's convex hull grown by ``grow_m``)."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    helper = np.array([0.0, 0.0, 1.0]) if abs(plane.normal[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    first = np.cross(helper, plane.normal)
+    first /= np.linalg.norm(first)
+    axes = np.stack([first, np.cross(plane.normal, first)])
+    try:
+        hull = ConvexHull((outline - plane.centre) @ axes.T)
+    except (QhullError, ValueError):
+        return np.zeros(len(points), dtype=bool)
+    behind = plane.signed_distance(points) < -grow_m
+    towards = camera_centre - points
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = -plane.signed_distance(points) / (towards @ plane.normal)
+    crossing = points + t[:, None] * towards
+    flat = (crossing - plane.centre) @ axes.T
+    inside = (flat @ hull.equations[:, :2].T + hull.equations[:, 2] <= grow_m).all(axis=1)
+    return behind & inside
 
 
 def ray_plane(camera: PinholeCamera, pixels: np.ndarray, plane: WallPlane, offset_m: np.ndarray | float = 0.0) -> np.ndarray:
@@ -339,6 +374,7 @@ class FacadeResection:
     control_points: list[dict] = field(default_factory=list)
     check_points: list[dict] = field(default_factory=list)
     unused: list[dict] = field(default_factory=list)
+    outline: dict = field(default_factory=dict)
 
     @property
     def camera(self) -> PinholeCamera:
@@ -369,13 +405,14 @@ def photo_name(photo: str) -> str:
 
 
 def resect_facade(gcps, gcp_path: str, photos: list[str], sizes: dict[str, tuple[int, int]], intrinsics: dict[str, tuple[np.ndarray, str, bool]],
-                  campaign_crs, origin, survey, rectification, settings: ResectionSettings) -> FacadeResection:
+                  campaign_crs, origin, survey, corners: np.ndarray | None, settings: ResectionSettings) -> FacadeResection:
     """Resect every photo of a facade row, fit its wall planes, and account for every control point.
 
     gcps : GcpList read from ``gcp_path``; photos : the row's photo paths (the first is the reference);
     sizes / intrinsics : per photo file name, (width, height) and (K, focal source, focal known);
     survey : survey DataFrame in the campaign CRS; origin : the LocalOrigin of local metres;
-    rectification : the facade's Rectification (its rectangle selects the survey points on the facade).
+    corners : the facade's corners (4, 2) in the reference photo (the sheet's), whose quadrilateral selects the
+    survey points on the facade; None: every survey point in the photo, and the facade's outline comes from the survey.
     ResectionError naming the file and the points when the reference photo cannot be resected.
     """
     from .crs import transform_points
@@ -412,19 +449,32 @@ def resect_facade(gcps, gcp_path: str, photos: list[str], sizes: dict[str, tuple
     survey_local = origin.to_local(survey[["E", "N", "H"]].to_numpy())
     _check_survey_near(survey_local, camera, gcp_path)
     codes = survey["code"].to_numpy().astype(str)
-    on_facade = facade_points(camera, rectification, reference, survey_local)
+    on_facade = facade_points(camera, corners, survey_local)
     wall = on_facade & np.isin(codes, settings.wall_codes)
     reference_controls = observed[reference]["control"]
     used_controls = [p for p, u in zip(reference_controls, resections[reference].used) if u]
     control_world = origin.to_local(transform_points(np.array([p.geo for p in used_controls]).reshape(-1, 3), gcps.crs, campaign_crs))
-    control_on_facade = facade_points(camera, rectification, reference, control_world)
+    control_on_facade = facade_points(camera, corners, control_world)
     points = np.vstack([survey_local[wall], control_world[control_on_facade]])
     ids = list(survey["id"].to_numpy()[wall].astype(str)) + [f"gcp:{p.name}" for p, keep in zip(used_controls, control_on_facade) if keep]
     if len(points) < 3:
         raise ResectionError(f"{gcp_path}: no wall plane for the facade: {int(wall.sum())} survey point(s) coded {', '.join(settings.wall_codes)} "
                              f"and {int(control_on_facade.sum())} control point(s) project into its rectangle; survey the wall or add control points on it")
     planes = fit_wall_planes(points, ids, camera.center, settings)
+    on_plane = [ids.index(i) for i in planes[0].point_ids]
+    outline, size = wall_outline(planes[0], points[on_plane])
+    codes = dict(zip(survey["id"].astype(str), survey["code"].astype(str)))
+    outline_pixels = camera.project(outline)[0]
     record = FacadeResection(reference, resections, planes, unused=unused)
+    record.outline = {"corners_local": outline.tolist(), "corners_px": outline_pixels.tolist(), "size_m": list(size),
+                      "on_surveyed_corners": outline_on_corners(outline, points[on_plane], [ids[k] for k in on_plane], codes)}
+    if corners is not None:
+        apart = np.linalg.norm(np.asarray(corners, dtype=np.float64) - outline_pixels, axis=1)
+        record.outline["given_corners_px"] = np.asarray(corners, dtype=np.float64).tolist()
+        record.outline["given_corners_off_px"] = apart.round(2).tolist()
+        if record.outline["on_surveyed_corners"] and apart.max() > settings.corner_tolerance_px:
+            log.warning("%s: the sample sheet's corners lie %s px from the surveyed wall corners projected into %s (tolerance %g px): "
+                        "a mis-clicked corner?", gcp_path, ", ".join(f"{a:.1f}" for a in apart), reference, settings.corner_tolerance_px)
     for name in names:
         for role in ("control", "check"):
             chosen = observed[name][role]
@@ -456,17 +506,44 @@ def _check_survey_near(survey_local: np.ndarray, camera: PinholeCamera, gcp_path
                              "are the survey and the control points in different CRS (check the gcp header and the config's crs)?")
 
 
-def facade_points(camera: PinholeCamera, rectification, photo: str, points: np.ndarray, margin: float = 0.02) -> np.ndarray:
-    """Which points (n, 3) local metres project, in front of ``camera``, into the facade's rectified rectangle
-    (grown by ``margin`` of its size)."""
+def facade_points(camera: PinholeCamera, corners: np.ndarray | None, points: np.ndarray, margin: float = 0.1) -> np.ndarray:
+    """Which points (n, 3) local metres project, in front of ``camera``, into the facade's quadrilateral ``corners``
+    (4, 2) photo pixels grown by ``margin`` of its size about its centre; into the photo when ``corners`` is None."""
     if not len(points):
         return np.zeros(0, dtype=bool)
     pixels, depth = camera.project(points)
+    if corners is None:
+        inside = (pixels[:, 0] >= -0.5) & (pixels[:, 0] <= camera.width - 0.5) & (pixels[:, 1] >= -0.5) & (pixels[:, 1] <= camera.height - 0.5)
+        return (depth > 0) & inside
+    from matplotlib.path import Path as Polygon
+
+    corners = np.asarray(corners, dtype=np.float64)
+    centre = corners.mean(axis=0)
+    grown = centre + (1 + margin) * (corners - centre)
     with np.errstate(invalid="ignore"):
-        rectified = rectification.photo_to_rectified(photo, pixels)
-    w, h = rectification.width, rectification.height
-    u, v = rectified[:, 0], rectified[:, 1]
-    return (depth > 0) & (u >= -margin * w) & (u <= (1 + margin) * w) & (v >= -margin * h) & (v <= (1 + margin) * h)
+        return (depth > 0) & Polygon(grown).contains_points(np.nan_to_num(pixels, nan=-1e9))
+
+
+def wall_outline(plane: WallPlane, points: np.ndarray) -> tuple[np.ndarray, tuple[float, float]]:
+    """The wall rectangle on ``plane`` that the points (n, 3) span: its corners (4, 3) TL, TR, BR, BL as seen
+    from outside (sides horizontal and vertical) and its width and height in metres."""
+    up = np.array([0.0, 0.0, 1.0]) - plane.normal[2] * plane.normal
+    up /= np.linalg.norm(up)
+    right = np.cross(up, plane.normal)
+    relative = np.asarray(points, dtype=np.float64) - plane.centre
+    s, t = relative @ right, relative @ up
+    box = [(s.min(), t.max()), (s.max(), t.max()), (s.max(), t.min()), (s.min(), t.min())]
+    return np.array([plane.centre + a * right + b * up for a, b in box]), (float(np.ptp(s)), float(np.ptp(t)))
+
+
+def outline_on_corners(outline: np.ndarray, points: np.ndarray, ids: list[str], codes: dict[str, str], within_m: float = 0.15) -> bool:
+    """Whether each corner of an outline (4, 3) is a surveyed corner or control point (code ``corner`` or ``gcp``,
+    or a ``gcp:`` id) within ``within_m``: then the outline is the wall's, not just the survey's extent."""
+    marked = np.array([i.startswith("gcp:") or codes.get(i) in ("corner", "gcp") for i in ids])
+    if not marked.any():
+        return False
+    distance = np.linalg.norm(outline[:, None, :] - np.asarray(points)[None, marked], axis=2)
+    return bool((distance.min(axis=1) <= within_m).all())
 
 
 def resection_record(facade: FacadeResection, crs_label: str, origin) -> dict:
@@ -485,6 +562,7 @@ def resection_record(facade: FacadeResection, crs_label: str, origin) -> dict:
         "check_points": facade.check_points,
         "check_accuracy": accuracy(checks),
         "unused_control_points": facade.unused,
+        "wall_outline": facade.outline,
     }
 
 

@@ -11,7 +11,7 @@ from .errors import InputError
 
 SURVEY_COLUMNS = ("id", "E", "N", "H", "code")
 #: Codes the workflow gives a meaning to; other (free-text) codes are kept as they are.
-KNOWN_CODES = ("wall", "opening", "ledge", "gcp")
+KNOWN_CODES = ("wall", "corner", "opening", "ledge", "gcp")
 
 
 def read_survey(path: str | PathLike[str]) -> pd.DataFrame:

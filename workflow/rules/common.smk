@@ -149,6 +149,13 @@ def rectify_inputs(wildcards):
     return {**checked, "image": row_images(ROWS[wildcards.facade])[0]}
 
 
+def corner_inputs(wildcards):
+    """The resection, whose surveyed wall outline gives the corners of a row without them (method resection)."""
+    if RESECTION and not ROWS[wildcards.facade]["corners"]:
+        return {"resection": f"results/{wildcards.facade}/resection.json"}
+    return {}
+
+
 def depth_inputs(wildcards):
     """What the configured depth source reads, plus the control points for the scale fit."""
     row = ROWS[wildcards.facade]
@@ -309,13 +316,13 @@ def summary_outputs():
 
 
 def resect_inputs(wildcards):
-    """The photos (their sizes and EXIF), control points, survey and the facade's rectangle."""
+    """The photos (their sizes and EXIF), control points and survey, once the facade's inputs are checked."""
     row = ROWS[wildcards.facade]
     return {
+        "inputs": f"results/{wildcards.facade}/inputs.json",
         "photos": row_images(row),
         "gcp": row["gcp"],
         "survey": row["survey"],
-        "transform": f"results/{wildcards.facade}/rectify.json",
     }
 
 

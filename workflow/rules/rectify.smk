@@ -27,6 +27,7 @@ rule mosaic:
 rule rectify:
     input:
         unpack(rectify_inputs),
+        unpack(corner_inputs),
     output:
         image=report(
             "results/{facade}/rectified.png",

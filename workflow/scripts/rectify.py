@@ -15,6 +15,12 @@ log_to(snakemake.log[0])
 
 row = snakemake.params.row
 corners = parse_corners(row["corners"])
+size_m = None if pd.isna(row["width_m"]) else (float(row["width_m"]), float(row["height_m"]))
+method = "corners"
+if corners is None and "resection" in snakemake.input.keys():  # the surveyed wall's outline projected into the photo
+    outline = json.loads(Path(snakemake.input.resection).read_text())["wall_outline"]
+    corners, method = np.array(outline["corners_px"]), "survey"
+    size_m = size_m or tuple(outline["size_m"])
 if "mosaic" in snakemake.input.keys():
     mosaic = json.loads(Path(snakemake.input.mosaic).read_text())
     sources = {name: np.array(h) for name, h in mosaic["homographies"].items()}
@@ -22,7 +28,6 @@ if "mosaic" in snakemake.input.keys():
         corners = corners + np.array(mosaic["offset"])  # given in the first photo's frame
 else:
     sources = {Path(row_images(row)[0]).name: np.eye(3)}
-size_m = None if pd.isna(row["width_m"]) else (float(row["width_m"]), float(row["height_m"]))
 rectification, rectified = rectify_view(
     read_rgb(snakemake.input.image),
     corners,
@@ -31,6 +36,7 @@ rectification, rectified = rectify_view(
     sources=sources,
     min_confidence=snakemake.params.min_confidence,
     seed=snakemake.params.seed,
+    method=method,
 )
 write_png(snakemake.output.image, rectified)
 rectification.save(snakemake.output.transform)

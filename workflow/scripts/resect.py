@@ -7,9 +7,8 @@ from facade3d.crs import LocalOrigin, crs_label, parse_crs
 from facade3d.exchange import read_exif_focal_px, write_json
 from facade3d.gcp import read_gcp_list
 from facade3d.logs import log_to
-from facade3d.rectify import Rectification
 from facade3d.resection import ResectionSettings, resect_facade, resection_record
-from facade3d.samples import image_size, row_images
+from facade3d.samples import image_size, parse_corners, row_images
 from facade3d.survey import read_survey
 
 log_to(snakemake.log[0])
@@ -27,5 +26,5 @@ origin = LocalOrigin.around(survey[["E", "N", "H"]].to_numpy())
 campaign_crs = parse_crs(snakemake.params.crs)
 settings = ResectionSettings(**snakemake.params.options, seed=snakemake.params.seed)
 facade = resect_facade(read_gcp_list(snakemake.input.gcp), snakemake.input.gcp, photos, sizes, intrinsics, campaign_crs, origin, survey,
-                       Rectification.load(snakemake.input.transform), settings)
+                       parse_corners(row["corners"]), settings)
 write_json(snakemake.output.record, {**resection_record(facade, crs_label(campaign_crs), origin), "settings": settings.__dict__})

@@ -20,11 +20,13 @@ def rectify_view(
     sources: dict[str, np.ndarray],
     min_confidence: float = 0.5,
     seed: int = 0,
+    method: str = "corners",
 ) -> tuple[Rectification, np.ndarray]:
     """Rectify ``image`` (h, w, 3) uint8, the photo or the mosaic the corners refer to.
 
-    ``corners`` (4, 2) in that image's pixels, or None for automatic
-    rectification (vanishing points), which raises when its confidence is low.
+    ``corners`` (4, 2) in that image's pixels (``method`` says where they came from: ``corners``
+    given, ``survey`` projected), or None for automatic rectification (vanishing points),
+    which raises when its confidence is low.
     Returns the rectification and the rectified image.
     """
     image = np.asarray(image)
@@ -41,7 +43,7 @@ def rectify_view(
         corners = np.asarray(corners, dtype=np.float64)
         outside = (corners < -0.5).any(axis=1) | (corners[:, 0] > width - 0.5) | (corners[:, 1] > height - 0.5)
         if outside.any():
-            raise ValueError(f"corner(s) {', '.join(str(i + 1) for i in np.flatnonzero(outside))} lie outside the {width}x{height} image")
-        rectification = rectify_from_corners(corners, size_m, max_size, sources=sources)
+            raise ValueError(f"corner(s) {', '.join(str(i + 1) for i in np.flatnonzero(outside))} ({method}) lie outside the {width}x{height} image")
+        rectification = rectify_from_corners(corners, size_m, max_size, method, sources=sources)
     log.info("rectified to %dx%d, metres per pixel %s", rectification.width, rectification.height, rectification.metres_per_pixel)
     return rectification, rectification.warp(image)

@@ -339,13 +339,13 @@ def _survey(scene: Scene, spec: dict, rng: np.random.Generator, sigma: float, op
         wall = scene.walls[name]
         s, t = np.meshgrid(np.arange(SURVEY_GRID_M / 2, wall.width, SURVEY_GRID_M), np.arange(SURVEY_GRID_M / 2, wall.height, SURVEY_GRID_M))
         st = np.column_stack([s.ravel(), t.ravel()])
-        if options.corners:
-            st = np.vstack([st, [[0.0, 0.0], [wall.width, 0.0], [wall.width, wall.height], [0.0, wall.height]]])
         free = np.ones(len(st), dtype=bool)
         for element in wall.openings + wall.ledges:
             free &= ~element.contains(st, margin=0.1)
         start = len(rows)
         rows += [(wall.point(a, b), "wall") for a, b in st[free]]
+        if options.corners:
+            rows += [(wall.point(a, b), "corner") for a, b in [(0.0, 0.0), (wall.width, 0.0), (wall.width, wall.height), (0.0, wall.height)]]
         wall_points[name] = list(range(start, len(rows)))
         for opening in wall.openings:
             outline = opening.outline()
