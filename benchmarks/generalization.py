@@ -3,15 +3,17 @@
 Usage (network mode reuses the models `make demo` trained):
 
     .venv/bin/python benchmarks/generalization.py --seeds 7001 7002 [--modes oracle network] [--size 2048 1536]
-        [--facades 6] [--method resection] [--keep DIR]
+        [--facades 6] [--method resection|similarity] [--survey full|no-back-points|wall-only] [--keep DIR]
 
 For each seed a copy of the workflow renders the campaign of
 ``resources/generalization_campaign.v2.yaml`` (``--facades`` façades drawn from the seed) and
 runs every façade to its deviation report and Table 1, in oracle mode (exact depth and
-labels) and network mode (the demo's trained networks). Printed per façade and in total:
-openings found / spurious, protrusion error per class, the model's distance to the true
-surface (mean and p95; all vertices, and those on the true wall by the exact labels), the share of the true visible wall and
-opening surfaces within 5 cm of the model, converged, the check points' RMSE, and how far the
+labels) and network mode (the demo's trained networks). ``--survey`` leaves out what a
+lighter survey would not have (openings' back faces; their outlines too). Printed per façade and in total:
+openings found / spurious, protrusion error per class (and the depth source's own, before the
+survey's back faces take precedence), the model's distance to the true surface (mean and p95;
+all vertices, and those on the true wall by the exact labels), the share of the true visible
+wall and opening surfaces within 5 cm of the model, converged, the check points' RMSE, and how far the
 wall's surveyed outline projected by the resected camera falls from the true corners (px: the
 corners a row without them gets).
 """
@@ -40,7 +42,12 @@ WITHIN_M = 0.05
 GRAZING_DEG = 75.0
 
 
-def prepare(root: Path, seed: int, size: tuple[int, int], facades: int, mode: str, method: str) -> list[str]:
+#: What the surveyor measured besides the wall grid, corners and control points (recipe keys).
+SURVEYS = {"full": {}, "no-back-points": {"survey_back_points": False},
+           "wall-only": {"survey_back_points": False, "survey_outlines": False, "gcp_at_openings": False}}
+
+
+def prepare(root: Path, seed: int, size: tuple[int, int], facades: int, mode: str, method: str, survey: str = "full") -> list[str]:
     """A copy of the workflow in ``root`` configured for the seed's campaign; returns the façade ids."""
     from facade3d.synth.campaign import CampaignSettings, load_recipe, sample_sheet
 
@@ -49,6 +56,7 @@ def prepare(root: Path, seed: int, size: tuple[int, int], facades: int, mode: st
         (shutil.copytree if source.is_dir() else shutil.copy)(source, root / name)
     generator = yaml.safe_load((root / RECIPE).read_text())
     generator["draw"]["facades"] = facades
+    generator.update(SURVEYS[survey])
     (root / RECIPE).write_text(yaml.safe_dump(generator, sort_keys=False))
     if mode == "network":
         for made in ("results/models", "results/training"):
@@ -186,6 +194,8 @@ def measure(root: Path, facades: list[str]) -> pd.DataFrame:
             "window_mae_m": matched.loc[matched["class"] == "window", "abs_error_m"].mean(),
             "door_mae_m": matched.loc[matched["class"] == "door", "abs_error_m"].mean(),
             "worst_m": matched["abs_error_m"].max(),
+            "depth_window_mae_m": _depth_error(matched, elements, "window"),
+            "depth_door_mae_m": _depth_error(matched, elements, "door"),
             **distances,
             "wall_within_5cm": coverage["wall_within"],
             "openings_within_5cm": coverage["openings_within"],
@@ -197,6 +207,12 @@ def measure(root: Path, facades: list[str]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def _depth_error(matched: pd.DataFrame, elements: pd.DataFrame, cls: str) -> float:
+    """Mean absolute error of the depth source's own protrusions (before the survey's back faces took precedence)."""
+    mine = matched[matched["class"] == cls].merge(elements[["element", "depth_protrusion_m"]], left_on="estimate_element", right_on="element")
+    return float((mine["depth_protrusion_m"] - mine["truth_m"]).abs().mean()) if len(mine) else float("nan")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seeds", type=int, nargs="+", required=True)
@@ -204,6 +220,7 @@ def main() -> None:
     parser.add_argument("--size", type=int, nargs=2, default=[2048, 1536])
     parser.add_argument("--facades", type=int, default=6)
     parser.add_argument("--method", default="resection", choices=["resection", "similarity"])
+    parser.add_argument("--survey", default="full", choices=list(SURVEYS), help="what the survey measured besides the wall (default: everything)")
     parser.add_argument("--cores", type=int, default=2)
     parser.add_argument("--keep", type=Path, help="keep each run's folder under this directory")
     args = parser.parse_args()
@@ -213,7 +230,7 @@ def main() -> None:
     for mode in args.modes:
         for seed in args.seeds:
             base = Path(tempfile.mkdtemp(prefix=f"facade3d-gen-{mode}-{seed}-"))
-            facades = prepare(base, seed, tuple(args.size), args.facades, mode, args.method)
+            facades = prepare(base, seed, tuple(args.size), args.facades, mode, args.method, args.survey)
             targets = [f"results/{f}/deviation.json" for f in facades] + ["results/table1.csv"]
             seconds, _ = run_snakemake(base, ["--cores", str(args.cores), "--rerun-triggers", "mtime", "--configfile", "config/bench.yaml",
                                               "--keep-going", *targets])
@@ -224,13 +241,14 @@ def main() -> None:
                 shutil.copytree(base, args.keep / base.name, dirs_exist_ok=True, ignore=shutil.ignore_patterns(".snakemake"))
             shutil.rmtree(base)
     results = pd.concat(tables, ignore_index=True)
-    columns = ["mode", "seed", "facade", "openings", "found", "spurious", "window_mae_m", "door_mae_m", "worst_m", "wall_mean_m", "wall_p95_m",
+    columns = ["mode", "seed", "facade", "openings", "found", "spurious", "window_mae_m", "door_mae_m", "worst_m", "depth_window_mae_m", "depth_door_mae_m", "wall_mean_m", "wall_p95_m",
                "all_mean_m", "all_p95_m", "wall_within_5cm", "openings_within_5cm", "converged", "check_rmse_m", "survey_corner_px"]
-    print(f"\n## Per façade ({args.method}, {args.size[0]}x{args.size[1]})\n")
+    print(f"\n## Per façade ({args.method}, survey {args.survey}, {args.size[0]}x{args.size[1]})\n")
     print(results[columns].to_markdown(index=False, floatfmt=".3f"))
     total = results.groupby("mode").agg(
         facades=("facade", "size"), openings=("openings", "sum"), found=("found", "sum"), spurious=("spurious", "sum"),
         window_mae_m=("window_mae_m", "mean"), door_mae_m=("door_mae_m", "mean"), worst_m=("worst_m", "max"),
+        depth_window_mae_m=("depth_window_mae_m", "mean"), depth_door_mae_m=("depth_door_mae_m", "mean"),
         wall_p95_m=("wall_p95_m", "max"), all_p95_m=("all_p95_m", "max"), wall_within_5cm=("wall_within_5cm", "min"),
         openings_within_5cm=("openings_within_5cm", "min"), converged=("converged", "sum"), check_rmse_m=("check_rmse_m", "max"),
         survey_corner_px=("survey_corner_px", "max"))

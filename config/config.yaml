@@ -171,6 +171,9 @@ registration:
   relief_inlier_m: 0.05
   # Points beyond the survey's extent of their wall by more than this (m) are dropped.
   extent_margin_m: 0.75
+  # Surveyed opening outlines (outline_codes points on the wall plane) closer than this (m) are one
+  # opening; code them opening:NAME to group them by name instead.
+  outline_link_m: 0.6
   # A facade whose check points' 3D RMS exceeds this (m) is not converged.
   check_tolerance_m: 0.05
   # The similarity method's settings:

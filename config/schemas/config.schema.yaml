@@ -398,6 +398,11 @@ properties:
         minimum: 0
         description: Points beyond the survey's extent of their wall by more than this are dropped (method resection), metres.
         default: 0.75
+      outline_link_m:
+        type: number
+        exclusiveMinimum: 0
+        description: Surveyed outline points of openings closer than this belong to one opening (codes opening:NAME group by name), metres.
+        default: 0.6
       check_tolerance_m:
         type: number
         exclusiveMinimum: 0

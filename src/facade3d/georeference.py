@@ -12,9 +12,15 @@ The wall comes from the survey, the relief from the depth source:
    to the scaled wall points (seeded RANSAC), and each point's signed offset behind it
    (metres along the normal, recess positive) moves its ray's cut with the survey plane
    by as much into the wall. Rays are never averaged: each pixel keeps the surface it sees.
-3. Openings: hollow ones are put ``hollow_offset_m`` in and flagged for the mesh to cut;
-   where the survey measured an opening's back face (``protrusion_source`` survey in
-   ``elements.csv``) its relief is scaled to the surveyed depth.
+3. Openings. Where the survey outlines openings on a wall (:mod:`facade3d.openings`), they
+   are the only openings there: a pixel is an opening's when its ray meets the wall inside
+   the outline (a recess is seen only through its hole), every other pixel is wall whatever
+   the segmentation says. The recess depth is the survey's back-face points' median, else
+   the back-face mode of the depth's relief inside the outline, and each ray meets the back
+   face or a reveal of that prism. Without surveyed outlines the segmentation's elements
+   are the openings and keep the depth's relief (scaled to a surveyed back face where the
+   elements stage found one). Hollow openings (deeper than ``hollow_depth_m``) are put
+   ``hollow_offset_m`` in and flagged for the mesh to cut.
 4. Points whose cut with the wall plane falls beyond the survey's extent of that wall
    (the convex hull of its points grown by ``extent_margin_m``) are dropped; the share
    of wall points inside it is the coverage. The registration is converged when the
@@ -34,9 +40,13 @@ from scipy.spatial import ConvexHull, QhullError, cKDTree
 from .classes import ETRIMS
 from .crs import LocalOrigin
 from .plane import ransac_plane
+from .elements import back_face_depth
+from .openings import plane_axes, prism_relief, surveyed_openings
 from .resection import WallPlane, load_resection, rays_plane
 
 log = logging.getLogger(__name__)
+
+OUTLINE_MARGIN_M = 0.02  # a pixel whose ray meets the wall this close outside a surveyed outline is still the opening's
 
 
 def _plane_of_points(uv: np.ndarray, plane_pixels: list[np.ndarray]) -> np.ndarray:
@@ -63,12 +73,14 @@ def _inside_extent(points: np.ndarray, plane: WallPlane, outline: np.ndarray, ma
         return (flat @ hull.equations[:, :2].T + hull.equations[:, 2] <= margin_m).all(axis=1)
 
 
-def register_on_walls(cloud: np.ndarray, grid, resection: dict, survey: pd.DataFrame, elements: pd.DataFrame | None, settings) -> tuple[np.ndarray, dict, LocalOrigin]:
+def register_on_walls(cloud: np.ndarray, grid, resection: dict, survey: pd.DataFrame, elements: pd.DataFrame | None, settings,
+                      hollow_depth_m: float = 2.0) -> tuple[np.ndarray, dict, LocalOrigin]:
     """Registered cloud (x/y/z local float32 around the returned origin, plus ``hollow``) and its record.
 
     cloud : the facade's feature cloud (camera frame of the depth stage, fields u, v); grid : its FacadeGrid;
     resection : the ``resection.json`` record; survey : survey DataFrame (campaign CRS);
-    elements : ``elements.csv`` (None: openings are not treated); settings : RegistrationSettings.
+    elements : ``elements.csv`` (None: openings are not treated); settings : RegistrationSettings;
+    hollow_depth_m : openings deeper than this are hollow (``elements.hollow_depth_m``).
     """
     camera, planes = load_resection(resection)
     origin = LocalOrigin(tuple(float(resection["local_origin"][k]) for k in "ENH"))
@@ -114,12 +126,45 @@ def register_on_walls(cloud: np.ndarray, grid, resection: dict, survey: pd.DataF
     relief = np.nan_to_num(relief, nan=0.0)
 
     hollow = np.zeros(len(cloud), dtype=bool)
-    openings = []
+    directions = rays @ camera.rotation  # camera -> world
+    codes = survey["code"].to_numpy().astype(str)
+    openings, surveyed_planes = [], set()
+    for k, plane in enumerate(planes):
+        mine = owner == k
+        found = surveyed_openings(survey_local, codes, plane.centre, plane.normal, settings.outline_codes, 2 * settings.relief_inlier_m,
+                                  settings.outline_link_m)
+        if not found:
+            continue
+        surveyed_planes.add(k)
+        flat = (on_wall - plane.centre) @ plane_axes(plane.normal).T
+        which = np.full(len(cloud), -1)
+        for j, opening in enumerate(found):
+            which[mine & (which < 0) & opening.contains(flat, OUTLINE_MARGIN_M)] = j
+        relief[mine & (which < 0)] = 0.0  # outside every surveyed opening: the wall, whatever the labels say
+        for j, opening in enumerate(found):
+            inside = mine & (which == j)
+            depth, source = opening.depth_m, f"survey ({opening.back_points} back-face points)"
+            if not np.isfinite(depth) and inside.sum() >= 10:
+                depth, source = back_face_depth(relief[inside])[0], "depth (back-face mode inside the surveyed outline)"
+            entry = {"element": opening.name, "points": int(inside.sum()), "source": source, "protrusion_m": round(float(depth), 4)}
+            if np.isfinite(depth) and depth > hollow_depth_m:
+                relief[inside] = settings.hollow_offset_m
+                hollow |= inside
+                entry["treatment"] = f"hollow: {settings.hollow_offset_m} m in, cut from the mesh"
+            elif np.isfinite(depth) and depth > 0:
+                relief[inside] = prism_relief(on_wall[inside], directions[inside], plane.normal, plane.centre, replace(opening, depth_m=float(depth)))
+                entry["treatment"] = "recess from the surveyed outline: each ray meets the back face or a reveal"
+            else:
+                relief[inside] = 0.0
+                entry["treatment"] = "no recess measured: on the wall"
+            openings.append(entry)
     if elements is not None and len(elements) and settings.protrude:
         for _, element in elements.iterrows():
-            inside = cloud["instance"] == int(element["instance"])
+            inside = (cloud["instance"] == int(element["instance"])) & ~np.isin(owner, list(surveyed_planes))
             if "feature" in cloud.dtype.names:
                 inside &= cloud["feature"] > 0
+            if not inside.any():
+                continue
             entry = {"element": element["element"], "points": int(inside.sum()), "source": element.get("protrusion_source", "depth")}
             if bool(element["hollow"]):
                 relief[inside] = settings.hollow_offset_m

@@ -205,6 +205,7 @@ class RegistrationSettings:
     outline_reach_m: float = 0.25
     hollow_offset_m: float = 0.3
     relief_inlier_m: float = 0.05
+    outline_link_m: float = 0.6
     extent_margin_m: float = 0.75
     check_tolerance_m: float = 0.05
     seed: int = 0

@@ -62,5 +62,6 @@ rule register:
         crs=config["crs"],
         options={k: v for k, v in config["registration"].items() if k != "resection"},
         seed=config["seed"],
+        hollow_depth_m=config["elements"]["hollow_depth_m"],
     script:
         "../scripts/register.py"

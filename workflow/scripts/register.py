@@ -29,7 +29,7 @@ survey = read_survey(snakemake.input.survey)
 elements = pd.read_csv(snakemake.input.elements)
 if settings.method == "resection":
     registered, record, origin = register_on_walls(cloud, grid, json.loads(open(snakemake.input.resection, encoding="utf-8").read()), survey,
-                                                   elements, settings)
+                                                   elements, settings, snakemake.params.hollow_depth_m)
 else:
     registered, record, origin = register_facade(cloud, grid, np.load(snakemake.input.depth), read_gcp_list(snakemake.input.gcp), survey,
                                                  row_images(row), campaign_crs, settings, elements)

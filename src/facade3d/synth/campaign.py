@@ -314,19 +314,20 @@ def _truth(facade: str, wall: Facade) -> list[dict]:
 class SurveyOptions:
     """How a recipe's surveyor works (recipe keys of the same names; the defaults are the demo's).
 
-    corners : also survey the wall's four corners; back_points : survey each closed opening's
-    back face (3 x 3 points); gcp_inset_m : how far inside the wall's corners the control
+    corners : also survey the wall's four corners; outlines : survey the openings' outlines;
+    back_points : survey each closed opening's back face (3 x 3 points); gcp_inset_m : how far inside the wall's corners the control
     points are sought; gcp_at_openings : also put control points at openings' corners.
     """
 
     corners: bool = False
+    outlines: bool = True
     back_points: bool = False
     gcp_inset_m: float = GCP_INSET_M
     gcp_at_openings: bool = False
 
     @classmethod
     def of(cls, recipe: dict) -> "SurveyOptions":
-        keys = {"corners": "survey_corners", "back_points": "survey_back_points", "gcp_inset_m": "gcp_inset_m", "gcp_at_openings": "gcp_at_openings"}
+        keys = {"corners": "survey_corners", "outlines": "survey_outlines", "back_points": "survey_back_points", "gcp_inset_m": "gcp_inset_m", "gcp_at_openings": "gcp_at_openings"}
         return cls(**{field: recipe[key] for field, key in keys.items() if key in recipe})
 
 
@@ -350,9 +351,9 @@ def _survey(scene: Scene, spec: dict, rng: np.random.Generator, sigma: float, op
         for opening in wall.openings:
             outline = opening.outline()
             first = len(rows)
-            for a, b in _densify(np.vstack([outline, outline[:1]]), OUTLINE_STEP_M):
+            for a, b in _densify(np.vstack([outline, outline[:1]]), OUTLINE_STEP_M) if options.outlines else ():
                 rows.append((wall.point(a, b), "opening"))
-            if options.gcp_at_openings:  # the outline's first two vertices: the opening's bottom corners
+            if options.gcp_at_openings and options.outlines:  # the outline's first two vertices: the opening's bottom corners
                 wall_points[name] += [first + k for k, (a, b) in enumerate(_densify(np.vstack([outline, outline[:1]]), OUTLINE_STEP_M))
                                       if min(np.hypot(a - outline[:2, 0], b - outline[:2, 1])) < 1e-9]
             if options.back_points and not opening.hollow:

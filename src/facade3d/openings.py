@@ -1,0 +1,114 @@
+"""Openings from the survey: outlines on the wall plane, back faces behind it, and the recess they make.
+
+A surveyed opening is the convex hull (on the wall plane) of its outline points: survey
+points with an outline code (``opening``) on the wall plane. Points coded ``opening:NAME``
+are grouped by name; plain ``opening`` points by single linkage (points closer than
+``link_m`` belong to one opening). Outline-coded points at least ``MIN_BACK_M`` behind the
+plane whose footprint falls inside a hull are that opening's back face; their median
+depth is its recess.
+
+Anything seen in a recess is seen through the hole the outline makes in the wall, so a
+pixel belongs to an opening exactly when its ray meets the wall plane inside the
+outline. With the recess depth known, the ray then hits either the back face or a reveal
+(the prism's side): :func:`prism_relief` finds which, and at what depth, with no depth map.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+MIN_BACK_M = 0.05
+
+
+@dataclass(frozen=True)
+class SurveyedOpening:
+    """One opening: its name, outline hull (k, 2) in the plane's (s, t) metres, and its recess (metres, NaN when
+    the survey has no point on its back face) from ``back_points`` points."""
+
+    name: str
+    hull: np.ndarray
+    depth_m: float
+    back_points: int
+
+    def contains(self, st: np.ndarray, margin_m: float = 0.0) -> np.ndarray:
+        """Which plane points (n, 2) lie inside the outline grown by ``margin_m``."""
+        from scipy.spatial import ConvexHull
+
+        equations = ConvexHull(self.hull).equations
+        with np.errstate(invalid="ignore"):
+            return (np.asarray(st) @ equations[:, :2].T + equations[:, 2] <= margin_m).all(axis=1)
+
+
+def plane_axes(normal: np.ndarray) -> np.ndarray:
+    """(2, 3) in-plane axes (s along, t up) of a wall plane with unit ``normal`` pointing out of the wall."""
+    up = np.array([0.0, 0.0, 1.0]) - normal[2] * np.asarray(normal)
+    up /= np.linalg.norm(up)
+    return np.stack([np.cross(up, normal), up])
+
+
+def surveyed_openings(points: np.ndarray, codes: np.ndarray, centre: np.ndarray, normal: np.ndarray, outline_codes=("opening",),
+                      on_plane_m: float = 0.05, link_m: float = 0.6) -> list[SurveyedOpening]:
+    """The openings a survey outlines on the wall plane (``centre``, unit ``normal`` out of the wall).
+
+    points : (n, 3) survey points, local metres; codes : (n,) their codes.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import ConvexHull, QhullError, cKDTree
+
+    points = np.asarray(points, dtype=np.float64)
+    codes = np.asarray(codes).astype(str)
+    base = np.array([c.split(":", 1)[0] for c in codes])
+    coded = np.isin(base, outline_codes)
+    offset = (points - centre) @ normal
+    flat = (points - centre) @ plane_axes(normal).T
+    outline = coded & (np.abs(offset) <= on_plane_m)
+    back = coded & (offset <= -MIN_BACK_M)
+    groups: dict[str, np.ndarray] = {}
+    named = outline & (np.char.find(codes, ":") >= 0)
+    for name in sorted(set(codes[named])):
+        groups[name.split(":", 1)[1]] = np.flatnonzero(outline & (codes == name))
+    plain = np.flatnonzero(outline & ~named)
+    if len(plain):
+        pairs = cKDTree(flat[plain]).query_pairs(link_m, output_type="ndarray")
+        graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(plain), len(plain)))
+        _, label = connected_components(graph, directed=False)
+        for k in np.unique(label):
+            groups[f"opening_{len(groups) + 1}"] = plain[label == k]
+    openings = []
+    for name, members in groups.items():
+        if len(members) < 3:
+            continue
+        try:
+            hull = flat[members][ConvexHull(flat[members]).vertices]
+        except QhullError:  # points on one line
+            continue
+        candidate = SurveyedOpening(name, hull, float("nan"), 0)
+        behind = back & candidate.contains(flat, 0.05)
+        depth = float(np.median(-offset[behind])) if behind.any() else float("nan")
+        openings.append(SurveyedOpening(name, hull, depth, int(behind.sum())))
+    return openings
+
+
+def prism_relief(start: np.ndarray, direction: np.ndarray, normal: np.ndarray, centre: np.ndarray, opening: SurveyedOpening,
+                 iterations: int = 30) -> np.ndarray:
+    """Relief (n,) of rays entering an opening's recess: the depth behind the wall at which each ray, starting at
+    its cut ``start`` (n, 3) with the wall plane and going along ``direction`` (n, 3), meets the back face (the
+    recess depth) or a reveal (where its footprint leaves the outline), by bisection."""
+    axes = plane_axes(normal)
+    into = -(np.asarray(direction, dtype=np.float64) @ normal)  # metres of depth per unit along the ray
+    low, high = np.zeros(len(start)), np.full(len(start), opening.depth_m)
+
+    def inside(depth):
+        footprint = start + (depth / into)[:, None] * direction
+        return opening.contains((footprint - centre) @ axes.T, 1e-6)
+
+    full = inside(high)
+    for _ in range(iterations):
+        middle = (low + high) / 2
+        ok = inside(middle)
+        low = np.where(ok, middle, low)
+        high = np.where(ok, high, middle)
+    return np.where(full, opening.depth_m, low)
