@@ -332,3 +332,30 @@ def test_on_the_synthetic_survey(small_campaign):
     assert record["model"]["to_truth"]["median_m"] == pytest.approx(0.01, abs=1e-5)
     assert np.mean(deviation.model.to_truth > 0) == 1.0
     assert record["model"]["to_survey"]["median_m"] < 0.5 and record["model"]["to_survey"]["max_m"] < 1.0
+
+
+def test_distances_equal_a_brute_force_float64_search_near_edges(small_campaign):
+    """Near the openings' edges many faces are almost equally close: every one must be checked in float64
+    (open3d's first closest face alone was up to 0.72 m off on the demo meshes)."""
+    import trimesh
+
+    outdir, _ = small_campaign
+    scene = json.loads((outdir / "historic" / "scene.json").read_text())
+    origin = LocalOrigin(tuple(scene["local_origin"][k] for k in "ENH"))
+    truth = read_ply(outdir / "historic" / "mesh_true.ply")
+    wall = scene["walls"]["side"]
+    base, axis, normal = (np.array(wall[k]) for k in ("origin_local", "axis", "normal"))
+    rng = np.random.default_rng(11)
+    door = wall["openings"][0]
+    s = door["s0"] + rng.choice([0.0, door["width"]], 150) + rng.normal(0, 0.05, 150)
+    t = rng.uniform(0.1, door["height"] - door["width"] / 2, 150)  # below the arch's springing
+    d = rng.uniform(-door["depth"] - 0.1, 0.1, 150)
+    points = base + s[:, None] * axis + t[:, None] * np.array([0, 0, 1.0]) + d[:, None] * normal
+    got = signed_distance_to_mesh(points, truth.vertices, truth.triangles, origin)
+    faces = (truth.vertices - np.asarray(origin.offset))[truth.triangles]
+    faces = faces[np.linalg.norm(np.cross(faces[:, 1] - faces[:, 0], faces[:, 2] - faces[:, 0]), axis=1) > 1e-12]
+    brute = np.array([np.linalg.norm(p - trimesh.triangles.closest_point(faces, np.tile(p, (len(faces), 1))), axis=1).min() for p in points])
+    assert np.allclose(np.abs(got), brute, atol=1e-9)
+    in_air = (d > 0) | ((s > door["s0"]) & (s < door["s0"] + door["width"]) & (d > -door["depth"]))  # in front, or in the recess
+    clear = brute > 1e-3
+    assert (np.sign(got[clear]) == np.where(in_air[clear], 1, -1)).all()

@@ -60,6 +60,14 @@ def test_output_size_with_and_without_real_size():
     assert mpp[0] == pytest.approx(mpp[1], rel=0.01) and mpp[0] == pytest.approx(14.0 / width)
 
 
+def test_output_size_keeps_the_finer_resolution_of_the_two_directions():
+    """With a real size the rectified image takes the pixels per metre of the better-resolved direction
+    (the larger of the two), not the coarser: exact sizes, not only an upper bound."""
+    corners = np.array([[0.0, 0.0], [700.0, 0.0], [700.0, 280.0], [0.0, 280.0]])  # 50 px/m along, 31.1 px/m up
+    assert output_size(corners, (14.0, 9.0), 4096) == (700, 450, (0.02, 0.02))
+    assert output_size(corners, (14.0, 9.0), 350) == (350, 225, (0.04, 0.04))
+
+
 def test_true_corners_map_the_facade_to_the_output_rectangle(small_campaign, recipe):
     """Every point of the true facade rectangle lands where its metres say, within 1 px."""
     outdir, _ = small_campaign

@@ -41,6 +41,19 @@ def test_umeyama_recovers_a_similarity():
         umeyama(source[:2], target[:2])
 
 
+def test_umeyama_never_returns_a_reflection_for_coplanar_points():
+    """Facade control points are coplanar: the unguarded SVD returns det R = -1 for about half of them."""
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        source = np.column_stack([rng.uniform(0, 10, 5), rng.uniform(0, 7, 5), np.zeros(5)])
+        angle = rng.uniform(0, 2 * np.pi)
+        rotation = np.array([[np.cos(angle), -np.sin(angle), 0], [np.sin(angle), np.cos(angle), 0], [0, 0, 1]])
+        target = 1.3 * source @ rotation.T + [100.0, 50.0, 5.0] + rng.normal(0, 0.01, (5, 3))
+        fit = umeyama(source, target)
+        assert np.linalg.det(fit.rotation) == pytest.approx(1.0)
+        assert np.abs(fit.apply(source) - target).max() < 0.05
+
+
 def test_robust_fit_rejects_the_wrong_point():
     rng = np.random.default_rng(1)
     source = rng.uniform(-5, 5, (7, 3))

@@ -80,6 +80,9 @@ def test_gcp_list_round_trip(tmp_path):
         ("EPSG:2100\n1 2 3 4 5 a.jpg G1 maybe\n", "role 'maybe'"),
         ("EPSG:2100\n1 2 3 4 5 a.jpg G1\n1 2 3 4 5 a.jpg G1\n", "listed twice"),
         ("EPSG:2100\n1 2 3 4 5 a.jpg G1\n1 2 3 4 5 a.jpg G2\n1 2 3 4 5 a.jpg G3 check\n", "2 control point(s)"),
+        ("EPSG:2100\n1 2 nan 4 5 a.jpg G1\n", "line 2: coordinates must be finite"),
+        ("EPSG:2100\n1 inf 3 4 5 a.jpg G1\n", "line 2: coordinates must be finite"),
+        ("EPSG:2100\n1 2 3 -inf 5 a.jpg G1\n", "line 2: coordinates must be finite"),
     ],
 )
 def test_gcp_bad_input(tmp_path, text, message):
@@ -88,3 +91,9 @@ def test_gcp_bad_input(tmp_path, text, message):
         read_gcp_list(path)
     assert str(path) in str(info.value)
     assert message in str(info.value)
+
+
+def test_gcp_roles_are_read_whatever_their_case(tmp_path):
+    text = "EPSG:2100\n" + "".join(f"{i} {i * i} 3 {i} 5 a.jpg G{i} {role}\n" for i, role in enumerate(["CONTROL", "Control", "control", "Check"]))
+    gcps = read_gcp_list(write(tmp_path, "gcp_list.txt", text))
+    assert [p.role for p in gcps.points] == ["control", "control", "control", "check"]

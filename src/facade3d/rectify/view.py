@@ -43,7 +43,8 @@ def rectify_view(
         corners = np.asarray(corners, dtype=np.float64)
         outside = (corners < -0.5).any(axis=1) | (corners[:, 0] > width - 0.5) | (corners[:, 1] > height - 0.5)
         if outside.any():
-            raise ValueError(f"corner(s) {', '.join(str(i + 1) for i in np.flatnonzero(outside))} ({method}) lie outside the {width}x{height} image")
+            source = " (the surveyed wall outline projected by the resected camera)" if method == "survey" else ""
+            raise ValueError(f"corner(s) {', '.join(str(i + 1) for i in np.flatnonzero(outside))} lie outside the {width}x{height} image{source}")
         rectification = rectify_from_corners(corners, size_m, max_size, method, sources=sources)
     log.info("rectified to %dx%d, metres per pixel %s", rectification.width, rectification.height, rectification.metres_per_pixel)
     return rectification, rectification.warp(image)
