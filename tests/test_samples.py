@@ -153,6 +153,17 @@ def test_a_survey_and_control_points_in_different_crs_are_refused(campaign, head
     assert expected in problems(sheet(row(tmp, gcp="far.txt")))
 
 
+def test_a_truncated_photo_is_found_when_images_are_decoded(campaign):
+    tmp, sheet = campaign
+    Image.effect_noise((200, 100), 40).convert("RGB").save(tmp / "whole.jpg", quality=95)
+    data = (tmp / "whole.jpg").read_bytes()
+    (tmp / "photo.jpg").write_bytes(data[: len(data) // 2])  # the name the control points use
+    path = sheet(row(tmp))
+    check_campaign(read_sample_sheet(path), path, "EPSG:2100")  # the header alone is fine
+    with pytest.raises(InputErrors, match=r"photo.jpg: not a readable image \(image file is truncated"):
+        check_campaign(read_sample_sheet(path), path, "EPSG:2100", decode=True)
+
+
 def test_bad_gcp_header(campaign):
     tmp, sheet = campaign
     (tmp / "bad.txt").write_text("WGS99\n1 2 3 4 5 photo.jpg\n")

@@ -44,7 +44,7 @@ def _check_inputs(args: argparse.Namespace) -> int:
     from .samples import check_campaign, read_sample_sheet
 
     sheet = read_sample_sheet(args.samples)
-    check_campaign(sheet, args.samples, args.crs)
+    check_campaign(sheet, args.samples, args.crs, decode=True)
     print(f"{args.samples}: {len(sheet)} facade(s), inputs ok")
     return 0
 

@@ -177,10 +177,13 @@ def oracle_labels_path(photo: str) -> Path:
     return path.with_name(f"{path.stem}_labels.png")
 
 
-def image_size(path: str | PathLike[str]) -> tuple[int, int]:
-    """(width, height) of an image from its header; ValueError when it is not an image."""
+def image_size(path: str | PathLike[str], decode: bool = False) -> tuple[int, int]:
+    """(width, height) of an image from its header (and, with ``decode``, after decoding every pixel:
+    a truncated file fails here, not in a later stage); ValueError when it is not a readable image."""
     try:
         with Image.open(path) as image:
+            if decode:
+                image.load()
             return image.size
     except (UnidentifiedImageError, OSError) as exc:
         raise ValueError(f"not a readable image ({exc})") from None
@@ -192,6 +195,7 @@ def check_campaign(
     crs: str,
     pending: Collection[str | PathLike[str]] = (),
     min_control_points: int = MIN_CONTROL_POINTS,
+    decode: bool = False,
 ) -> None:
     """Check every input a campaign needs before any job runs.
 
@@ -200,6 +204,8 @@ def check_campaign(
     ``min_control_points`` : the fewest control points the registration method needs in
     the row's first photo (4 for a resection); their geometry is checked too (not on one
     line, not seen edge-on), and the survey must lie near them (the same CRS).
+    ``decode`` : decode every image fully (a truncated photo is found here; the per-facade
+    ``inputs`` job does, the check at DAG time reads headers only).
     Raises :class:`InputErrors` listing every problem (file, row, problem).
     """
     pending_paths = {Path(p).resolve() for p in pending}
@@ -238,7 +244,7 @@ def check_campaign(
             if image is None:
                 continue
             try:
-                width, height = image_size(image)
+                width, height = image_size(image, decode)
             except ValueError as exc:
                 problems.append(InputError(photo, str(exc)))
                 continue

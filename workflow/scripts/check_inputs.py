@@ -13,5 +13,5 @@ row = snakemake.params.row
 if "campaign_sheet" in snakemake.input.keys():
     generated = pd.read_csv(snakemake.input.campaign_sheet, sep="\t", dtype=str, keep_default_na=False)
     check_sheet_matches(row.astype(str).reset_index(drop=True), generated, snakemake.params.sheet)
-check_campaign(row, snakemake.params.sheet, snakemake.params.crs, min_control_points=snakemake.params.min_control_points)
+check_campaign(row, snakemake.params.sheet, snakemake.params.crs, min_control_points=snakemake.params.min_control_points, decode=True)
 write_json(snakemake.output.summary, input_summary(row.iloc[0], snakemake.params.crs))
