@@ -222,6 +222,7 @@ def test_a_row_without_corners_is_rectified_on_the_surveyed_wall(workdir, unseen
     target = f"results/{sheet.loc[0, 'facade']}/rectify.json"
     result = snakemake(workdir, target, "--configfile", str(config))
     assert result.returncode == 0, (result.stdout + result.stderr)[-3000:]
+    assert "Empty file path" not in result.stdout + result.stderr  # the documented ground_truth: ""
     rectify = json.loads((workdir / target).read_text())
     assert rectify["method"] == "survey"
     assert np.linalg.norm(np.array(rectify["corners"]) - true_corners, axis=1).max() < 1.5

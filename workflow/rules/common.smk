@@ -274,9 +274,10 @@ def table1_sources():
 
 
 def table1_inputs(wildcards):
-    """Every facade's elements.csv for each depth source of Table 1, by source."""
+    """The ground truth, and every facade's elements.csv for each depth source of Table 1, by source
+    (the rule runs only when there is a ground truth: table1_outputs)."""
     main = config["depth"]["source"]
-    return {
+    by_source = {
         source: [
             (
                 f"results/{f}/elements.csv"
@@ -287,6 +288,7 @@ def table1_inputs(wildcards):
         ]
         for source in table1_sources()
     }
+    return {"truth": config["ground_truth"], **by_source}
 
 
 def table1_outputs():

@@ -71,7 +71,6 @@ use rule elements as elements_compare with:
 rule table1:
     input:
         unpack(table1_inputs),
-        truth=config["ground_truth"],
     output:
         table="results/table1.csv",
         markdown=report(
