@@ -78,6 +78,14 @@ def test_collinear_and_too_few_points_are_refused_with_their_names():
         resect_photo("p.jpg", three, observe(three), ["G0", "G1", "G2"], (2048, 1536), CAMERA.intrinsics, "sheet", True, ResectionSettings())
 
 
+def test_a_wrong_focal_length_is_refused_not_fitted():
+    world = wall_points(10, corner=True)
+    wrong = CAMERA.intrinsics.copy()
+    wrong[0, 0] = wrong[1, 1] = 600.0  # the sheet says 600 px, the lens has 1700
+    with pytest.raises(ResectionError, match=r"of 20 control point\(s\) agree within 8.0 px with focal 600.0 px \(sheet\): check focal_px"):
+        resect_photo("p.jpg", world, observe(world), [f"G{i}" for i in range(20)], (2048, 1536), wrong, "sheet", True, ResectionSettings())
+
+
 def test_a_wall_seen_edge_on_is_refused():
     edge_on = PinholeCamera.look_at([-12.0, 0.0, 3.0], [5.0, 0.0, 3.0], 2048, 1536, 1700.0)
     world = np.column_stack([np.linspace(0, 10, 8), np.zeros(8), np.tile([1.0, 5.0], 4)])

@@ -217,9 +217,9 @@ def resect_photo(photo: str, world: np.ndarray, pixels: np.ndarray, names: list[
         error = np.linalg.norm(_project(rvec, tvec, focal, centre, world) - pixels, axis=1)
         depth = (cv2.Rodrigues(np.asarray(rvec, dtype=np.float64))[0] @ world.T + np.reshape(tvec, (3, 1)))[2]
         agree = (error <= settings.blunder_px) & (depth > 0)
-        if agree.sum() < RESECTION_MIN_POINTS:
-            raise ResectionError(f"{where}: only {int(agree.sum())} control point(s) agree within {settings.blunder_px} px with focal "
-                                 f"{focal:.1f} px ({focal_source}): check focal_px and the control points' pixels")
+        if agree.sum() < max(RESECTION_MIN_POINTS, np.ceil(2 * len(world) / 3)):  # a pose a third of the points reject is not one to trust
+            raise ResectionError(f"{where}: only {int(agree.sum())} of {len(world)} control point(s) agree within {settings.blunder_px} px "
+                                 f"with focal {focal:.1f} px ({focal_source}): check focal_px and the control points' pixels")
         if np.array_equal(agree, used):
             break
         used = agree
