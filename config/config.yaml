@@ -171,8 +171,8 @@ registration:
   relief_inlier_m: 0.05
   # Points beyond the survey's extent of their wall by more than this (m) are dropped.
   extent_margin_m: 0.75
-  # Surveyed opening outlines (outline_codes points on the wall plane) closer than this (m) are one
-  # opening; code them opening:NAME to group them by name instead.
+  # Surveyed opening outlines (outline_codes points on the wall plane), in the survey's order: a
+  # step longer than this (m) starts the next opening. Code them opening:NAME to group by name.
   outline_link_m: 0.6
   # A facade whose check points' 3D RMS exceeds this (m) is not converged.
   check_tolerance_m: 0.05

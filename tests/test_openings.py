@@ -8,9 +8,12 @@ NORMAL = np.array([0.0, -1.0, 0.0])  # the wall y = 0 seen from y < 0; s along x
 
 
 def outline(s0, t0, width, height, step=0.4):
-    s = np.arange(s0, s0 + width + 1e-9, step)
-    t = np.arange(t0, t0 + height + 1e-9, step)
-    ring = [(a, t0) for a in s] + [(a, t0 + height) for a in s] + [(s0, b) for b in t] + [(s0 + width, b) for b in t]
+    """An opening's outline walked counter-clockwise from its bottom-left corner, a point every ``step``."""
+    corners = np.array([[s0, t0], [s0 + width, t0], [s0 + width, t0 + height], [s0, t0 + height], [s0, t0]])
+    ring = []
+    for a, b in zip(corners[:-1], corners[1:]):
+        n = int(np.ceil(np.linalg.norm(b - a) / step))
+        ring += [a + (b - a) * k / n for k in range(n)]
     return np.array([[a, 0.0, b] for a, b in ring])
 
 
@@ -23,6 +26,13 @@ def test_outlines_are_grouped_and_back_points_give_the_depth():
     assert len(found) == 2
     depths = sorted((o.back_points, round(o.depth_m, 3)) for o in found if o.back_points)
     assert depths == [(3, 0.9)] and sum(np.isnan(o.depth_m) for o in found) == 1
+
+
+def test_a_row_of_garage_doors_closer_than_their_outline_spacing_stays_apart():
+    rings = [outline(s0, 0.0, 1.44, 2.4) for s0 in (0.3, 2.0, 3.7)]  # 0.26 m apart, outline points 0.4 m apart
+    points = np.vstack(rings)
+    found = surveyed_openings(points, ["opening"] * len(points), np.zeros(3), NORMAL)
+    assert len(found) == 3 and [round(float(np.ptp(o.hull[:, 0])), 2) for o in found] == [1.44, 1.44, 1.44]
 
 
 def test_named_outline_codes_group_by_name_whatever_their_spacing():

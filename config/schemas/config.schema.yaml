@@ -401,7 +401,7 @@ properties:
       outline_link_m:
         type: number
         exclusiveMinimum: 0
-        description: Surveyed outline points of openings closer than this belong to one opening (codes opening:NAME group by name), metres.
+        description: In the survey's order, a step longer than this between outline points of openings starts the next opening (codes opening:NAME group by name), metres.
         default: 0.6
       check_tolerance_m:
         type: number

@@ -2,8 +2,9 @@
 
 A surveyed opening is the convex hull (on the wall plane) of its outline points: survey
 points with an outline code (``opening``) on the wall plane. Points coded ``opening:NAME``
-are grouped by name; plain ``opening`` points by single linkage (points closer than
-``link_m`` belong to one opening). Outline-coded points at least ``MIN_BACK_M`` behind the
+are grouped by name; plain ``opening`` points as the surveyor walked the outline: in the
+file's order, a step longer than ``link_m`` starts the next opening (spatial linkage would
+merge neighbours closer than the outline's own spacing, such as a row of garage doors). Outline-coded points at least ``MIN_BACK_M`` behind the
 plane whose footprint falls inside a hull are that opening's back face; their median
 depth is its recess.
 
@@ -52,11 +53,9 @@ def surveyed_openings(points: np.ndarray, codes: np.ndarray, centre: np.ndarray,
                       on_plane_m: float = 0.05, link_m: float = 0.6) -> list[SurveyedOpening]:
     """The openings a survey outlines on the wall plane (``centre``, unit ``normal`` out of the wall).
 
-    points : (n, 3) survey points, local metres; codes : (n,) their codes.
+    points : (n, 3) survey points in the survey file's order, local metres; codes : (n,) their codes.
     """
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-    from scipy.spatial import ConvexHull, QhullError, cKDTree
+    from scipy.spatial import ConvexHull, QhullError
 
     points = np.asarray(points, dtype=np.float64)
     codes = np.asarray(codes).astype(str)
@@ -72,11 +71,9 @@ def surveyed_openings(points: np.ndarray, codes: np.ndarray, centre: np.ndarray,
         groups[name.split(":", 1)[1]] = np.flatnonzero(outline & (codes == name))
     plain = np.flatnonzero(outline & ~named)
     if len(plain):
-        pairs = cKDTree(flat[plain]).query_pairs(link_m, output_type="ndarray")
-        graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(plain), len(plain)))
-        _, label = connected_components(graph, directed=False)
-        for k in np.unique(label):
-            groups[f"opening_{len(groups) + 1}"] = plain[label == k]
+        steps = np.linalg.norm(np.diff(flat[plain], axis=0), axis=1)
+        for run in np.split(plain, np.flatnonzero(steps > link_m) + 1):
+            groups[f"opening_{len(groups) + 1}"] = run
     openings = []
     for name, members in groups.items():
         if len(members) < 3:
