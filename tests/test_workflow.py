@@ -180,7 +180,9 @@ def test_rows_with_several_photos_get_a_mosaic(workdir, tmp_path):
     for name in ("a.jpg", "b.jpg", "c.jpg"):
         Image.new("RGB", (100, 80)).save(tmp_path / name)
     (tmp_path / "survey.csv").write_text("id,E,N,H,code\nP1,502000,3931000,4,wall\n")
-    (tmp_path / "gcp_list.txt").write_text("EPSG:2100\n" + "".join(f"1 2 3 4 5 {n} G{i}\n" for i, n in enumerate(["a.jpg", "a.jpg", "b.jpg", "c.jpg", "c.jpg", "c.jpg"])))
+    corners = [(0, 0, 0, 10, 10), (8, 0, 0, 90, 12), (8, 0, 6, 88, 70), (0, 0, 6, 12, 68)]  # E, N, H offsets and pixels: a wall's corners
+    (tmp_path / "gcp_list.txt").write_text("EPSG:2100\n" + "".join(f"{502000 + e} {3931000 + n} {4 + h} {x} {y} {photo} G{photo[0]}{i}\n"
+                                                                   for photo in ("a.jpg", "b.jpg", "c.jpg") for i, (e, n, h, x, y) in enumerate(corners)))
     sheet = tmp_path / "sheet.tsv"
     rows = [("long", f"{tmp_path / 'a.jpg'};{tmp_path / 'b.jpg'}", "1,1;150,1;150,79;1,79"), ("single", str(tmp_path / "c.jpg"), "")]
     sheet.write_text("facade\timage\tcorners\tsurvey\tgcp\n" + "".join(f"{f}\t{i}\t{c}\t{tmp_path / 'survey.csv'}\t{tmp_path / 'gcp_list.txt'}\n" for f, i, c in rows))
