@@ -255,7 +255,9 @@ def two_facades(tmp_path, bad_survey):
         Image.fromarray(np.random.default_rng(0).integers(0, 255, (80, 100, 3), dtype=np.uint8)).save(folder / "photo.jpg")
         corrupt = name == "bad" and bad_survey
         (folder / "survey.csv").write_text("id,E,N,H,code\n" + ("P1,502000,#garbage\n" if corrupt else "P1,502000,3931000,4,wall\n"))
-        (folder / "gcp_list.txt").write_text("EPSG:2100\n" + "".join(f"{502000 + i} 3931000 {4 + i} {10 + 20 * i} {10 + 15 * i} photo.jpg G{i}\n" for i in range(4)))
+        corners = [(0, 0, 10, 10), (8, 0, 90, 12), (8, 6, 88, 70), (0, 6, 12, 68)]  # E and H offsets, pixels: the wall's corners
+        (folder / "gcp_list.txt").write_text("EPSG:2100\n" + "".join(f"{502000 + e} 3931000 {4 + h} {x} {y} photo.jpg G{i}\n"
+                                                                     for i, (e, h, x, y) in enumerate(corners)))
         rows.append(f"{name}\t{folder / 'photo.jpg'}\t1,1;99,1;99,79;1,79\t10\t8\t{folder / 'survey.csv'}\t{folder / 'gcp_list.txt'}\n")
     sheet = tmp_path / "sheet.tsv"
     sheet.write_text("facade\timage\tcorners\twidth_m\theight_m\tsurvey\tgcp\n" + "".join(rows))

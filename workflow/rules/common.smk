@@ -26,7 +26,7 @@ validate(samples, "../../config/schemas/samples.schema.yaml", set_default=False)
 # lookup costs a fraction of samples.loc (measured: benchmarks/campaign.py dryrun).
 ROWS = {facade: row for facade, row in samples.iterrows()}
 RESECTION = config["registration"]["method"] == "resection"
-# The training rules write only the workflow's own models: a brought checkpoint is an input.
+# Training writes only the workflow's own models (under results/models/): a brought checkpoint is an input.
 DEPTH_TRAINING_OUTPUT = training_output(
     config["depth"]["weights"],
     f"fcrn_resnet{config['depth']['train']['resnet_depth']}.pt",
@@ -275,7 +275,7 @@ def table1_sources():
 
 def table1_inputs(wildcards):
     """The ground truth, and every facade's elements.csv for each depth source of Table 1, by source
-    (the rule runs only when there is a ground truth: table1_outputs)."""
+    (table1 runs only where there is a ground truth, see table1_outputs)."""
     main = config["depth"]["source"]
     by_source = {
         source: [
