@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from facade3d.openings import plane_axes, prism_relief, surveyed_openings
+from facade3d.openings import plane_axes, prism_relief, surveyed_openings, surveyed_raised
 
 NORMAL = np.array([0.0, -1.0, 0.0])  # the wall y = 0 seen from y < 0; s along x, t up
 
@@ -55,3 +55,15 @@ def test_prism_relief_is_the_back_face_or_the_reveal_each_ray_meets():
     along = (1.0 - 1.1) / direction[1, 0]
     assert relief[0] == 1.5 and np.isclose(relief[1], along * direction[1, 1], atol=1e-6)
     assert np.allclose(plane_axes(NORMAL), [[1, 0, 0], [0, 0, 1]])
+
+
+def test_raised_features_split_where_the_survey_steps_up_or_changes_offset():
+    def ledge(s0, t0, width, height, proud, rows=5):
+        return [[s, -proud, t] for t in np.linspace(t0 + 0.1, t0 + height - 0.02, rows) for s in (s0 + 0.02, s0 + width - 0.02)]
+
+    courses = ledge(0.1, 2.8, 19.8, 0.2, 0.08) + ledge(0.1, 5.9, 19.8, 0.2, 0.08)  # 20 m long, surveyed at both ends
+    pilaster = ledge(4.0, 0.0, 0.4, 3.0, 0.05)
+    points = np.array(courses + pilaster)
+    found = surveyed_raised(points, ["ledge"] * len(points), np.zeros(3), NORMAL)
+    assert [(round(f.box[2] - f.box[0], 2), round(f.proud_m, 3), f.points) for f in found] == [(19.76, 0.08, 10), (19.76, 0.08, 10), (0.36, 0.05, 10)]
+    assert found[0].contains(np.array([[10.0, 2.95], [10.0, 2.5]])).tolist() == [True, False]

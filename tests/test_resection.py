@@ -234,3 +234,18 @@ def test_a_misclicked_corner_is_warned_about(unseen_campaign, caplog):
         record, _ = unseen_resection(unseen_campaign, "facade01_front", clicked)
     assert max(record.outline["given_corners_off_px"]) == pytest.approx(15.0, abs=1.5)
     assert "a mis-clicked corner?" in caplog.text
+
+
+def test_ledges_stand_proud_of_the_survey_wall(small_campaign):
+    outdir, _ = small_campaign
+    outdir, row, grid, depth, features, elements = oracle_view(outdir, "historic_side", "side", (10.0, 9.0))
+    survey, gcps = read_survey(row["survey"]), read_gcp_list(row["gcp"])
+    origin = LocalOrigin.around(survey[["E", "N", "H"]].to_numpy())
+    size = (2 * int(grid.intrinsics[0, 2] + 0.5), 2 * int(grid.intrinsics[1, 2] + 0.5))
+    facade = resect_facade(gcps, row["gcp"], [row["image"]], {"side.jpg": size}, {"side.jpg": (grid.intrinsics, "sheet", True)},
+                           parse_crs("EPSG:2100"), origin, survey, grid.rectification.corners, ResectionSettings())
+    registered, record, origin = register_on_walls(features, grid, resection_record(facade, "EPSG:2100", origin), survey, elements, RegistrationSettings())
+    assert [round(f["proud_m"], 2) for f in record["raised_features"]] == [0.07, 0.07] and all(f["wall_points"] > 50 for f in record["raised_features"])
+    wall = (registered["class"] == ETRIMS.index("building")) & (registered["instance"] == 0)
+    distance = true_distance(outdir, np.column_stack([registered[k][wall] for k in "xyz"]), origin.offset)
+    assert np.percentile(distance, 95) < 0.01 and np.percentile(distance, 99) < 0.03

@@ -21,6 +21,8 @@ The wall comes from the survey, the relief from the depth source:
    are the openings and keep the depth's relief (scaled to a surveyed back face where the
    elements stage found one). Hollow openings (deeper than ``hollow_depth_m``) are put
    ``hollow_offset_m`` in and flagged for the mesh to cut.
+   Raised features (survey codes ``raised_codes``: ledges, string courses, pilasters) put
+   the wall pixels inside the rectangle their points span that far proud of the wall.
 4. Points whose cut with the wall plane falls beyond the survey's extent of that wall
    (the convex hull of its points grown by ``extent_margin_m``) are dropped; the share
    of wall points inside it is the coverage. The registration is converged when the
@@ -41,7 +43,7 @@ from .classes import ETRIMS
 from .crs import LocalOrigin
 from .plane import ransac_plane
 from .elements import back_face_depth
-from .openings import plane_axes, prism_relief, surveyed_openings
+from .openings import plane_axes, prism_relief, surveyed_openings, surveyed_raised
 from .resection import WallPlane, load_resection, rays_plane
 
 log = logging.getLogger(__name__)
@@ -158,6 +160,15 @@ def register_on_walls(cloud: np.ndarray, grid, resection: dict, survey: pd.DataF
                 relief[inside] = 0.0
                 entry["treatment"] = "no recess measured: on the wall"
             openings.append(entry)
+    raised_records = []
+    for k, plane in enumerate(planes):
+        mine = owner == k
+        flat = (on_wall - plane.centre) @ plane_axes(plane.normal).T
+        for feature in surveyed_raised(survey_local, codes, plane.centre, plane.normal, settings.raised_codes):
+            on_it = mine & (relief == 0.0) & feature.contains(flat)  # on the wall plane, not in an opening
+            relief[on_it] = -feature.proud_m
+            raised_records.append({"plane": k, "box_m": [round(v, 3) for v in feature.box], "proud_m": round(feature.proud_m, 4),
+                                   "survey_points": feature.points, "wall_points": int(on_it.sum())})
     if elements is not None and len(elements) and settings.protrude:
         for _, element in elements.iterrows():
             inside = (cloud["instance"] == int(element["instance"])) & ~np.isin(owner, list(surveyed_planes))
@@ -235,5 +246,6 @@ def register_on_walls(cloud: np.ndarray, grid, resection: dict, survey: pd.DataF
         "refinement": {"converged": converged, "reason": reason, "iterations": []},
         "converged": converged,
         "protrusions": openings,
+        "raised_features": raised_records,
     }
     return registered, record, origin

@@ -1,4 +1,5 @@
-"""Openings from the survey: outlines on the wall plane, back faces behind it, and the recess they make.
+"""Openings and raised features from the survey: outlines on the wall plane, back faces behind it,
+the recess they make, and the ledges standing proud of it.
 
 A surveyed opening is the convex hull (on the wall plane) of its outline points: survey
 points with an outline code (``opening``) on the wall plane. Points coded ``opening:NAME``
@@ -21,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 MIN_BACK_M = 0.05
+MIN_PROUD_M = 0.01
 
 
 @dataclass(frozen=True)
@@ -109,3 +111,40 @@ def prism_relief(start: np.ndarray, direction: np.ndarray, normal: np.ndarray, c
         low = np.where(ok, middle, low)
         high = np.where(ok, high, middle)
     return np.where(full, opening.depth_m, low)
+
+
+@dataclass(frozen=True)
+class RaisedFeature:
+    """A ledge, string course or pilaster: the rectangle (s0, t0, s1, t1) its survey points span on the wall
+    plane and how far it stands proud (metres)."""
+
+    box: tuple[float, float, float, float]
+    proud_m: float
+    points: int
+
+    def contains(self, st: np.ndarray) -> np.ndarray:
+        st = np.asarray(st)
+        s0, t0, s1, t1 = self.box
+        with np.errstate(invalid="ignore"):
+            return (st[:, 0] >= s0) & (st[:, 0] <= s1) & (st[:, 1] >= t0) & (st[:, 1] <= t1)
+
+
+def surveyed_raised(points: np.ndarray, codes: np.ndarray, centre: np.ndarray, normal: np.ndarray, raised_codes=("ledge",),
+                    reach_m: float = 0.5, rise_m: float = 1.0, same_m: float = 0.02) -> list[RaisedFeature]:
+    """The raised features a survey measured on a wall: points with a raised code standing ``MIN_PROUD_M`` to
+    ``reach_m`` proud of the plane, in the file's order; the next feature starts where the survey steps up or
+    down more than ``rise_m`` or to another offset (more than ``same_m``). A string course surveyed at both ends
+    is one feature however long. Features of fewer than 3 points are left out."""
+    points = np.asarray(points, dtype=np.float64)
+    offset = (points - centre) @ normal
+    chosen = np.flatnonzero(np.isin(np.asarray(codes).astype(str), raised_codes) & (offset >= MIN_PROUD_M) & (offset <= reach_m))
+    if not len(chosen):
+        return []
+    flat = (points[chosen] - centre) @ plane_axes(normal).T
+    steps = np.flatnonzero((np.abs(np.diff(flat[:, 1])) > rise_m) | (np.abs(np.diff(offset[chosen])) > same_m)) + 1
+    features = []
+    for run in np.split(np.arange(len(chosen)), steps):
+        if len(run) >= 3:
+            s, t = flat[run, 0], flat[run, 1]
+            features.append(RaisedFeature((float(s.min()), float(t.min()), float(s.max()), float(t.max())), float(np.median(offset[chosen][run])), len(run)))
+    return features
