@@ -174,6 +174,9 @@ registration:
   # Surveyed opening outlines (outline_codes points on the wall plane), in the survey's order: a
   # step longer than this (m) starts the next opening. Code them opening:NAME to group by name.
   outline_link_m: 0.6
+  # Without surveyed outlines the segmentation's elements are the openings; one covering more than
+  # this share of the facade is wall it mistook (a brick wall labelled window) and stays on the wall.
+  max_opening_share: 0.25
   # A facade whose check points' 3D RMS exceeds this (m) is not converged.
   check_tolerance_m: 0.05
   # The similarity method's settings:

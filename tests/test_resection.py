@@ -249,3 +249,23 @@ def test_ledges_stand_proud_of_the_survey_wall(small_campaign):
     wall = (registered["class"] == ETRIMS.index("building")) & (registered["instance"] == 0)
     distance = true_distance(outdir, np.column_stack([registered[k][wall] for k in "xyz"]), origin.offset)
     assert np.percentile(distance, 95) < 0.01 and np.percentile(distance, 99) < 0.03
+
+
+def test_a_wall_the_segmentation_took_for_a_window_stays_on_the_survey_wall(demo_front):
+    """A brick wall labelled 99 % window by a weak network: one element over the whole facade, no surveyed outlines."""
+    (outdir, row, grid, depth, features, elements), survey, _, _, _ = demo_front
+    blob = features.copy()
+    blob["instance"] = 1
+    blob["class"] = ETRIMS.index("window")
+    blob["feature"] = 1  # the features stage keeps an element's points as one feature region
+    whole = pd.DataFrame([{"instance": 1, "element": "window_1", "area_px": grid.shape[0] * grid.shape[1], "hollow": False,
+                           "protrusion_source": "depth", "protrusion_m": 0.4, "depth_protrusion_m": 0.4}])
+    bent = blob.copy()
+    bent["z"] = bent["z"] * (1 + 0.05 * np.sin(bent["u"] / 20.0))  # a network's wavy depth
+    registered, record, origin = register_on_walls(bent, grid, resect_demo(demo_front), survey.assign(code=survey["code"].replace("opening", "x")),
+                                                   whole, RegistrationSettings())
+    assert "not an opening, on the wall" in record["protrusions"][0]["treatment"]
+    truly_wall = {(u, v) for u, v, c, i in zip(features["u"], features["v"], features["class"], features["instance"]) if c == ETRIMS.index("building") and i == 0}
+    on_wall = np.array([(u, v) in truly_wall for u, v in zip(registered["u"], registered["v"])])
+    distance = true_distance(outdir, np.column_stack([registered[k][on_wall] for k in "xyz"]), origin.offset)
+    assert on_wall.sum() > 1000 and np.percentile(distance, 95) < 0.01

@@ -403,6 +403,12 @@ properties:
         exclusiveMinimum: 0
         description: In the survey's order, a step longer than this between outline points of openings starts the next opening (codes opening:NAME group by name), metres.
         default: 0.6
+      max_opening_share:
+        type: number
+        exclusiveMinimum: 0
+        maximum: 1
+        description: Without surveyed outlines, a segmented element covering more than this share of the facade is taken for wall (method resection).
+        default: 0.25
       check_tolerance_m:
         type: number
         exclusiveMinimum: 0

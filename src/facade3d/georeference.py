@@ -19,7 +19,8 @@ The wall comes from the survey, the relief from the depth source:
    the back-face mode of the depth's relief inside the outline, and each ray meets the back
    face or a reveal of that prism. Without surveyed outlines the segmentation's elements
    are the openings and keep the depth's relief (scaled to a surveyed back face where the
-   elements stage found one). Hollow openings (deeper than ``hollow_depth_m``) are put
+   elements stage found one); an element covering more than ``max_opening_share`` of the
+   facade is wall the segmentation mistook, and stays on the wall. Hollow openings (deeper than ``hollow_depth_m``) are put
    ``hollow_offset_m`` in and flagged for the mesh to cut.
    Raised features (survey codes ``raised_codes``: ledges, string courses, pilasters) put
    the wall pixels inside the rectangle their points span that far proud of the wall.
@@ -105,6 +106,9 @@ def register_on_walls(cloud: np.ndarray, grid, resection: dict, survey: pd.DataF
     wall_z = camera.to_camera(np.nan_to_num(on_wall))[:, 2]
     wall_z[~np.isfinite(on_wall).all(axis=1)] = np.nan
     usable = wall & np.isfinite(wall_z) & np.isfinite(depth_z) & (depth_z > 0)
+    if usable.sum() < max(3, 0.05 * len(cloud)):
+        log.warning("only %d wall point(s) in the cloud (see labels_rgb.png): the depth's scale and wall plane are fitted to every point", usable.sum())
+        usable = np.isfinite(wall_z) & np.isfinite(depth_z) & (depth_z > 0)
     if usable.sum() < 3:
         raise ValueError(f"only {int(usable.sum())} wall point(s) (class building, no feature) meet a wall plane: the segmentation found no "
                          "wall (see labels_rgb.png), or the wall planes are not in view")
@@ -177,7 +181,12 @@ def register_on_walls(cloud: np.ndarray, grid, resection: dict, survey: pd.DataF
             if not inside.any():
                 continue
             entry = {"element": element["element"], "points": int(inside.sum()), "source": element.get("protrusion_source", "depth")}
-            if bool(element["hollow"]):
+            share = float(element["area_px"]) / (grid.shape[0] * grid.shape[1])
+            if share > settings.max_opening_share:  # no opening covers that much of a wall: the segmentation took wall for it
+                relief[inside] = 0.0
+                entry["treatment"] = f"covers {share:.0%} of the facade (over {settings.max_opening_share:.0%}): not an opening, on the wall"
+                log.warning("%s covers %.0f%% of the facade: taken for wall, not an opening (see labels_rgb.png)", element["element"], 100 * share)
+            elif bool(element["hollow"]):
                 relief[inside] = settings.hollow_offset_m
                 hollow |= inside
                 entry["treatment"] = f"hollow: {settings.hollow_offset_m} m in, cut from the mesh"

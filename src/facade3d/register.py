@@ -206,6 +206,7 @@ class RegistrationSettings:
     hollow_offset_m: float = 0.3
     relief_inlier_m: float = 0.05
     outline_link_m: float = 0.6
+    max_opening_share: float = 0.25
     extent_margin_m: float = 0.75
     check_tolerance_m: float = 0.05
     seed: int = 0
