@@ -149,4 +149,4 @@ def test_slurm_run_equals_local_run(slurm_cluster, tmp_path, recipe):
         assert_same_output(local / "results" / name, on_slurm / "results" / name, name)
     for facade in FACADES:
         registration = json.loads((on_slurm / "results" / facade / "registration.json").read_text())
-        assert registration["crs"] == "EPSG:2100" and np.all(np.isfinite(registration["similarity"]["scale"]))
+        assert registration["crs"] == "EPSG:2100" and registration["method"] == "resection" and np.all(np.isfinite(registration["camera_centre_local"]))

@@ -27,6 +27,7 @@ default-resources:
 # what its jobs need at the same time (rectify ... heritage: 2 CPUs, 4000 MB).
 groups:
   inputs: facade
+  resect: facade
   rectify: facade
   mosaic: facade
   depth: facade
