@@ -2,7 +2,8 @@
 
 import numpy as np
 
-from facade3d.openings import plane_axes, prism_relief, surveyed_openings, surveyed_raised
+from facade3d.openings import prism_relief, surveyed_openings, surveyed_raised
+from facade3d.plane import plane_axes
 
 NORMAL = np.array([0.0, -1.0, 0.0])  # the wall y = 0 seen from y < 0; s along x, t up
 

@@ -38,13 +38,13 @@ from dataclasses import replace
 
 import numpy as np
 import pandas as pd
-from scipy.spatial import ConvexHull, QhullError, cKDTree
+from scipy.spatial import cKDTree
 
 from .classes import ETRIMS
 from .crs import LocalOrigin
-from .plane import ransac_plane
 from .elements import back_face_depth
-from .openings import plane_axes, prism_relief, surveyed_openings, surveyed_raised
+from .openings import prism_relief, surveyed_openings, surveyed_raised
+from .plane import inside_hull, plane_axes, ransac_plane
 from .resection import WallPlane, load_resection, rays_plane
 
 log = logging.getLogger(__name__)
@@ -62,18 +62,11 @@ def _plane_of_points(uv: np.ndarray, plane_pixels: list[np.ndarray]) -> np.ndarr
 
 
 def _inside_extent(points: np.ndarray, plane: WallPlane, outline: np.ndarray, margin_m: float) -> np.ndarray:
-    """Which points (n, 3) on ``plane`` lie inside the convex hull of ``outline`` (k, 3) grown by ``margin_m``."""
-    helper = np.array([0.0, 0.0, 1.0]) if abs(plane.normal[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
-    first = np.cross(helper, plane.normal)
-    first /= np.linalg.norm(first)
-    axes = np.stack([first, np.cross(plane.normal, first)])
-    try:
-        hull = ConvexHull((outline - plane.centre) @ axes.T)
-    except (QhullError, ValueError):
-        return np.ones(len(points), dtype=bool)
-    flat = (points - plane.centre) @ axes.T
-    with np.errstate(invalid="ignore"):
-        return (flat @ hull.equations[:, :2].T + hull.equations[:, 2] <= margin_m).all(axis=1)
+    """Which points (n, 3) on ``plane`` lie inside the convex hull of ``outline`` (k, 3) grown by ``margin_m``
+    (all of them when the outline spans no area)."""
+    axes = plane_axes(plane.normal)
+    inside = inside_hull((points - plane.centre) @ axes.T, (outline - plane.centre) @ axes.T, margin_m)
+    return np.ones(len(points), dtype=bool) if inside is None else inside
 
 
 def register_on_walls(cloud: np.ndarray, grid, resection: dict, survey: pd.DataFrame, elements: pd.DataFrame | None, settings,

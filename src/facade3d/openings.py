@@ -21,6 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .plane import inside_hull, plane_axes
+
 MIN_BACK_M = 0.05
 MIN_PROUD_M = 0.01
 
@@ -37,18 +39,7 @@ class SurveyedOpening:
 
     def contains(self, st: np.ndarray, margin_m: float = 0.0) -> np.ndarray:
         """Which plane points (n, 2) lie inside the outline grown by ``margin_m``."""
-        from scipy.spatial import ConvexHull
-
-        equations = ConvexHull(self.hull).equations
-        with np.errstate(invalid="ignore"):
-            return (np.asarray(st) @ equations[:, :2].T + equations[:, 2] <= margin_m).all(axis=1)
-
-
-def plane_axes(normal: np.ndarray) -> np.ndarray:
-    """(2, 3) in-plane axes (s along, t up) of a wall plane with unit ``normal`` pointing out of the wall."""
-    up = np.array([0.0, 0.0, 1.0]) - normal[2] * np.asarray(normal)
-    up /= np.linalg.norm(up)
-    return np.stack([np.cross(up, normal), up])
+        return inside_hull(st, self.hull, margin_m)
 
 
 def surveyed_openings(points: np.ndarray, codes: np.ndarray, centre: np.ndarray, normal: np.ndarray, outline_codes=("opening",),

@@ -44,3 +44,25 @@ def ransac_plane(points: np.ndarray, threshold: float, iterations: int = 500, se
     inliers = np.abs(points @ normals[best] + offsets[best]) <= threshold
     centre, axes = fit_plane(points[inliers])
     return axes[2], float(-axes[2] @ centre), inliers
+
+
+def plane_axes(normal: np.ndarray) -> np.ndarray:
+    """(2, 3) in-plane axes of a wall plane with unit ``normal`` pointing out of the wall: s along it
+    (to the right seen from outside) and t up (the plane's steepest direction)."""
+    normal = np.asarray(normal, dtype=np.float64)
+    up = np.array([0.0, 0.0, 1.0]) - normal[2] * normal
+    up /= np.linalg.norm(up)
+    return np.stack([np.cross(up, normal), up])
+
+
+def inside_hull(points: np.ndarray, outline: np.ndarray, margin: float = 0.0) -> np.ndarray | None:
+    """Which 2D points (n, 2) lie inside the convex hull of ``outline`` (k, 2) grown by ``margin``;
+    None when the outline spans no area (fewer than 3 points, or all on a line)."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        equations = ConvexHull(np.asarray(outline, dtype=np.float64)).equations
+    except (QhullError, ValueError):
+        return None
+    with np.errstate(invalid="ignore"):
+        return (np.asarray(points) @ equations[:, :2].T + equations[:, 2] <= margin).all(axis=1)

@@ -327,24 +327,16 @@ def fit_wall_planes(points: np.ndarray, ids: list[str], camera_centre: np.ndarra
 def _hidden_behind(points: np.ndarray, plane: WallPlane, outline: np.ndarray, camera_centre: np.ndarray, grow_m: float = 0.3) -> np.ndarray:
     """Which points (n, 3) behind ``plane`` the wall spanned by ``outline`` (k, 3) on it hides from the camera
     (their sight line crosses the plane inside the outline's convex hull grown by ``grow_m``)."""
-    from scipy.spatial import ConvexHull, QhullError
+    from .plane import inside_hull, plane_axes
 
-    helper = np.array([0.0, 0.0, 1.0]) if abs(plane.normal[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
-    first = np.cross(helper, plane.normal)
-    first /= np.linalg.norm(first)
-    axes = np.stack([first, np.cross(plane.normal, first)])
-    try:
-        hull = ConvexHull((outline - plane.centre) @ axes.T)
-    except (QhullError, ValueError):
-        return np.zeros(len(points), dtype=bool)
+    axes = plane_axes(plane.normal)
     behind = plane.signed_distance(points) < -grow_m
     towards = camera_centre - points
     with np.errstate(divide="ignore", invalid="ignore"):
         t = -plane.signed_distance(points) / (towards @ plane.normal)
     crossing = points + t[:, None] * towards
-    flat = (crossing - plane.centre) @ axes.T
-    inside = (flat @ hull.equations[:, :2].T + hull.equations[:, 2] <= grow_m).all(axis=1)
-    return behind & inside
+    inside = inside_hull((crossing - plane.centre) @ axes.T, (outline - plane.centre) @ axes.T, grow_m)
+    return behind & inside if inside is not None else np.zeros(len(points), dtype=bool)
 
 
 def ray_plane(camera: PinholeCamera, pixels: np.ndarray, plane: WallPlane, offset_m: np.ndarray | float = 0.0) -> np.ndarray:
@@ -527,9 +519,9 @@ def facade_points(camera: PinholeCamera, corners: np.ndarray | None, points: np.
 def wall_outline(plane: WallPlane, points: np.ndarray) -> tuple[np.ndarray, tuple[float, float]]:
     """The wall rectangle on ``plane`` that the points (n, 3) span: its corners (4, 3) TL, TR, BR, BL as seen
     from outside (sides horizontal and vertical) and its width and height in metres."""
-    up = np.array([0.0, 0.0, 1.0]) - plane.normal[2] * plane.normal
-    up /= np.linalg.norm(up)
-    right = np.cross(up, plane.normal)
+    from .plane import plane_axes
+
+    right, up = plane_axes(plane.normal)
     relative = np.asarray(points, dtype=np.float64) - plane.centre
     s, t = relative @ right, relative @ up
     box = [(s.min(), t.max()), (s.max(), t.max()), (s.max(), t.min()), (s.min(), t.min())]
