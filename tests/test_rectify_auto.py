@@ -152,3 +152,20 @@ def test_rectify_view_without_corners_uses_vanishing_points(recipe):
     rect, image = rectify_view(photo, None, size_m=(14.0, 9.0), max_size=512, sources={"front.jpg": np.eye(3)})
     assert rect.method == "auto" and 0.5 <= rect.confidence <= 1.0
     assert image.shape == (rect.height, rect.width, 3)
+
+
+def test_automatic_corners_that_leave_a_control_point_off_the_facade_are_refused(recipe):
+    from facade3d.rectify.view import rectify_view
+    from facade3d.synth.campaign import view_camera
+    from facade3d.synth.render import Renderer
+    from facade3d.synth.scene import build_scene
+
+    scene = build_scene("historic", recipe["scenes"]["historic"])
+    camera = view_camera(scene, recipe["scenes"]["historic"]["views"]["front"], 640, 480)
+    photo = Renderer(scene.mesh, scene.lighting, seed=1).render(camera).photo
+    wall = scene.walls["front"]
+    on_wall = {"G1": camera.project(wall.point(3.0, 4.0)[None])[0][0]}
+    rect, _ = rectify_view(photo, None, size_m=(14.0, 9.0), max_size=512, sources={"front.jpg": np.eye(3)}, wall_points=on_wall)
+    assert rect.method == "auto"
+    with pytest.raises(ValueError, match=r"leaves the control point\(s\) G9 outside the facade it found: give the facade's corners"):
+        rectify_view(photo, None, size_m=(14.0, 9.0), max_size=512, sources={"front.jpg": np.eye(3)}, wall_points={**on_wall, "G9": np.array([2.0, 470.0])})

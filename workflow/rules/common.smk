@@ -139,7 +139,10 @@ def facade_inputs(wildcards):
 def rectify_inputs(wildcards):
     """The image the corners refer to (the photo, or the mosaic of several), once the
     facade's inputs are checked."""
-    checked = {"inputs": f"results/{wildcards.facade}/inputs.json"}
+    checked = {
+        "inputs": f"results/{wildcards.facade}/inputs.json",
+        "gcp": ROWS[wildcards.facade]["gcp"],
+    }
     if wildcards.facade in MOSAIC_FACADES:
         return {
             **checked,

@@ -7,6 +7,7 @@ import numpy as np
 import pandas as pd
 
 from facade3d.exchange import read_rgb, write_png
+from facade3d.gcp import read_gcp_list
 from facade3d.logs import log_to
 from facade3d.rectify.view import rectify_view
 from facade3d.samples import parse_corners, row_images
@@ -21,13 +22,17 @@ if corners is None and "resection" in snakemake.input.keys():  # the surveyed wa
     outline = json.loads(Path(snakemake.input.resection).read_text())["wall_outline"]
     corners, method = np.array(outline["corners_px"]), "survey"
     size_m = size_m or tuple(outline["size_m"])
+offset = np.zeros(2)  # of the first photo's frame in the image the corners refer to
 if "mosaic" in snakemake.input.keys():
     mosaic = json.loads(Path(snakemake.input.mosaic).read_text())
+    offset = np.array(mosaic["offset"])
     sources = {name: np.array(h) for name, h in mosaic["homographies"].items()}
     if corners is not None:
-        corners = corners + np.array(mosaic["offset"])  # given in the first photo's frame
+        corners = corners + offset  # given in the first photo's frame
 else:
     sources = {Path(row_images(row)[0]).name: np.eye(3)}
+# Control points of the first photo: automatic corners must keep them on the facade.
+gcps = read_gcp_list(snakemake.input.gcp).for_image(Path(row_images(row)[0]).name)
 rectification, rectified = rectify_view(
     read_rgb(snakemake.input.image),
     corners,
@@ -37,6 +42,7 @@ rectification, rectified = rectify_view(
     min_confidence=snakemake.params.min_confidence,
     seed=snakemake.params.seed,
     method=method,
+    wall_points={p.name: np.array(p.pixel) + offset for p in gcps},
 )
 write_png(snakemake.output.image, rectified)
 rectification.save(snakemake.output.transform)

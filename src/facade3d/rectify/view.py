@@ -21,12 +21,14 @@ def rectify_view(
     min_confidence: float = 0.5,
     seed: int = 0,
     method: str = "corners",
+    wall_points: dict[str, np.ndarray] | None = None,
 ) -> tuple[Rectification, np.ndarray]:
     """Rectify ``image`` (h, w, 3) uint8, the photo or the mosaic the corners refer to.
 
     ``corners`` (4, 2) in that image's pixels (``method`` says where they came from: ``corners``
     given, ``survey`` projected), or None for automatic rectification (vanishing points),
-    which raises when its confidence is low.
+    which raises when its confidence is low, or when it leaves any of ``wall_points`` (name ->
+    pixel (2,) in the same image: the control points on the facade) outside its quadrilateral.
     Returns the rectification and the rectified image.
     """
     image = np.asarray(image)
@@ -37,6 +39,10 @@ def rectify_view(
 
         found = auto_rectify(image, min_confidence=min_confidence, seed=seed)
         log.info("automatic corners %s (confidence %.2f)", np.round(found.corners, 1).tolist(), found.confidence)
+        outside = [name for name, pixel in (wall_points or {}).items() if not _inside_quadrilateral(found.corners, pixel)]
+        if outside:
+            raise ValueError(f"automatic rectification (confidence {found.confidence:.2f}) leaves the control point(s) {', '.join(outside)} "
+                             "outside the facade it found: give the facade's corners in the sample sheet")
         rectification = rectify_from_corners(found.corners, size_m, max_size, "auto", found.confidence, found.diagnostics, sources)
     else:
         height, width = image.shape[:2]
@@ -48,3 +54,11 @@ def rectify_view(
         rectification = rectify_from_corners(corners, size_m, max_size, method, sources=sources)
     log.info("rectified to %dx%d, metres per pixel %s", rectification.width, rectification.height, rectification.metres_per_pixel)
     return rectification, rectification.warp(image)
+
+
+def _inside_quadrilateral(corners: np.ndarray, pixel: np.ndarray, margin: float = 0.02) -> bool:
+    """Whether ``pixel`` lies in the quadrilateral ``corners`` (4, 2) grown by ``margin`` of its size about its centre."""
+    from matplotlib.path import Path
+
+    centre = np.asarray(corners, dtype=np.float64).mean(axis=0)
+    return bool(Path(centre + (1 + margin) * (np.asarray(corners) - centre)).contains_point(tuple(pixel)))
