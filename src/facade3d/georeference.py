@@ -106,20 +106,21 @@ def register_on_walls(cloud: np.ndarray, grid, resection: dict, survey: pd.DataF
         raise ValueError(f"only {int(usable.sum())} wall point(s) (class building, no feature) meet a wall plane: the segmentation found no "
                          "wall (see labels_rgb.png), or the wall planes are not in view")
     scale = float(np.median(wall_z[usable] / depth_z[usable]))
+    scaled = scale * depth_z[:, None] * rays  # the depth source's points, scaled to the survey wall (camera frame)
     relief = np.zeros(len(cloud))
     relief_planes = []
+    flats = [(on_wall - plane.centre) @ plane_axes(plane.normal).T for plane in planes]  # each point's cut with each plane, in its (s, t)
     for k, plane in enumerate(planes):
         mine = owner == k
         fitted = usable & mine
-        scaled = scale * depth_z[mine, None] * rays[mine]
         if fitted.sum() >= 3:
-            normal, offset, inliers = ransac_plane(scale * depth_z[fitted, None] * rays[fitted], settings.relief_inlier_m, seed=settings.seed)
+            normal, offset, inliers = ransac_plane(scaled[fitted], settings.relief_inlier_m, seed=settings.seed)
             normal, offset = (normal, offset) if offset < 0 else (-normal, -offset)  # normal away from the camera (into the wall)
-            relief[mine] = scaled @ normal + offset
+            relief[mine] = scaled[mine] @ normal + offset
             relief_planes.append({"plane": k, "wall_points": int(fitted.sum()), "inliers": int(inliers.sum())})
         else:
             camera_plane_normal = camera.rotation @ -plane.normal
-            relief[mine] = scaled @ camera_plane_normal - (camera.rotation @ (plane.centre - camera.center)) @ camera_plane_normal
+            relief[mine] = scaled[mine] @ camera_plane_normal - (camera.rotation @ (plane.centre - camera.center)) @ camera_plane_normal
             relief_planes.append({"plane": k, "wall_points": int(fitted.sum()), "inliers": 0})
     relief[wall] = 0.0
     relief = np.nan_to_num(relief, nan=0.0)
@@ -135,10 +136,9 @@ def register_on_walls(cloud: np.ndarray, grid, resection: dict, survey: pd.DataF
         if not found:
             continue
         surveyed_planes.add(k)
-        flat = (on_wall - plane.centre) @ plane_axes(plane.normal).T
         which = np.full(len(cloud), -1)
         for j, opening in enumerate(found):
-            which[mine & (which < 0) & opening.contains(flat, OUTLINE_MARGIN_M)] = j
+            which[mine & (which < 0) & opening.contains(flats[k], OUTLINE_MARGIN_M)] = j
         relief[mine & (which < 0)] = 0.0  # outside every surveyed opening: the wall, whatever the labels say
         for j, opening in enumerate(found):
             inside = mine & (which == j)
@@ -160,9 +160,8 @@ def register_on_walls(cloud: np.ndarray, grid, resection: dict, survey: pd.DataF
     raised_records = []
     for k, plane in enumerate(planes):
         mine = owner == k
-        flat = (on_wall - plane.centre) @ plane_axes(plane.normal).T
         for feature in surveyed_raised(survey_local, codes, plane.centre, plane.normal, settings.raised_codes):
-            on_it = mine & (relief == 0.0) & feature.contains(flat)  # on the wall plane, not in an opening
+            on_it = mine & (relief == 0.0) & feature.contains(flats[k])  # on the wall plane, not in an opening
             relief[on_it] = -feature.proud_m
             raised_records.append({"plane": k, "box_m": [round(v, 3) for v in feature.box], "proud_m": round(feature.proud_m, 4),
                                    "survey_points": feature.points, "wall_points": int(on_it.sum())})

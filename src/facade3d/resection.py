@@ -111,15 +111,26 @@ class PhotoResection:
         }
 
 
+def _intrinsics(focal: float, centre: tuple[float, float]) -> np.ndarray:
+    return np.array([[focal, 0.0, centre[0]], [0.0, focal, centre[1]], [0.0, 0.0, 1.0]])
+
+
 def _project(rvec: np.ndarray, tvec: np.ndarray, focal: float, centre: tuple[float, float], world: np.ndarray) -> np.ndarray:
-    K = np.array([[focal, 0.0, centre[0]], [0.0, focal, centre[1]], [0.0, 0.0, 1.0]])
-    return cv2.projectPoints(world, rvec, tvec, K, None)[0].reshape(-1, 2)
+    return cv2.projectPoints(world, rvec, tvec, _intrinsics(focal, centre), None)[0].reshape(-1, 2)
+
+
+def _agreeing(world: np.ndarray, pixels: np.ndarray, rvec: np.ndarray, tvec: np.ndarray, focal: float, centre: tuple[float, float],
+              threshold: float) -> tuple[np.ndarray, np.ndarray]:
+    """Reprojection errors (n,) of a pose and which points agree with it (within ``threshold``, in front of the camera)."""
+    error = np.linalg.norm(_project(rvec, tvec, focal, centre, world) - pixels, axis=1)
+    depth = (cv2.Rodrigues(np.asarray(rvec, dtype=np.float64))[0] @ world.T + np.reshape(tvec, (3, 1)))[2]
+    return error, (error <= threshold) & (depth > 0)
 
 
 def _consensus(world: np.ndarray, pixels: np.ndarray, focal: float, centre: tuple[float, float], threshold: float,
                rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """The SQPnP pose of the 4-point subset most points agree with: rvec, tvec and the agreeing points."""
-    K = np.array([[focal, 0.0, centre[0]], [0.0, focal, centre[1]], [0.0, 0.0, 1.0]])
+    K = _intrinsics(focal, centre)
     n = len(world)
     if n <= EXHAUSTIVE_MAX_POINTS:
         subsets = itertools.combinations(range(n), RESECTION_MIN_POINTS)
@@ -134,9 +145,7 @@ def _consensus(world: np.ndarray, pixels: np.ndarray, focal: float, centre: tupl
             continue
         if not ok:
             continue
-        depth = (cv2.Rodrigues(rvec)[0] @ world.T + tvec).T[:, 2]
-        error = np.linalg.norm(cv2.projectPoints(world, rvec, tvec, K, None)[0].reshape(-1, 2) - pixels, axis=1)
-        agree = (error <= threshold) & (depth > 0)
+        error, agree = _agreeing(world, pixels, rvec, tvec, focal, centre, threshold)
         key = (int(agree.sum()), float(np.sqrt(np.mean(error[agree] ** 2))) if agree.any() else np.inf)
         if key[0] > best_key[0] or (key[0] == best_key[0] and key[1] < best_key[1]):
             best, best_key = (rvec, tvec, agree), key
@@ -191,15 +200,15 @@ def resect_photo(photo: str, world: np.ndarray, pixels: np.ndarray, names: list[
         for focal in np.geomspace(settings.focal_range[0] * longer, settings.focal_range[1] * longer, 24):
             found = _consensus(world, pixels, float(focal), centre, settings.blunder_px, rng)
             if found is not None:
-                trials.append((int(found[2].sum()), -float(focal), found))
+                trials.append((float(focal), found))
         if not trials:
             raise ResectionError(f"{where}: no pose agrees with the control points at any focal length")
-        count = max(t[0] for t in trials)
-        # the focal is refined below; start from the one whose consensus reprojects best
+        count = max(int(agree.sum()) for _, (_, _, agree) in trials)
+        # of the focal lengths the most points agree with, start from the one whose refined pose reprojects best
         scored = []
-        for agree_count, negative_focal, (rvec, tvec, agree) in trials:
-            if agree_count == count:
-                params, _, _, _ = _refine(world[agree], pixels[agree], rvec, tvec, -negative_focal, centre, True, settings.max_evaluations)
+        for focal, (rvec, tvec, agree) in trials:
+            if agree.sum() == count:
+                params, _, _, _ = _refine(world[agree], pixels[agree], rvec, tvec, focal, centre, True, settings.max_evaluations)
                 rms = float(np.sqrt(np.mean((_project(params[:3], params[3:6], params[6], centre, world[agree]) - pixels[agree]) ** 2)))
                 scored.append((rms, params))
         params = min(scored, key=lambda s: s[0])[1]
@@ -214,9 +223,7 @@ def resect_photo(photo: str, world: np.ndarray, pixels: np.ndarray, names: list[
     used = np.zeros(len(world), dtype=bool)
     converged, reason, sigma = False, "", None
     for _ in range(3):  # refine on the agreeing points, then let rejected points back in if they now agree
-        error = np.linalg.norm(_project(rvec, tvec, focal, centre, world) - pixels, axis=1)
-        depth = (cv2.Rodrigues(np.asarray(rvec, dtype=np.float64))[0] @ world.T + np.reshape(tvec, (3, 1)))[2]
-        agree = (error <= settings.blunder_px) & (depth > 0)
+        _, agree = _agreeing(world, pixels, rvec, tvec, focal, centre, settings.blunder_px)
         if agree.sum() < max(RESECTION_MIN_POINTS, np.ceil(2 * len(world) / 3)):  # a pose a third of the points reject is not one to trust
             raise ResectionError(f"{where}: only {int(agree.sum())} of {len(world)} control point(s) agree within {settings.blunder_px} px "
                                  f"with focal {focal:.1f} px ({focal_source}): check focal_px and the control points' pixels")
@@ -411,6 +418,11 @@ def resect_facade(gcps, gcp_path: str, photos: list[str], sizes: dict[str, tuple
 
     names = [photo_name(p) for p in photos]
     reference = names[0]
+
+    def local(points) -> np.ndarray:
+        """Local metres (n, 3) of control points, through pyproj from the control file's CRS."""
+        return origin.to_local(transform_points(np.array([p.geo for p in points]).reshape(-1, 3), gcps.crs, campaign_crs))
+
     unused: list[dict] = []
     observed: dict[str, dict[str, list]] = {n: {"control": [], "check": []} for n in names}
     for point in gcps.points:
@@ -424,10 +436,11 @@ def resect_facade(gcps, gcp_path: str, photos: list[str], sizes: dict[str, tuple
             log.warning("%s: control point %s in %s: pixel (%.1f, %.1f) outside the photo (%dx%d)", gcp_path, point.name, point.image, x, y, width, height)
             continue
         observed[point.image][point.role].append(point)
+    world_of = {name: {role: local(chosen) for role, chosen in roles.items()} for name, roles in observed.items()}
     resections: dict[str, PhotoResection] = {}
     for name in names:
         controls = observed[name]["control"]
-        world = origin.to_local(transform_points(np.array([p.geo for p in controls]).reshape(-1, 3), gcps.crs, campaign_crs))
+        world = world_of[name]["control"]
         pixels = np.array([p.pixel for p in controls]).reshape(-1, 2)
         K, source, known = intrinsics[name]
         try:
@@ -440,12 +453,11 @@ def resect_facade(gcps, gcp_path: str, photos: list[str], sizes: dict[str, tuple
     camera = resections[reference].camera
     survey_local = origin.to_local(survey[["E", "N", "H"]].to_numpy())
     _check_survey_near(survey_local, camera, gcp_path)
-    codes = survey["code"].to_numpy().astype(str)
     on_facade = facade_points(camera, corners, survey_local)
-    wall = on_facade & np.isin(codes, settings.wall_codes)
-    reference_controls = observed[reference]["control"]
-    used_controls = [p for p, u in zip(reference_controls, resections[reference].used) if u]
-    control_world = origin.to_local(transform_points(np.array([p.geo for p in used_controls]).reshape(-1, 3), gcps.crs, campaign_crs))
+    wall = on_facade & np.isin(survey["code"].to_numpy().astype(str), settings.wall_codes)
+    reference_used = resections[reference].used
+    used_controls = [p for p, u in zip(observed[reference]["control"], reference_used) if u]
+    control_world = world_of[reference]["control"][reference_used]
     control_on_facade = facade_points(camera, corners, control_world)
     points = np.vstack([survey_local[wall], control_world[control_on_facade]])
     ids = list(survey["id"].to_numpy()[wall].astype(str)) + [f"gcp:{p.name}" for p, keep in zip(used_controls, control_on_facade) if keep]
@@ -455,11 +467,11 @@ def resect_facade(gcps, gcp_path: str, photos: list[str], sizes: dict[str, tuple
     planes = fit_wall_planes(points, ids, camera.center, settings)
     on_plane = [ids.index(i) for i in planes[0].point_ids]
     outline, size = wall_outline(planes[0], points[on_plane])
-    codes = dict(zip(survey["id"].astype(str), survey["code"].astype(str)))
+    code_of = dict(zip(survey["id"].astype(str), survey["code"].astype(str)))
     outline_pixels = camera.project(outline)[0]
     record = FacadeResection(reference, resections, planes, unused=unused)
     record.outline = {"corners_local": outline.tolist(), "corners_px": outline_pixels.tolist(), "size_m": list(size),
-                      "on_surveyed_corners": outline_on_corners(outline, points[on_plane], [ids[k] for k in on_plane], codes)}
+                      "on_surveyed_corners": outline_on_corners(outline, points[on_plane], [ids[k] for k in on_plane], code_of)}
     if corners is not None:
         apart = np.linalg.norm(np.asarray(corners, dtype=np.float64) - outline_pixels, axis=1)
         record.outline["given_corners_px"] = np.asarray(corners, dtype=np.float64).tolist()
@@ -473,7 +485,7 @@ def resect_facade(gcps, gcp_path: str, photos: list[str], sizes: dict[str, tuple
             if not chosen or name not in resections:
                 continue
             pose = resections[name]
-            world = origin.to_local(transform_points(np.array([p.geo for p in chosen]), gcps.crs, campaign_crs))
+            world = world_of[name][role]
             pixels = np.array([p.pixel for p in chosen])
             errors, how = point_errors(pose.camera, planes, world, pixels, 2 * settings.wall_inlier_m)
             reprojection = np.linalg.norm(pose.camera.project(world)[0] - pixels, axis=1)

@@ -31,8 +31,8 @@ if "mosaic" in snakemake.input.keys():
         corners = corners + offset  # given in the first photo's frame
 else:
     sources = {Path(row_images(row)[0]).name: np.eye(3)}
-# Control points of the first photo: automatic corners must keep them on the facade.
-gcps = read_gcp_list(snakemake.input.gcp).for_image(Path(row_images(row)[0]).name)
+# Automatic corners must keep the first photo's control points on the facade.
+gcps = read_gcp_list(snakemake.input.gcp).for_image(Path(row_images(row)[0]).name) if corners is None else ()
 rectification, rectified = rectify_view(
     read_rgb(snakemake.input.image),
     corners,
