@@ -107,8 +107,16 @@ segmentation:
     batch_size: 4
     learning_rate: 0.0002
     beta1: 0.5
+    # Learning rate falls linearly to 0 over this share of the epochs at the end.
+    decay_share: 0
+    # none, or median_frequency (class-balanced cross-entropy, unet_ce).
+    class_weighting: none
+    # null: the facade stretched to 256x256 (the paper's); N: native aspect at a shorter
+    # side of N px (256x256 crops in training, overlapping tiles in inference).
+    short_side: null
     # Datasets (their train/validation parts; test parts are never used): synthetic
-    # (results/training/synthetic), labelmefacade, cmp, ruemonge (under data_root).
+    # (results/training/synthetic), synthetic_variety (results/training/variety),
+    # labelmefacade, cmp, ruemonge (under data_root).
     data: [synthetic]
     # auto = the GPU when torch sees one.
     device: auto
@@ -279,3 +287,12 @@ training_set:
   # Render size; the depth network reads 304x228 and the segmentation 256x256.
   width: 320
   height: 240
+
+# Synthetic facades in the generator recipe's styles (brick, render, stone, timber, painted),
+# for training on more than the demo's look; built only when segmentation.train.data names
+# synthetic_variety (seeds far from the generalization benchmark's).
+variety_training_set:
+  recipe: resources/generalization_campaign.v2.yaml
+  count: 300
+  width: 640
+  height: 480

@@ -8,7 +8,7 @@ import torch
 from PIL import Image
 
 from facade3d.checkpoint import save_checkpoint
-from facade3d.classes import CMP, ETRIMS
+from facade3d.classes import target_codes, CMP, ETRIMS
 from facade3d.cli import main
 from facade3d.errors import InputError
 from facade3d.segment.datasets import SegmentationRecord, load_split
@@ -142,7 +142,8 @@ def test_resumed_training_gives_the_uninterrupted_weights(records, tmp_path, mon
     best = max(straight["history"], key=lambda h: h["validation_mean_iou"])["epoch"]
     assert payload["training"]["selected_epoch"] == straight["selected_epoch"] == best
     assert payload["architecture"] == {"model": "pix2pix", "ngf": 4, "generator": "unet_256", "num_downs": 8, "norm": "batch",
-                                       "input_size": 256, "scheme": "etrims", "classes": list(ETRIMS.names)}
+                                       "input_size": 256, "scheme": "etrims", "classes": list(ETRIMS.names),
+                                           "inference": {"mode": "square"}}
     assert payload["training"]["data"] == {"toy": 4} and payload["training"]["settings"]["lambda_l1"] == 100.0
 
 
@@ -256,4 +257,6 @@ def test_fixed_splits_of_the_real_datasets():
     rue = load_split("ruemonge", DATA / "ruemonge2014_toy")
     assert [r.name for r in rue["test"]] == ["IMG_5504", "IMG_5505"] and len(rue["train"]) + len(rue["val"]) == 2
     tensors = SegmentationTensors(cmp["test"][:1], ETRIMS)
-    assert set(tensors[0][1].unique().tolist()) <= {ETRIMS.index(n) for n in ("various", "building", "window", "door")}
+    background = int(target_codes(CMP)[0][CMP.index("background")])  # the set: whatever is not facade
+    assert set(tensors[0][1].unique().tolist()) <= {ETRIMS.index(n) for n in ("various", "building", "window", "door")} | {background}
+    assert tensors.sets[background].sum() == 6 and tensors.sets[background][ETRIMS.index("sky")]

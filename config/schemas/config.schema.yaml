@@ -236,11 +236,26 @@ properties:
             exclusiveMaximum: 1
             description: Adam beta1.
             default: 0.5
+          decay_share:
+            type: number
+            minimum: 0
+            maximum: 1
+            description: Share of the epochs at the end over which the learning rate falls linearly to 0 (the reference pix2pix's 0.5).
+            default: 0
+          class_weighting:
+            enum: [none, median_frequency]
+            description: Cross-entropy class weights (unet_ce); median_frequency balances rare classes.
+            default: none
+          short_side:
+            type: [integer, "null"]
+            minimum: 256
+            description: null = the facade stretched to 256x256 (the paper's); N = native aspect, scaled to a shorter side of N px, 256x256 crops in training and overlapping tiles in inference.
+            default: null
           data:
             type: array
             minItems: 1
-            items: {enum: [synthetic, labelmefacade, cmp, ruemonge]}
-            description: Datasets to train on (synthetic = results/training/synthetic; the others under data_root).
+            items: {enum: [synthetic, synthetic_variety, labelmefacade, cmp, ruemonge]}
+            description: Datasets to train on (synthetic = results/training/synthetic, synthetic_variety = results/training/variety; the others under data_root).
             default: [synthetic]
           device:
             type: string
@@ -665,4 +680,32 @@ properties:
         maximum: 4096
         description: Render height in pixels.
         default: 240
+  variety_training_set:
+    type: object
+    additionalProperties: false
+    description: Synthetic training facades drawn from a generator recipe's styles (results/training/variety/), built when segmentation.train.data names synthetic_variety.
+    default: {}
+    properties:
+      recipe:
+        type: string
+        description: Generator recipe (its draw section gives the styles).
+        default: resources/generalization_campaign.v2.yaml
+      count:
+        type: integer
+        minimum: 1
+        maximum: 100000
+        description: Number of facades.
+        default: 300
+      width:
+        type: integer
+        minimum: 32
+        maximum: 4096
+        description: Render width in pixels.
+        default: 640
+      height:
+        type: integer
+        minimum: 32
+        maximum: 4096
+        description: Render height in pixels.
+        default: 480
 required: [samples, crs]

@@ -165,3 +165,34 @@ def to_scheme(labels: np.ndarray, source: ClassScheme, target: ClassScheme) -> n
     if labels.size and labels.max() >= len(table):
         raise ValueError(f"label {int(labels.max())} outside scheme {source.name} (0..{len(table) - 1})")
     return table[labels]
+
+
+#: Source classes that stand for *several* eTRIMS classes: CMP's "background" is whatever is not
+#: façade (sky, road, pavement, vegetation, cars, other), RueMonge's "void" is unlabelled. Training
+#: scores such a pixel by the probability the network gives the whole set (a partial label), so
+#: CMP's sky teaches nothing against LabelMeFacade's sky; scores leave these pixels out.
+AMBIGUOUS_IN_ETRIMS = {
+    "cmp": {"background": ("various", "car", "pavement", "road", "sky", "vegetation")},
+    "ruemonge": {"void": ETRIMS.names},
+}
+
+
+def target_codes(source: ClassScheme) -> tuple[np.ndarray, np.ndarray]:
+    """How labels of ``source`` become eTRIMS training targets: (table, sets).
+
+    ``table`` (len(source.names),) uint8 maps a source index to a target code; codes below
+    ``len(ETRIMS.names)`` are the eTRIMS class itself, higher codes are sets of classes
+    (:data:`AMBIGUOUS_IN_ETRIMS`). ``sets`` (codes, len(ETRIMS.names)) bool says which eTRIMS
+    classes each code allows; its rows are the same for every source (one global code list).
+    """
+    classes = len(ETRIMS.names)
+    groups = [tuple(members) for scheme in sorted(AMBIGUOUS_IN_ETRIMS) for members in AMBIGUOUS_IN_ETRIMS[scheme].values()]
+    groups = list(dict.fromkeys(groups))
+    sets = np.zeros((classes + len(groups), classes), dtype=bool)
+    sets[np.arange(classes), np.arange(classes)] = True
+    for row, members in enumerate(groups, start=classes):
+        sets[row, [ETRIMS.index(m) for m in members]] = True
+    table = scheme_table(source, ETRIMS).copy()
+    for name, members in AMBIGUOUS_IN_ETRIMS.get(source.name, {}).items():
+        table[source.index(name)] = classes + groups.index(tuple(members))
+    return table, sets

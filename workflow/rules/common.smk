@@ -19,6 +19,7 @@ from facade3d.synth.campaign import campaign_files, load_recipe
 
 CAMPAIGN_DIR = "results/campaign"
 TRAINING_DIR = "results/training/synthetic"
+VARIETY_TRAINING_DIR = "results/training/variety"
 
 samples = read_sample_sheet(config["samples"])
 validate(samples, "../../config/schemas/samples.schema.yaml", set_default=False)
@@ -210,7 +211,7 @@ def has_labels(facade):
 
 def segmentation_training_data():
     """(layout, folder) of each dataset the segmentation network trains on."""
-    folders = {"synthetic": TRAINING_DIR}
+    folders = {"synthetic": TRAINING_DIR, "synthetic_variety": VARIETY_TRAINING_DIR}
     folders.update(
         {
             layout: os.path.join(config["data_root"], folder)
@@ -224,9 +225,10 @@ def segmentation_training_data():
 
 
 def segmentation_training_inputs(wildcards):
-    """The synthetic training index when the synthetic set is used (real sets are read in place)."""
+    """The synthetic training indexes of the synthetic sets used (real sets are read in place)."""
     used = config["segmentation"]["train"]["data"]
-    return {"synthetic": f"{TRAINING_DIR}/index.csv"} if "synthetic" in used else {}
+    indexes = {"synthetic": f"{TRAINING_DIR}/index.csv", "synthetic_variety": f"{VARIETY_TRAINING_DIR}/index.csv"}
+    return {layout: index for layout, index in indexes.items() if layout in used}
 
 
 FACADE_PRODUCTS = [

@@ -48,3 +48,33 @@ rule synth_training_set:
         seed=config["seed"],
     script:
         "../scripts/synth_training_set.py"
+
+
+# Training facades in the generator recipe's styles (brick, timber, painted, ...), for the
+# segmentation network when its data names synthetic_variety.
+rule synth_variety_training_set:
+    input:
+        recipe=config["variety_training_set"]["recipe"],
+    output:
+        index=f"{VARIETY_TRAINING_DIR}/index.csv",
+        images=directory(f"{VARIETY_TRAINING_DIR}/images"),
+        depth=directory(f"{VARIETY_TRAINING_DIR}/depth"),
+        labels=directory(f"{VARIETY_TRAINING_DIR}/labels"),
+    log:
+        "logs/synth_training_set/variety.log",
+    benchmark:
+        "logs/benchmark/synth_training_set/variety.tsv"
+    conda:
+        "../../environment.yml"
+    threads: 1
+    resources:
+        mem_mb=750,
+        runtime=30,
+    params:
+        outdir=lambda wildcards, output: os.path.dirname(output.index),
+        facades=config["variety_training_set"]["count"],
+        width=config["variety_training_set"]["width"],
+        height=config["variety_training_set"]["height"],
+        seed=config["seed"],
+    script:
+        "../scripts/synth_training_set.py"

@@ -1,6 +1,7 @@
-"""Render the randomized training facades (rule synth_training_set)."""
+"""Render the randomized training facades (rules synth_training_set, synth_variety_training_set)."""
 
 from facade3d.logs import log_to
+from facade3d.synth.campaign import read_generator
 from facade3d.synth.training import generate_training_set
 
 log_to(snakemake.log[0])
@@ -11,4 +12,5 @@ generate_training_set(
     width=snakemake.params.width,
     height=snakemake.params.height,
     seed=snakemake.params.seed,
+    generator=read_generator(snakemake.input.recipe) if "recipe" in snakemake.input.keys() else None,
 )

@@ -112,7 +112,7 @@ def load_synthetic(root: str | PathLike[str], rectified: bool = True) -> list[Se
     return records
 
 
-LAYOUTS = ("cmp", "labelmefacade", "ruemonge", "synthetic")
+LAYOUTS = ("cmp", "labelmefacade", "ruemonge", "synthetic", "synthetic_variety")
 #: Folder of each real dataset under the configured ``data_root`` (see each folder's SOURCE.md).
 DATA_FOLDERS = {"cmp": "cmp_facade_base", "labelmefacade": "labelmefacade", "ruemonge": "ruemonge2014_toy"}
 VALIDATION_FRACTION = 0.1
@@ -124,7 +124,7 @@ def load_split(layout: str, root: str | PathLike[str], seed: int = 2100) -> dict
     - labelmefacade: test = its test list (``test_subset.txt`` here, else ``test.txt``);
       train.txt is cut into train and val (10 %).
     - ruemonge: test = listeval; listtrain is cut into train and val (10 %, so none for the toy set).
-    - cmp, synthetic (no split of their own): 80 / 10 / 10 %.
+    - cmp, synthetic, synthetic_variety (no split of their own): 80 / 10 / 10 %.
 
     Cuts are :func:`facade3d.depth.datasets.split` (SHA-256 of seed and name): they depend
     on the names and ``seed`` only.
@@ -138,7 +138,7 @@ def load_split(layout: str, root: str | PathLike[str], seed: int = 2100) -> dict
         parts = split(own["train"], seed, (1.0 - VALIDATION_FRACTION, VALIDATION_FRACTION, 0.0))
         names = {"train": parts["train"], "val": parts["val"], "test": sorted(own["test"])}
     else:
-        records = load_cmp(root) if layout == "cmp" else load_synthetic(root)
+        records = load_cmp(root) if layout == "cmp" else load_synthetic(root)  # both synthetic layouts: a training index
         names = split([r.name for r in records], seed, (0.8, 0.1, 0.1))
     by_name = {r.name: r for r in records}
     unknown = sorted(n for part in names.values() for n in part if n not in by_name)

@@ -8,7 +8,14 @@ Two models on the same U-Net-256 (:mod:`.pix2pix`), chosen by ``model``:
   (Isola et al. 2017; the paper's set-up). Colours map back to classes by the
   nearest palette colour.
 - ``unet_ce``: the same U-Net with one output channel per class (no Tanh), trained
-  with cross-entropy; classes by argmax.
+  with cross-entropy; classes by argmax. Optionally class-balanced (median-frequency
+  weights), and an ambiguous label (a set of classes, :func:`facade3d.classes.target_codes`)
+  costs -log of the probability of its whole set.
+
+The façade reaches the network either stretched to 256x256 (``short_side`` None, the
+paper's) or at its native aspect: scaled to ``short_side`` and covered by overlapping
+256x256 tiles whose class probabilities are averaged (:func:`predict`). The checkpoint
+records which, so a model is run the way it was trained.
 
 Training is seeded and resumable: after every epoch the networks, optimisers,
 history and the best epoch so far go to ``<checkpoint>.partial``; a run that finds
@@ -36,12 +43,15 @@ from ..classes import SCHEMES, ClassScheme
 from ..errors import InputError
 from ..exchange import atomic_path
 from .pix2pix import INPUT_SIZE, NUM_DOWNS, GANLoss, NLayerDiscriminator, UnetGenerator, init_weights, nearest_palette, palette_targets, to_unit_range
-from .train_data import SegmentationTensors, resize_labels
+from .train_data import CropAugment, SegmentationTensors, resize_labels, resize_short_side
 
 log = logging.getLogger(__name__)
 
 KIND = "facade-segmentation"
 MODELS = ("pix2pix", "unet_ce")
+CLASS_WEIGHTING = ("none", "median_frequency")
+#: Step between the native-aspect tiles, as a share of the tile (half-overlapping tiles).
+TILE_STRIDE = 0.5
 
 
 @dataclass(frozen=True)
@@ -52,6 +62,8 @@ class SegmentationSettings:
         (64 in the reference). gan_mode : ``vanilla`` (BCE) or ``lsgan``. lambda_l1 : weight of
         the L1 term (100). Adam with ``learning_rate`` and betas (``beta1``, 0.999), both networks.
         scheme : class scheme of the outputs (``etrims`` for the workflow).
+        class_weighting : ``none`` or ``median_frequency`` (unet_ce). short_side : None (square
+        input) or the shorter side (pixels) of the native-aspect façade the 256x256 crops and tiles cut.
     """
 
     model: str = "pix2pix"
@@ -66,8 +78,25 @@ class SegmentationSettings:
     scheme: str = "etrims"
     seed: int = 2100
     threads: int = 2
+    class_weighting: str = "none"
+    short_side: int | None = None
+    decay_share: float = 0.0
+
+    def learning_rate_at(self, epoch: int) -> float:
+        """The reference pix2pix schedule: ``learning_rate``, then a linear fall to 0 over the last
+        ``decay_share`` of the epochs (epoch counted from 0)."""
+        decay = round(self.epochs * self.decay_share)
+        if decay == 0:
+            return self.learning_rate
+        return self.learning_rate * min(1.0, (self.epochs - epoch) / (decay + 1))
 
     def __post_init__(self) -> None:
+        if not 0 <= self.decay_share <= 1:
+            raise ValueError(f"decay_share must be in [0, 1], got {self.decay_share}")
+        if self.class_weighting not in CLASS_WEIGHTING:
+            raise ValueError(f"class_weighting must be one of {', '.join(CLASS_WEIGHTING)}, got {self.class_weighting!r}")
+        if self.short_side is not None and self.short_side < INPUT_SIZE:
+            raise ValueError(f"short_side must be >= {INPUT_SIZE} (the tile) or None, got {self.short_side}")
         if self.model not in MODELS:
             raise ValueError(f"model must be one of {', '.join(MODELS)}, got {self.model!r}")
         if self.scheme not in SCHEMES:
@@ -85,11 +114,12 @@ class Segmenter(nn.Module):
         or class logits (n, classes, ...) (unet_ce).
     """
 
-    def __init__(self, model: str, scheme: ClassScheme, ngf: int) -> None:
+    def __init__(self, model: str, scheme: ClassScheme, ngf: int, short_side: int | None = None) -> None:
         super().__init__()
         if model not in MODELS:
             raise ValueError(f"model must be one of {', '.join(MODELS)}, got {model!r}")
         self.kind, self.scheme, self.ngf = model, scheme, int(ngf)
+        self.short_side = None if short_side is None else int(short_side)
         outputs = 3 if model == "pix2pix" else len(scheme.names)
         self.generator = UnetGenerator(3, outputs, NUM_DOWNS, ngf, use_dropout=True, tanh=model == "pix2pix")
 
@@ -107,9 +137,15 @@ class Segmenter(nn.Module):
             return (output.clamp(-1, 1) + 1) / 2
         return (palette_targets(self.classes(output), self.scheme) + 1) / 2
 
+    def scores(self, output: torch.Tensor) -> torch.Tensor:
+        """What tiles average: class probabilities (unet_ce) or colours in [-1, 1] (pix2pix)."""
+        return output if self.kind == "pix2pix" else output.softmax(dim=1)
+
     def config(self) -> dict:
+        inference = {"mode": "square"} if self.short_side is None else {"mode": "tiles", "short_side": self.short_side, "tile": INPUT_SIZE,
+                                                                       "stride": int(INPUT_SIZE * TILE_STRIDE)}
         return {"model": self.kind, "ngf": self.ngf, "generator": "unet_256", "num_downs": NUM_DOWNS, "norm": "batch",
-                "input_size": INPUT_SIZE, "scheme": self.scheme.name, "classes": list(self.scheme.names)}
+                "input_size": INPUT_SIZE, "scheme": self.scheme.name, "classes": list(self.scheme.names), "inference": inference}
 
 
 def _loader(dataset: SegmentationTensors, batch_size: int, seed: int, epoch: int, shuffle: bool):
@@ -117,18 +153,36 @@ def _loader(dataset: SegmentationTensors, batch_size: int, seed: int, epoch: int
     return torch.utils.data.DataLoader(dataset, batch_size=batch_size, shuffle=shuffle, generator=generator, num_workers=0)
 
 
-def validation_scores(model: Segmenter, dataset: SegmentationTensors, device: torch.device, batch_size: int = 8) -> dict:
-    """Pixel accuracy and mean IoU (classes present in the truth) on the 256x256 grid of ``dataset``."""
+def validation_scores(model: Segmenter, dataset: SegmentationTensors, device: torch.device) -> dict:
+    """Pixel accuracy and mean IoU (classes present in the truth) on ``dataset``'s resized samples,
+    predicted as :func:`predict` does; ambiguous pixels (set codes) are left out."""
     from .metrics import confusion_matrix, scores
 
-    model.eval()
-    confusion = np.zeros((len(model.scheme.names),) * 2, dtype=np.int64)
-    with torch.no_grad():
-        for images, labels in _loader(dataset, batch_size, 0, 0, shuffle=False):
-            predicted = model.classes(model(to_unit_range(images.to(device)))).cpu().numpy()
-            confusion += confusion_matrix(labels.numpy(), predicted, len(model.scheme.names))
+    classes = len(model.scheme.names)
+    confusion = np.zeros((classes, classes), dtype=np.int64)
+    for index in range(len(dataset)):
+        image, codes = dataset.sample(index)
+        predicted = upsample_labels(predict(model, image)[0], codes.shape)
+        known = codes < classes
+        confusion += confusion_matrix(codes[known], predicted[known], classes)
     result = scores(confusion, model.scheme)
     return {"pixel_accuracy": result["pixel_accuracy"], "mean_iou": result["mean_iou"]}
+
+
+def partial_label_loss(logits: torch.Tensor, codes: torch.Tensor, sets: torch.Tensor, weights: torch.Tensor | None = None) -> torch.Tensor:
+    """Cross-entropy where a pixel's target may be a set of classes: -log sum of their probabilities.
+
+    logits (n, c, h, w); codes (n, h, w) int64 rows of ``sets`` (codes, c) bool; ``weights`` (codes,)
+    per code (None: 1). Singleton codes give exactly the (weighted) cross-entropy; the weighted mean
+    is over pixels, as torch's ``cross_entropy(weight=...)``.
+    """
+    log_p = logits.log_softmax(dim=1)
+    allowed = sets[codes].permute(0, 3, 1, 2)
+    per_pixel = -log_p.masked_fill(~allowed, float("-inf")).logsumexp(dim=1)
+    if weights is None:
+        return per_pixel.mean()
+    w = weights[codes]
+    return (per_pixel * w).sum() / w.sum()
 
 
 def train_segmentation(
@@ -156,8 +210,16 @@ def train_segmentation(
     device = device or pick_device()
     torch.manual_seed(settings.seed)
     torch.set_num_threads(settings.threads)
-    model = Segmenter(settings.model, scheme, settings.ngf).to(device)
+    model = Segmenter(settings.model, scheme, settings.ngf, settings.short_side).to(device)
     init_weights(model)
+    if settings.short_side != train.short_side or (settings.short_side and not isinstance(train.augment, CropAugment)):
+        raise ValueError(f"settings.short_side is {settings.short_side}, the training samples' {train.short_side} "
+                         f"(native-aspect samples need a CropAugment, got {type(train.augment).__name__})")
+    sets = torch.from_numpy(train.sets).to(device)
+    first_member = torch.from_numpy(train.sets.argmax(axis=1)).to(device)  # pix2pix paints one colour: a set's first class
+    weights = torch.from_numpy(train.class_weights()).to(device) if settings.class_weighting == "median_frequency" else None
+    if weights is not None:
+        log.info("class weights (median frequency): %s", dict(zip(scheme.names, weights.tolist())))
     betas = (settings.beta1, 0.999)
     optimizer = torch.optim.Adam(model.parameters(), lr=settings.learning_rate, betas=betas)
     gan = settings.model == "pix2pix"
@@ -180,15 +242,18 @@ def train_segmentation(
         torch.set_rng_state(state["torch_rng"])
         log.info("resuming %s from epoch %d", checkpoint, start)
     for epoch in range(start, settings.epochs):
+        for group in optimizer.param_groups + (optimizer_d.param_groups if gan else []):
+            group["lr"] = settings.learning_rate_at(epoch)
         model.train()
         train.set_epoch(epoch)
         began, sums, steps, seen = time.perf_counter(), {}, 0, 0
         for images, labels in _loader(train, settings.batch_size, settings.seed, epoch, shuffle=True):
             images, labels = to_unit_range(images.to(device)), labels.to(device)
             if gan:
-                losses = pix2pix_step(model, discriminator, optimizer, optimizer_d, gan_loss, images, palette_targets(labels, scheme), settings.lambda_l1)
+                losses = pix2pix_step(model, discriminator, optimizer, optimizer_d, gan_loss, images,
+                                      palette_targets(first_member[labels], scheme), settings.lambda_l1)
             else:
-                loss = nn.functional.cross_entropy(model(images), labels)
+                loss = partial_label_loss(model(images), labels, sets, weights)
                 optimizer.zero_grad()
                 loss.backward()
                 optimizer.step()
@@ -199,7 +264,8 @@ def train_segmentation(
             if steps % 10 == 1:
                 log.info("epoch %d/%d step %d: %s, %.2f images/s", epoch + 1, settings.epochs, steps,
                          ", ".join(f"{k} {v:.4f}" for k, v in losses.items()), seen / (time.perf_counter() - began))
-        record = {"epoch": epoch + 1, **{f"train_{k}": v / steps for k, v in sums.items()}, "seconds": time.perf_counter() - began, "images": seen}
+        record = {"epoch": epoch + 1, **{f"train_{k}": v / steps for k, v in sums.items()}, "seconds": time.perf_counter() - began, "images": seen,
+                  "learning_rate": settings.learning_rate_at(epoch)}
         if validation is not None and len(validation):
             record.update({f"validation_{k}": v for k, v in validation_scores(model, validation, device).items()})
         history.append(record)
@@ -260,7 +326,8 @@ def load_segmenter(path: str | PathLike[str], architecture: dict | None = None, 
     config = payload["architecture"]
     if config.get("scheme") not in SCHEMES:
         raise InputError(path, f"unknown class scheme {config.get('scheme')!r}")
-    model = Segmenter(config["model"], SCHEMES[config["scheme"]], config["ngf"])
+    inference = config.get("inference", {"mode": "square"})
+    model = Segmenter(config["model"], SCHEMES[config["scheme"]], config["ngf"], inference.get("short_side") if inference["mode"] == "tiles" else None)
     try:
         model.load_state_dict(payload["state_dict"])
     except RuntimeError as exc:
@@ -303,32 +370,61 @@ def _from_reference(path: Path, state: dict, scheme: ClassScheme, architecture: 
     return model, {"kind": KIND, "architecture": model.config(), "sha256": weights_sha256(state), "training": {"data": "reference implementation"}}
 
 
-def _network_input(image: np.ndarray, device: torch.device) -> torch.Tensor:
-    image = np.asarray(image)
-    if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
-        raise ValueError(f"image must be (h, w, 3) uint8, got {image.dtype} {image.shape}")
-    shrink = image.shape[0] * image.shape[1] > INPUT_SIZE * INPUT_SIZE
-    resized = cv2.resize(image, (INPUT_SIZE, INPUT_SIZE), interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR)
-    return to_unit_range(torch.from_numpy(np.ascontiguousarray(resized.transpose(2, 0, 1)))[None].to(device))
+def _as_tensor(image: np.ndarray, device: torch.device) -> torch.Tensor:
+    return to_unit_range(torch.from_numpy(np.ascontiguousarray(image.transpose(2, 0, 1)))[None].to(device))
+
+
+def tile_starts(length: int, tile: int = INPUT_SIZE, stride: int = int(INPUT_SIZE * TILE_STRIDE)) -> list[int]:
+    """Starts of ``tile``-long windows ``stride`` apart that cover 0..length (the last one flush with the end)."""
+    if length <= tile:
+        return [0]
+    starts = list(range(0, length - tile + 1, stride))
+    return starts if starts[-1] == length - tile else [*starts, length - tile]
+
+
+def _tiled_output(model: Segmenter, image: np.ndarray, device: torch.device) -> torch.Tensor:
+    """The network's averaged scores (1, k, h, w) over half-overlapping tiles of the native-aspect image."""
+    image, _ = resize_short_side(image, np.zeros(image.shape[:2], np.uint8), model.short_side)
+    height, width = image.shape[:2]
+    padded = cv2.copyMakeBorder(image, 0, max(0, INPUT_SIZE - height), 0, max(0, INPUT_SIZE - width), cv2.BORDER_REFLECT_101)
+    ys, xs = tile_starts(padded.shape[0]), tile_starts(padded.shape[1])
+    tiles = torch.cat([_as_tensor(padded[y:y + INPUT_SIZE, x:x + INPUT_SIZE], device) for y in ys for x in xs])
+    scores = model.scores(model(tiles))
+    total = torch.zeros((1, scores.shape[1], *padded.shape[:2]), device=device)
+    count = torch.zeros((1, 1, *padded.shape[:2]), device=device)
+    for k, (y, x) in enumerate((y, x) for y in ys for x in xs):
+        total[..., y:y + INPUT_SIZE, x:x + INPUT_SIZE] += scores[k]
+        count[..., y:y + INPUT_SIZE, x:x + INPUT_SIZE] += 1
+    return (total / count)[..., :height, :width]
 
 
 def predict(model: Segmenter, image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Labels (256, 256) uint8 in the model's scheme and the colour image (256, 256, 3) float32 in [0, 1]
-    of an RGB image (h, w, 3) uint8 (stretched to 256x256, as the façade grid is)."""
+    """Labels (h, w) uint8 in the model's scheme and the colour image (h, w, 3) float32 in [0, 1]
+    of an RGB image (H, W, 3) uint8, as the model was trained: stretched to 256x256 (h = w = 256),
+    or at its native aspect scaled to the model's ``short_side`` (min(h, w) = short_side)."""
+    image = np.asarray(image)
+    if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
+        raise ValueError(f"image must be (h, w, 3) uint8, got {image.dtype} {image.shape}")
     device = next(model.parameters()).device
     model.eval()
     with torch.no_grad():
-        output = model(_network_input(image, device))
+        if model.short_side is None:
+            shrink = image.shape[0] * image.shape[1] > INPUT_SIZE * INPUT_SIZE
+            resized = cv2.resize(image, (INPUT_SIZE, INPUT_SIZE), interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR)
+            output = model(_as_tensor(resized, device))
+        else:
+            scores = _tiled_output(model, image, device)
+            output = scores if model.kind == "pix2pix" else scores.clamp_min(1e-12).log()
         labels = model.classes(output)[0].to(torch.uint8).cpu().numpy()
         colours = model.colours(output)[0].permute(1, 2, 0).cpu().numpy().astype(np.float32)
     return labels, colours
 
 
 def predict_labels(model: Segmenter, image: np.ndarray) -> np.ndarray:
-    """Class indices (256, 256) uint8 in the model's scheme (eTRIMS for the workflow) of an RGB image (h, w, 3) uint8."""
+    """Class indices (h, w) uint8 in the model's scheme (eTRIMS for the workflow) of an RGB image, as :func:`predict`."""
     return predict(model, image)[0]
 
 
 def upsample_labels(labels: np.ndarray, size: tuple[int, int]) -> np.ndarray:
-    """Labels (256, 256) -> (height, width) = ``size`` by nearest neighbour (no new classes)."""
+    """Labels (h, w) -> (height, width) = ``size`` by nearest neighbour (no new classes)."""
     return resize_labels(labels, tuple(size))

@@ -1,9 +1,16 @@
-"""Segmentation samples as network tensors: resizing to the 256x256 grid, augmentation, a torch Dataset.
+"""Segmentation samples as network tensors: resizing, augmentation, a torch Dataset, class weights.
 
-Facades are stretched to the square network input (as the workflow's 256x256 façade
-grid stretches the rectified façade), photos with area / bilinear sampling and
-labels with nearest neighbour. Labels are mapped once into the training scheme
-(:func:`facade3d.classes.to_scheme`).
+Two ways to present a façade to the 256x256 U-Net:
+
+- *square* (the paper's): the façade stretched to 256x256, as the workflow's façade grid
+  stretches the rectified façade; augmented by :class:`Augment`;
+- *native aspect*: the façade scaled so its shorter side is ``short_side`` pixels, keeping
+  its aspect ratio; training draws random 256x256 crops (:class:`CropAugment`), inference
+  slides 256x256 tiles over it (:func:`facade3d.segment.network.predict`).
+
+Photos are resampled with area / bilinear sampling, labels with nearest neighbour. Labels
+are mapped once into target codes (:func:`facade3d.classes.target_codes` for eTRIMS:
+a class, or a set of classes for an ambiguous source class).
 """
 
 from __future__ import annotations
@@ -15,7 +22,7 @@ import cv2
 import numpy as np
 import torch
 
-from ..classes import ClassScheme, to_scheme
+from ..classes import ETRIMS, ClassScheme, target_codes, to_scheme
 from .datasets import SegmentationRecord, read_sample
 from .pix2pix import INPUT_SIZE
 
@@ -87,17 +94,88 @@ class Augment:
         return self._photometric(image, rng), labels
 
     def _photometric(self, image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        brightness, contrast, saturation = (float(rng.uniform(1 - v, 1 + v)) for v in (self.brightness, self.contrast, self.saturation))
-        pixels = image.astype(np.float32) * brightness
-        grey = pixels @ np.float32([0.299, 0.587, 0.114])
-        pixels = (pixels - grey.mean()) * contrast + grey.mean()
-        grey = (grey - grey.mean()) * contrast + grey.mean()
-        pixels = (pixels - grey[..., None]) * saturation + grey[..., None]
-        return np.clip(np.rint(pixels), 0, 255).astype(np.uint8)
+        return colour_jitter(image, rng, self.brightness, self.contrast, self.saturation)
+
+
+def colour_jitter(image: np.ndarray, rng: np.random.Generator, brightness: float, contrast: float, saturation: float) -> np.ndarray:
+    """Brightness, contrast (about the mean grey) and saturation (about each pixel's grey) factors
+    drawn in 1 +- each amount, as torchvision's ColorJitter; (h, w, 3) uint8 in and out."""
+    brightness, contrast, saturation = (float(rng.uniform(1 - v, 1 + v)) for v in (brightness, contrast, saturation))
+    pixels = image.astype(np.float32) * brightness
+    grey = pixels @ np.float32([0.299, 0.587, 0.114])
+    pixels = (pixels - grey.mean()) * contrast + grey.mean()
+    grey = (grey - grey.mean()) * contrast + grey.mean()
+    pixels = (pixels - grey[..., None]) * saturation + grey[..., None]
+    return np.clip(np.rint(pixels), 0, 255).astype(np.uint8)
+
+
+def resize_short_side(image: np.ndarray, labels: np.ndarray, short_side: int) -> tuple[np.ndarray, np.ndarray]:
+    """image (h, w, 3) and labels (h, w) scaled so that min(h, w) = ``short_side``, aspect kept (area / nearest)."""
+    height, width = labels.shape
+    factor = short_side / min(height, width)
+    size = (max(1, round(height * factor)), max(1, round(width * factor)))
+    image = cv2.resize(image, size[::-1], interpolation=cv2.INTER_AREA if factor < 1 else cv2.INTER_LINEAR)
+    return image, resize_labels(labels, size)
+
+
+@dataclass(frozen=True)
+class CropAugment:
+    """A random ``size`` x ``size`` crop of a native-aspect façade with its labels (one affine warp).
+
+    Scale drawn log-uniformly in ``scale_range``, the aspect ratio stretched by a factor in
+    ``aspect_range`` (cameras and rectifications differ), rotation in +-``max_rotation_deg``,
+    the crop's place uniform over the scaled façade (borders reflected where the façade is
+    smaller than the crop), a horizontal flip with ``hflip_probability``, then colour jitter
+    (:func:`colour_jitter`) on the image.
+    """
+
+    size: int = INPUT_SIZE
+    scale_range: tuple[float, float] = (0.75, 1.33)
+    aspect_range: tuple[float, float] = (0.85, 1.18)
+    max_rotation_deg: float = 5.0
+    hflip_probability: float = 0.5
+    brightness: float = 0.35
+    contrast: float = 0.35
+    saturation: float = 0.35
+
+    def __post_init__(self) -> None:
+        for name in ("scale_range", "aspect_range"):
+            low, high = getattr(self, name)
+            if not 0 < low <= high:
+                raise ValueError(f"CropAugment: {name} must be 0 < low <= high, got {(low, high)}")
+        if self.size < 1 or self.max_rotation_deg < 0 or not 0 <= self.hflip_probability <= 1:
+            raise ValueError(f"CropAugment: bad size, max_rotation_deg or hflip_probability: {self}")
+        if not all(0 <= v < 1 for v in (self.brightness, self.contrast, self.saturation)):
+            raise ValueError("CropAugment: brightness, contrast and saturation must be in [0, 1)")
+
+    def __call__(self, image: np.ndarray, labels: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        height, width = labels.shape
+        scale = float(np.exp(rng.uniform(*np.log(self.scale_range))))
+        aspect = float(np.exp(rng.uniform(*np.log(self.aspect_range))))
+        sx, sy = scale * np.sqrt(aspect), scale / np.sqrt(aspect)
+        angle = np.radians(rng.uniform(-self.max_rotation_deg, self.max_rotation_deg))
+        rotation = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+        linear = rotation @ np.diag([sx, sy])
+        centre = np.array([(width - 1) / 2, (height - 1) / 2])
+        span = np.array([width * sx, height * sy])  # scaled façade's extent
+        room = np.maximum(span - self.size, 0) / 2
+        offset = rng.uniform(-room, room + 1e-9)  # crop centre relative to the façade's centre
+        matrix = np.hstack([linear, ((self.size - 1) / 2 - offset - linear @ centre)[:, None]])
+        image = cv2.warpAffine(image, matrix, (self.size, self.size), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT_101)
+        labels = cv2.warpAffine(labels, matrix, (self.size, self.size), flags=cv2.INTER_NEAREST, borderMode=cv2.BORDER_REFLECT_101)
+        if rng.random() < self.hflip_probability:
+            image, labels = image[:, ::-1], labels[:, ::-1]
+        return colour_jitter(image, rng, self.brightness, self.contrast, self.saturation), labels
 
 
 class SegmentationTensors(torch.utils.data.Dataset):
-    """Records as ``(image (3, s, s) uint8, labels (s, s) int64 in ``scheme``)``, s = ``size``.
+    """Records as ``(image (3, h, w) uint8, targets (h, w) int64)``.
+
+    Square (``short_side`` None): every sample stretched to ``size`` x ``size``. Native aspect:
+    samples scaled to ``short_side`` (aspect kept), and ``augment`` (a :class:`CropAugment`)
+    cuts the square crops; without augment such items keep their own size (batch size 1).
+    Targets are codes: in eTRIMS those of :func:`~facade3d.classes.target_codes` (``sets``
+    says which classes a code allows), else the scheme's class indices.
 
     Samples are read once and kept resized in memory (a few hundred facades at 256 px
     are tens of MB). augment : None gives the resized sample; else item ``i`` of epoch
@@ -105,15 +183,19 @@ class SegmentationTensors(torch.utils.data.Dataset):
     sees the same augmentations (call :meth:`set_epoch` before each epoch).
     """
 
-    def __init__(self, records: Sequence[SegmentationRecord], scheme: ClassScheme, augment: Augment | None = None,
-                 *, seed: int = 0, size: int = INPUT_SIZE) -> None:
+    def __init__(self, records: Sequence[SegmentationRecord], scheme: ClassScheme, augment: Augment | CropAugment | None = None,
+                 *, seed: int = 0, size: int = INPUT_SIZE, short_side: int | None = None) -> None:
         if seed < 0:
             raise ValueError(f"seed must be >= 0, got {seed}")
+        if short_side is not None and augment is not None and not isinstance(augment, CropAugment):
+            raise ValueError("native-aspect samples (short_side) are augmented by a CropAugment")
         self.records = tuple(records)
         self.scheme = scheme
         self.augment = augment
         self.seed = int(seed)
         self.size = int(size)
+        self.short_side = None if short_side is None else int(short_side)
+        self.sets = target_codes(ETRIMS)[1] if scheme.names == ETRIMS.names else np.eye(len(scheme.names), dtype=bool)
         self.epoch = 0
         self._cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
@@ -126,12 +208,39 @@ class SegmentationTensors(torch.utils.data.Dataset):
         return len(self.records)
 
     def sample(self, index: int) -> tuple[np.ndarray, np.ndarray]:
-        """The resized, un-augmented (image (s, s, 3) uint8, labels (s, s) uint8) of record ``index``."""
+        """The resized, un-augmented (image (h, w, 3) uint8, target codes (h, w) uint8) of record ``index``."""
         if index not in self._cache:
             record = self.records[index]
             image, labels = read_sample(record)
-            self._cache[index] = resize_pair(image, to_scheme(labels, record.scheme, self.scheme), self.size)
+            if self.scheme.names == ETRIMS.names:
+                codes = target_codes(record.scheme)[0][labels]
+            else:
+                codes = to_scheme(labels, record.scheme, self.scheme)
+            if self.short_side is None:
+                self._cache[index] = resize_pair(image, codes, self.size)
+            else:
+                self._cache[index] = resize_short_side(image, codes, self.short_side)
         return self._cache[index]
+
+    def class_weights(self) -> np.ndarray:
+        """Median-frequency balancing weights per target code (Eigen & Fergus 2015), capped at 10.
+
+        freq(c) = pixels of class c / pixels of the images where c occurs; weight = median freq /
+        freq(c). Set codes (ambiguous pixels) and absent classes weigh 1.
+        """
+        classes = len(self.scheme.names)
+        counts, exposure = np.zeros(len(self.sets)), np.zeros(len(self.sets))
+        for index in range(len(self)):
+            codes = self.sample(index)[1]
+            present = np.bincount(codes.ravel(), minlength=len(self.sets))
+            counts += present
+            exposure += (present > 0) * codes.size
+        weights = np.ones(len(self.sets))
+        seen = (counts[:classes] > 0).nonzero()[0]
+        if len(seen):
+            frequency = counts[seen] / exposure[seen]
+            weights[seen] = np.minimum(np.median(frequency) / frequency, 10.0)
+        return weights.astype(np.float32)
 
     def __getitem__(self, index: int) -> tuple[torch.Tensor, torch.Tensor]:
         index = range(len(self))[index]

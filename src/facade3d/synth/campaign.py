@@ -57,20 +57,11 @@ def load_recipe(path: str | PathLike[str], seed: int | None = None, photo: tuple
     """
     from .variety import draw_recipe, is_generator
 
-    try:
-        with open(path, encoding="utf-8") as handle:
-            recipe = yaml.safe_load(handle)
-    except FileNotFoundError:
-        raise InputError(path, "campaign recipe not found") from None
-    except yaml.YAMLError as exc:
-        raise InputError(path, f"not valid YAML ({exc})") from None
+    recipe = _read_yaml(path)
     if is_generator(recipe):
         if seed is None:
             raise InputError(path, "a generator recipe (with a draw section) needs a seed")
-        for key in ("facades", "materials", "storeys", "storey_height_m", "width_m", "openings", "recess_m", "yaw_deg", "pitch_deg", "focal_px_per_1600"):
-            if key not in recipe["draw"]:
-                raise InputError(path, f"draw section lacks {key!r}")
-        recipe = draw_recipe(recipe, seed, photo)
+        recipe = draw_recipe(read_generator(path), seed, photo)
     for key in ("version", "crs", "scenes", "survey_sigma_m", "gcp_pixel_sigma_px", "stereo_baseline_m"):
         if key not in (recipe or {}):
             raise InputError(path, f"missing key {key!r}")
@@ -82,6 +73,27 @@ def load_recipe(path: str | PathLike[str], seed: int | None = None, photo: tuple
             for wall in [view.get("wall")] + list(view.get("facades", [])):
                 if wall not in scene["walls"]:
                     raise InputError(path, f"view {name}/{view_name} names unknown wall {wall!r}")
+    return recipe
+
+
+def _read_yaml(path: str | PathLike[str]) -> dict:
+    try:
+        with open(path, encoding="utf-8") as handle:
+            return yaml.safe_load(handle)
+    except FileNotFoundError:
+        raise InputError(path, "campaign recipe not found") from None
+    except yaml.YAMLError as exc:
+        raise InputError(path, f"not valid YAML ({exc})") from None
+
+
+def read_generator(path: str | PathLike[str]) -> dict:
+    """A generator recipe (with a ``draw`` section, :mod:`facade3d.synth.variety`); InputError when it is not one."""
+    recipe = _read_yaml(path)
+    if not isinstance(recipe, dict) or not isinstance(recipe.get("draw"), dict):
+        raise InputError(path, "not a generator recipe (no draw section)")
+    for key in ("facades", "materials", "storeys", "storey_height_m", "width_m", "openings", "recess_m", "yaw_deg", "pitch_deg", "focal_px_per_1600"):
+        if key not in recipe["draw"]:
+            raise InputError(path, f"draw section lacks {key!r}")
     return recipe
 
 

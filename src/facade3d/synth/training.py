@@ -88,8 +88,28 @@ def random_spec(rng: np.random.Generator) -> tuple[dict, dict]:
     return spec, view
 
 
-def generate_training_set(outdir: str | PathLike[str], count: int, width: int, height: int, seed: int) -> pd.DataFrame:
-    """Render ``count`` random facades into ``outdir``; returns (and writes) the index."""
+def generator_spec(generator: dict, seed: int, photo: tuple[int, int]) -> tuple[dict, dict]:
+    """One façade drawn from a generator recipe (:mod:`.variety`) and the view of its photo, as :func:`random_spec`."""
+    from .variety import draw_recipe
+
+    recipe = draw_recipe({**generator, "draw": {**generator["draw"], "facades": 1}}, seed, photo)
+    spec = next(iter(recipe["scenes"].values()))
+    return spec, spec["views"]["photo"]
+
+
+#: Offset of the seeds a generator-recipe training set draws its façades with (seed * this + i), far
+#: from the small seeds the generalization benchmark measures on.
+GENERATOR_SEED_STRIDE = 100_000
+
+
+def generate_training_set(outdir: str | PathLike[str], count: int, width: int, height: int, seed: int,
+                          generator: dict | None = None) -> pd.DataFrame:
+    """Render ``count`` random facades into ``outdir``; returns (and writes) the index.
+
+    Façades come from :func:`random_spec`, or with ``generator`` (a generator recipe, e.g. the
+    generalization recipe's styles) from :func:`generator_spec` with seeds
+    ``seed * GENERATOR_SEED_STRIDE + i``.
+    """
     if count < 1:
         raise ValueError(f"count must be >= 1, got {count}")
     outdir = Path(outdir)
@@ -97,8 +117,10 @@ def generate_training_set(outdir: str | PathLike[str], count: int, width: int, h
         (outdir / sub).mkdir(parents=True, exist_ok=True)
     rows = []
     for i in range(count):
-        rng = np.random.default_rng([seed, i])
-        spec, view = random_spec(rng)
+        if generator is None:
+            spec, view = random_spec(np.random.default_rng([seed, i]))
+        else:
+            spec, view = generator_spec(generator, seed * GENERATOR_SEED_STRIDE + i, (width, height))
         scene = build_scene(f"train{i:05d}", spec)
         camera = view_camera(scene, view, width, height)
         rendering = Renderer(scene.mesh, scene.lighting, seed=seed + i).render(camera, noise_seed=i)
