@@ -30,7 +30,7 @@ from facade3d.elements import find_elements
 from facade3d.grid import FacadeGrid
 from facade3d.samples import oracle_labels_path, read_sample_sheet, row_images
 from facade3d.segment.datasets import load_split
-from facade3d.segment.metrics import evaluate
+from facade3d.segment.evaluation import evaluate
 from facade3d.segment.network import SegmentationSettings, Segmenter, pix2pix_step, load_segmenter
 from facade3d.segment.pix2pix import GANLoss, NLayerDiscriminator, palette_targets
 

@@ -12,7 +12,7 @@ from facade3d.classes import target_codes, CMP, ETRIMS
 from facade3d.cli import main
 from facade3d.errors import InputError
 from facade3d.segment.datasets import SegmentationRecord, load_split
-from facade3d.segment.metrics import evaluate
+from facade3d.segment.evaluation import evaluate
 from facade3d.segment.network import (KIND, SegmentationSettings, Segmenter, pix2pix_step, load_segmenter, predict_labels,
                                       train_segmentation, upsample_labels)
 from facade3d.segment.pix2pix import GANLoss, NLayerDiscriminator, init_weights, palette_targets, to_unit_range

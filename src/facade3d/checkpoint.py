@@ -93,11 +93,44 @@ def load_checkpoint(path: str | PathLike[str], kind: str, architecture: dict | N
     checksum = weights_sha256(payload["state_dict"])
     if checksum != payload["sha256"]:
         raise InputError(path, f"checksum mismatch: weights hash to {checksum[:12]}..., the file records {payload['sha256'][:12]}... (damaged file)")
+    sidecar = Path(str(path) + ".json")
+    if sidecar.is_file():
+        try:
+            provenance = json.loads(sidecar.read_text())
+            recorded, recorded_file = provenance.get("sha256"), provenance.get("file_sha256")
+        except (ValueError, AttributeError):
+            raise InputError(sidecar, "the checkpoint's provenance is not a JSON object") from None
+        if recorded is not None and recorded != checksum:
+            raise InputError(path, f"the weights (sha256 {checksum[:12]}...) are not those its provenance {sidecar.name} describes "
+                                   f"({str(recorded)[:12]}...): a file replaced or damaged")
+        if recorded_file is not None and recorded_file != hashlib.sha256(path.read_bytes()).hexdigest():
+            raise InputError(path, f"the file's sha256 is not the {str(recorded_file)[:12]}... its provenance {sidecar.name} records")
     for key, value in (architecture or {}).items():
         stored = payload["architecture"].get(key)
         if stored != value and not (isinstance(stored, (list, tuple)) and list(stored) == list(value)):
             raise InputError(path, f"architecture mismatch: {key} is {stored!r} in the file, {value!r} in the configuration")
     return payload
+
+
+def ship_checkpoint(source: str | PathLike[str], kind: str, target: str | PathLike[str], provenance: dict) -> dict:
+    """A trained checkpoint as a shipped model: floating-point weights stored as float16 (loading casts
+    them back), ``provenance`` (data, splits, scores, how to reproduce) added to its training record.
+
+    Writes ``target`` and its JSON sidecar atomically; returns the sidecar's content, which also
+    holds ``file_sha256`` (of ``target``'s bytes) and ``file_bytes``.
+    """
+    import torch
+
+    payload = load_checkpoint(source, kind)
+    state = {name: tensor.half() if tensor.is_floating_point() else tensor for name, tensor in payload["state_dict"].items()}
+    training = {**payload["training"], "provenance": provenance, "shipped_from": {"file": str(source), "sha256": payload["sha256"]}}
+    save_checkpoint(target, kind, payload["architecture"], state, training, storage="float16")
+    sidecar = Path(str(target) + ".json")
+    summary = json.loads(sidecar.read_text())
+    summary.update(file_sha256=hashlib.sha256(Path(target).read_bytes()).hexdigest(), file_bytes=Path(target).stat().st_size)
+    with atomic_path(sidecar) as tmp:
+        tmp.write_text(json.dumps(summary, indent=2, sort_keys=True, default=str) + "\n")
+    return summary
 
 
 def pick_device(requested: str = "auto"):

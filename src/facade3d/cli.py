@@ -101,7 +101,7 @@ def _eval_segmentation(args: argparse.Namespace) -> int:
 
     from .exchange import write_json
     from .segment.datasets import load_split
-    from .segment.metrics import evaluate
+    from .segment.evaluation import evaluate
     from .checkpoint import pick_device
     from .segment.network import load_segmenter
 
