@@ -8,7 +8,7 @@ import torch
 from PIL import Image
 
 from facade3d.checkpoint import save_checkpoint
-from facade3d.classes import target_codes, CMP, ETRIMS
+from facade3d.classes import CMP, ETRIMS, target_codes
 from facade3d.cli import main
 from facade3d.errors import InputError
 from facade3d.segment.datasets import SegmentationRecord, load_split

@@ -27,6 +27,14 @@ from .exchange import atomic_path
 FORMAT = "facade3d-checkpoint/1"
 #: Where the workflow's own trained models live; weights configured anywhere else are brought by the user.
 MODELS_DIR = "results/models"
+#: The models the project ships (resources/models/ of the repository), each with its provenance beside it.
+SHIPPED_MODELS = Path(__file__).resolve().parents[2] / "resources" / "models"
+SHIPPED_SEGMENTATION = SHIPPED_MODELS / "segmentation-v1.pt"
+
+
+def is_own_model(configured: str) -> bool:
+    """Whether configured weights are the workflow's own (under ``MODELS_DIR``, trained by it), not brought."""
+    return os.path.normpath(configured).startswith(MODELS_DIR + os.sep)
 
 
 def training_output(configured: str, default_name: str, key: str) -> str:
@@ -37,9 +45,8 @@ def training_output(configured: str, default_name: str, key: str) -> str:
     runs, so a retraining would destroy it); it must exist, else InputError naming the config
     ``key`` and the path.
     """
-    normal = os.path.normpath(configured)
-    if normal.startswith(MODELS_DIR + os.sep):
-        return normal
+    if is_own_model(configured):
+        return os.path.normpath(configured)
     if not Path(configured).is_file():
         raise InputError("config", f"{key}: the brought checkpoint {configured} does not exist (weights under {MODELS_DIR}/ are trained "
                                    "by the workflow; any other path must be a file you bring)")

@@ -2,9 +2,11 @@
 
     facade3d depth IMAGE... --weights W [--out DIR] [--size H W]
     facade3d check-inputs [--samples config/samples.tsv] [--crs EPSG:2100]
-    facade3d segment IMAGE... --weights W [--out DIR] [--reference]
+    facade3d segment IMAGE... [--weights W] [--out DIR] [--reference]
     facade3d train-segmentation --data LAYOUT DIR [--data ...] --weights W [--model pix2pix|unet_ce] [--ngf N] [--epochs N]
-    facade3d eval-segmentation --dataset DIR --layout cmp|labelmefacade|ruemonge|synthetic --weights W [--json F]
+    facade3d eval-segmentation [--weights W] [--data-root DIR] [--synthetic LAYOUT=DIR] | [--dataset DIR --layout L] [--json F]
+    facade3d fetch-data [--data-root DIR] [--dataset cmp labelmefacade] [--url NAME=URL]
+    facade3d ship-segmentation --weights W --out resources/models/segmentation-vN.pt [--data-root DIR] [--synthetic LAYOUT=DIR]
 """
 
 from __future__ import annotations
@@ -14,7 +16,9 @@ import logging
 import sys
 from pathlib import Path
 
+from .checkpoint import SHIPPED_SEGMENTATION
 from .errors import InputError, InputErrors
+from .segment.datasets import LAYOUTS
 
 
 def _depth(args: argparse.Namespace) -> int:
@@ -96,24 +100,82 @@ def _train_segmentation(args: argparse.Namespace) -> int:
     return 0
 
 
-def _eval_segmentation(args: argparse.Namespace) -> int:
+def _split_records(args: argparse.Namespace) -> dict:
+    """{name: records} of the datasets an evaluation names: one (--dataset, --layout) or every test split found."""
+    from .segment.datasets import load_split
+    from .segment.evaluation import test_splits
+
+    if args.dataset:
+        if not args.layout:
+            raise InputError(args.dataset, "--dataset needs --layout")
+        return {args.layout: load_split(args.layout, args.dataset, args.seed)[args.split]}
+    synthetic = dict(item.split("=", 1) for item in args.synthetic or [])
+    found = test_splits(args.data_root, synthetic, args.seed)
+    if not found:
+        raise InputError(args.data_root or "--data-root", "no dataset found (give --data-root with the layout of docs/data.md, or --dataset)")
+    return found
+
+
+def _score_table(results: dict, scheme) -> str:
     from tabulate import tabulate
 
-    from .exchange import write_json
-    from .segment.datasets import load_split
-    from .segment.evaluation import evaluate
+    rows = [[name, r["images"], r["pixel_accuracy"], r["mean_iou"], *(r["iou"].get(c) for c in scheme.names)] for name, r in results.items()]
+    return tabulate(rows, headers=["test split", "images", "pixel acc.", "mean IoU", *scheme.names], floatfmt=".3f", missingval="-")
+
+
+def _eval_segmentation(args: argparse.Namespace) -> int:
     from .checkpoint import pick_device
+    from .exchange import write_json
+    from .segment.evaluation import evaluate
     from .segment.network import load_segmenter
 
     model, _ = load_segmenter(args.weights, device=pick_device(args.device), reference=args.reference, scheme=args.scheme)
-    records = load_split(args.layout, args.dataset, args.seed)[args.split]
-    result = evaluate(model, records, args.max_images)
-    rows = [[name, result["pixels"][name], result["iou"][name]] for name in model.scheme.names]
-    print(tabulate(rows, headers=["class", "true pixels", "IoU"], floatfmt=".3f", missingval="-"))
-    print(f"{args.layout} {args.split} ({result['images']} images): pixel accuracy {result['pixel_accuracy']:.3f}, "
-          f"mean IoU {result['mean_iou']:.3f}, colour MSE {result['mse_rgb']:.4f} ([0, 1] scale)")
+    results = {name: evaluate(model, records, args.max_images) for name, records in _split_records(args).items()}
+    print(_score_table(results, model.scheme))
+    print("mean IoU: classes in the truth" + (", 'various' left out (eTRIMS' 8 classes)" if model.scheme.name == "etrims" else ""))
     if args.json:
-        write_json(args.json, {"weights": str(args.weights), "dataset": str(args.dataset), "layout": args.layout, "split": args.split, **result})
+        write_json(args.json, {"weights": str(args.weights), "split": args.split, "results": results})
+    return 0
+
+
+def _fetch_data(args: argparse.Namespace) -> int:
+    from .fetch import fetch, read_sources
+
+    sources = read_sources(args.sources) if args.sources else read_sources()
+    urls = dict(item.split("=", 1) for item in args.url or [])
+    unknown = sorted((set(args.dataset or []) | set(urls)) - set(sources))
+    if unknown:
+        raise InputError(args.sources or "resources/data/sources.yaml", f"no dataset {', '.join(unknown)}; known: {', '.join(sources)}")
+    for name in args.dataset or list(sources):
+        done = fetch(sources[name], args.data_root, urls.get(name))
+        extra = f", {done['unlisted']} files beyond the manifest kept" if done["unlisted"] else ""
+        print(f"{name}: {done['status']} in {done['folder']} ({done['files']} files verified{extra}); licence: {sources[name].licence}")
+    return 0
+
+
+def _ship_segmentation(args: argparse.Namespace) -> int:
+    import subprocess
+
+    from .checkpoint import ship_checkpoint
+    from .segment.evaluation import evaluate
+    from .segment.network import KIND, load_segmenter
+
+    model, payload = load_segmenter(args.weights)
+    args.dataset, args.split = None, "test"
+    results = {name: evaluate(model, records) for name, records in _split_records(args).items()}
+    print(_score_table(results, model.scheme))
+    commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip() or None
+    provenance = {
+        "version": Path(args.out).stem,
+        "commit": commit,
+        "reproduce": args.reproduce,
+        "split": {"seed": args.seed, "rule": "facade3d.segment.datasets.load_split"},
+        "epochs": payload["training"]["settings"]["epochs"],
+        "selected_epoch": payload["training"]["selected_epoch"],
+        "test_scores": {name: {k: r[k] for k in ("images", "pixel_accuracy", "mean_iou", "iou", "ignored_pixels")} for name, r in results.items()},
+    }
+    summary = ship_checkpoint(args.weights, KIND, args.out, provenance)
+    print(f"{args.out}: {summary['file_bytes'] / 1e6:.1f} MB, weights sha256 {summary['sha256'][:12]}..., provenance {args.out}.json")
     return 0
 
 
@@ -156,7 +218,7 @@ def main(argv: list[str] | None = None) -> int:
     check.set_defaults(run=_check_inputs)
     segment = commands.add_parser("segment", help="facade segmentation (Pix2Pix / U-Net) of photos")
     segment.add_argument("images", nargs="+", help="photos (ideally rectified facades)")
-    segment.add_argument("--weights", required=True, help="segmentation checkpoint (facade3d format)")
+    segment.add_argument("--weights", default=str(SHIPPED_SEGMENTATION), help=f"segmentation checkpoint (default: the shipped {SHIPPED_SEGMENTATION.name})")
     segment.add_argument("--out", default="segment", help="output folder (default: segment): <stem>_labels.png (256x256 class indices), "
                          "<stem>_labels_rgb.png (palette), <stem>_labels_full[_rgb].png (the photo's size)")
     segment.add_argument("--reference", action="store_true", help="also accept a reference pix2pix latest_net_G.pth (unet_256, batch norm)")
@@ -178,18 +240,36 @@ def main(argv: list[str] | None = None) -> int:
     train.add_argument("--threads", type=int, default=2)
     train.add_argument("--device", default="auto")
     train.set_defaults(run=_train_segmentation)
-    evaluate = commands.add_parser("eval-segmentation", help="scores of a segmentation network on a labelled dataset's split")
-    evaluate.add_argument("--dataset", required=True, help="dataset folder")
-    evaluate.add_argument("--layout", required=True, choices=["cmp", "labelmefacade", "ruemonge", "synthetic"])
-    evaluate.add_argument("--weights", required=True)
-    evaluate.add_argument("--split", default="test", choices=["train", "val", "test"], help="part of the fixed split (default: test)")
+    evaluate = commands.add_parser("eval-segmentation", help="per-class IoU of a segmentation network on a dataset's split, or on every test split")
+    evaluate.add_argument("--weights", default=str(SHIPPED_SEGMENTATION), help=f"checkpoint (default: the shipped {SHIPPED_SEGMENTATION.name})")
+    evaluate.add_argument("--dataset", help="one dataset folder (with --layout); without it every test split under --data-root")
+    evaluate.add_argument("--layout", choices=list(LAYOUTS))
+    evaluate.add_argument("--data-root", default="../shared/data", help="folder of the real datasets (docs/data.md; default ../shared/data)")
+    evaluate.add_argument("--synthetic", action="append", metavar="LAYOUT=DIR",
+                          help="also a synthetic training set's test part, e.g. synthetic=results/training/synthetic (repeatable)")
+    evaluate.add_argument("--split", default="test", choices=["train", "val", "test"], help="part of the fixed split of --dataset (default: test)")
     evaluate.add_argument("--seed", type=int, default=2100, help="split seed (as in training)")
-    evaluate.add_argument("--max-images", type=int, help="first N images of the split only")
+    evaluate.add_argument("--max-images", type=int, help="first N images of each split only")
     evaluate.add_argument("--json", help="also write the scores (per-class IoU, confusion matrix) here")
     evaluate.add_argument("--reference", action="store_true", help="also accept a reference pix2pix latest_net_G.pth")
     evaluate.add_argument("--scheme", default="etrims", help="palette a --reference generator paints")
     evaluate.add_argument("--device", default="auto")
     evaluate.set_defaults(run=_eval_segmentation)
+    fetch = commands.add_parser("fetch-data", help="download the public labelled facade datasets into data_root, verified file by file")
+    fetch.add_argument("--data-root", default="../shared/data", help="destination (config data_root; default ../shared/data)")
+    fetch.add_argument("--dataset", nargs="+", help="which (default: all of the sources file)")
+    fetch.add_argument("--url", action="append", metavar="NAME=URL", help="another place to fetch a dataset's archive from (a mirror, file://...)")
+    fetch.add_argument("--sources", help="another sources file (default: resources/data/sources.yaml)")
+    fetch.set_defaults(run=_fetch_data)
+    ship = commands.add_parser("ship-segmentation", help="score a trained segmentation checkpoint on every test split and write it as a shipped model")
+    ship.add_argument("--weights", required=True, help="the trained checkpoint (e.g. results/models/segmentation-real.pt)")
+    ship.add_argument("--out", required=True, help="the shipped file (resources/models/segmentation-vN.pt) and its provenance (.json)")
+    ship.add_argument("--data-root", default="../shared/data")
+    ship.add_argument("--synthetic", action="append", metavar="LAYOUT=DIR", help="synthetic sets whose test parts are scored too")
+    ship.add_argument("--seed", type=int, default=2100, help="split seed (as in training)")
+    ship.add_argument("--reproduce", default="snakemake train_segmentation --configfile config/train-real.yaml --cores 2",
+                      help="the command that trained it (recorded in the provenance)")
+    ship.set_defaults(run=_ship_segmentation)
     compare = commands.add_parser("compare-runs", help="deviation of several runs side by side (e.g. oracle vs network, Delaunay vs Poisson)")
     compare.add_argument("runs", nargs="+", metavar="NAME=RESULTS_DIR", help="a run's name and its results folder")
     compare.add_argument("--measure", default="to_truth", choices=["to_survey", "to_truth", "wall_to_survey", "wall_to_truth"])

@@ -12,7 +12,7 @@ from facade3d.samples import (
     row_images,
     sheet_files,
 )
-from facade3d.checkpoint import training_output
+from facade3d.checkpoint import is_own_model, training_output
 from facade3d.gcp import MIN_CONTROL_POINTS, RESECTION_MIN_POINTS
 from facade3d.segment.datasets import DATA_FOLDERS
 from facade3d.synth.campaign import campaign_files, load_recipe
@@ -128,12 +128,33 @@ def training_set_outputs():
 MOSAIC_FACADES = [f for f in samples.index if len(row_images(ROWS[f])) > 1]
 
 
+def brought_weights():
+    """The network weights the configuration brings (outside results/models/), by role."""
+    depth_sources = {config["depth"]["source"], *config["table1"]["compare_sources"]}
+    wanted = {
+        "segmentation": config["segmentation"]["source"] == "network",
+        "depth": "network" in depth_sources,
+    }
+    return {
+        role: config[role]["weights"]
+        for role, used in wanted.items()
+        if used and not is_own_model(config[role]["weights"])
+    }
+
+
+BROUGHT_WEIGHTS = brought_weights()
+BROUGHT_WEIGHTS_CHECK = "results/models/brought_weights.json"
+
+
 def facade_inputs(wildcards):
     """The files a facade row names (photos, survey, control points, stereo partner,
-    reference mesh), and the campaign's sheet when the campaign rule writes them."""
+    reference mesh), the campaign's sheet when the campaign rule writes them, and the
+    check of brought weights (so no facade starts on unusable ones)."""
     files = row_files(ROWS[wildcards.facade])
     if any(image in CAMPAIGN_FILES for image in files["images"]):
         files["campaign_sheet"] = f"{CAMPAIGN_DIR}/samples.tsv"
+    if BROUGHT_WEIGHTS:
+        files["weights_checked"] = BROUGHT_WEIGHTS_CHECK
     return files
 
 
