@@ -1,7 +1,15 @@
 # facade3d: georeferenced, textured 3D facade models from photos and a survey.
+import os
+
 from snakemake.utils import min_version, validate
 
+from facade3d.jobs import import_from_checkout
+
 min_version("9.0")
+
+# Every job imports facade3d from this checkout's src/, also inside a `--sdm conda`
+# environment (environment.yml holds the dependencies, not facade3d itself).
+import_from_checkout(os.path.join(workflow.basedir, "src"))
 
 
 configfile: "config/config.yaml"

@@ -1,7 +1,9 @@
 # The facade3d environment for conda users: `conda env create -f environment.yml`.
 # Python and pip come from conda-forge; every package comes from PyPI with the exact
 # pins of pyproject.toml (tests/test_environment.py keeps the two lists equal), so
-# conda and pip users run the same builds. Then: `pip install -e . --no-deps`.
+# conda and pip users run the same builds. Workflow jobs (also `--sdm conda` ones) import
+# facade3d from the checkout's src/ (the Snakefile puts it on PYTHONPATH); for the
+# `facade3d` command: `pip install -e . --no-deps`.
 name: facade3d
 channels:
   - conda-forge

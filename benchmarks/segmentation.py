@@ -5,7 +5,11 @@
     .venv/bin/python benchmarks/segmentation.py compare --weights A.pt [B.pt ...] \
             --data labelmefacade /path/to/labelmefacade --data cmp /path/to/cmp_facade_base [--json out.json]
         test-split pixel accuracy, mean IoU and window / door IoU of each checkpoint on each dataset
-        (labels mapped onto the checkpoint's scheme; test split of facade3d.segment.datasets.load_split)
+        (labels mapped onto the checkpoint's scheme; test split of facade3d.segment.datasets.load_split);
+        --inference tiles square runs a native-aspect model both ways (square: stretched to 256x256)
+    .venv/bin/python benchmarks/segmentation.py styles [--weights W] [--seeds 7001 7002] [--inference tiles square]
+        unseen facades of the generalization recipe (every style), rendered and rectified onto their
+        true wall corners: building IoU and openings found (IoU >= 0.5) on the facade grid, per style
     .venv/bin/python benchmarks/segmentation.py demo [--samples config/samples.tsv] [--results results]
         a campaign's segment outputs (results/<facade>/labels.png) against the exact labels beside
         each photo, on the facade grid: pixel accuracy, building / window / door IoU, and opening
@@ -71,19 +75,31 @@ def timing(args: argparse.Namespace) -> None:
     print(f"batch 4, 256x256, {torch.get_num_threads()} threads, device cpu")
 
 
+def models(weights: list[str], inference: list[str] | None):
+    """(label, model) of each checkpoint, run as it was trained or in each ``inference`` mode asked."""
+    for path in weights:
+        model, payload = load_segmenter(path, device=torch.device("cpu"))
+        trained = model.short_side
+        for mode in inference or ["tiles" if trained else "square"]:
+            if mode == "tiles" and not trained:
+                raise SystemExit(f"{path}: a square model has no native-aspect size for tiles")
+            model.short_side = trained if mode == "tiles" else None
+            arch = payload["architecture"]
+            yield f"{Path(path).name} ({arch['model']} ngf {arch['ngf']}, {mode})", model
+
+
 def compare(args: argparse.Namespace) -> None:
     results, rows = {}, []
-    for weights in args.weights:
-        model, payload = load_segmenter(weights, device=torch.device("cpu"))
+    for label, model in models(args.weights, args.inference):
         for layout, root in args.data:
             test = load_split(layout, root, args.seed)["test"]
             result = evaluate(model, test, args.max_images)
-            results[f"{weights}|{layout}"] = result
-            arch = payload["architecture"]
-            rows.append([weights, f"{arch['model']} ngf {arch['ngf']}", layout, result["images"], result["pixel_accuracy"],
+            results[f"{label}|{layout}"] = result
+            rows.append([label, layout, result["images"], result["pixel_accuracy"],
                          result["mean_iou"], result["iou"].get("window"), result["iou"].get("door"), result["mse_rgb"]])
-    print(tabulate(rows, headers=["weights", "model", "test set", "images", "pixel acc.", "mean IoU", "IoU window", "IoU door", "MSE rgb [0,1]"],
+    print(tabulate(rows, headers=["model", "test set", "images", "pixel acc.", "mean IoU", "IoU window", "IoU door", "MSE rgb [0,1]"],
                    floatfmt=".3f", missingval="-"))
+    print("mean IoU: classes in the truth, 'various' left out (eTRIMS' 8 classes); CMP's background pixels left out")
     if args.json:
         with open(args.json, "w") as out:
             json.dump(results, out, indent=2)
@@ -110,6 +126,45 @@ def demo(args: argparse.Namespace) -> None:
     print(tabulate(rows, headers=["facade", "pixel acc.", "IoU building", "IoU window", "IoU door", "openings found (IoU >= 0.5)"],
                    floatfmt=".3f", missingval="-"))
     print(f"opening recall {found} / {true_total}, precision {found} / {predicted_total}")
+
+
+def styles(args: argparse.Namespace) -> None:
+    from facade3d.rectify import rectify_from_corners
+    from facade3d.segment.metrics import confusion_matrix, scores
+    from facade3d.segment.network import predict, upsample_labels
+    from facade3d.synth.campaign import read_generator, view_camera
+    from facade3d.synth.render import Renderer
+    from facade3d.synth.scene import build_scene
+    from facade3d.synth.variety import draw_recipe
+
+    generator = read_generator(args.recipe)
+    facades = []
+    for seed in args.seeds:
+        for name, spec in draw_recipe(generator, seed, tuple(args.photo))["scenes"].items():
+            scene = build_scene(name, spec)
+            camera = view_camera(scene, spec["views"]["photo"], *args.photo)
+            rendering = Renderer(scene.mesh, scene.lighting, seed=seed).render(camera, noise_seed=seed)
+            corners, _ = camera.project(scene.walls["front"].corners())
+            rect = rectify_from_corners(";".join(f"{x:.2f},{y:.2f}" for x, y in corners), max_size=max(args.photo))
+            facades.append((f"{seed}/{name}", spec["style"], rect.warp(rendering.photo), rect.warp(rendering.labels, nearest=True, fill=0)))
+    rows, totals = [], {}
+    for label, model in models(args.weights, args.inference):
+        for facade, style, image, truth in facades:
+            grid_truth = upsample_labels(truth, (256, 256))
+            predicted = upsample_labels(predict(model, image)[0], (256, 256))
+            result = scores(confusion_matrix(grid_truth, predicted, len(ETRIMS.names)), ETRIMS)
+            true_openings, predicted_openings = (find_elements(labels, ETRIMS)[1] for labels in (grid_truth, predicted))
+            matched = opening_matches(true_openings, predicted_openings)
+            rows.append([label, facade, style, result["iou"]["building"], result["iou"]["window"], result["iou"]["door"],
+                         f"{matched} of {true_openings.max()} ({predicted_openings.max()} predicted)"])
+            total = totals.setdefault((label, style), [0, 0, []])
+            total[0], total[1] = total[0] + matched, total[1] + int(true_openings.max())
+            total[2].append(result["iou"]["building"])
+    print(tabulate(rows, headers=["model", "facade", "style", "IoU building", "IoU window", "IoU door", "openings found (IoU >= 0.5)"],
+                   floatfmt=".3f", missingval="-"))
+    print(tabulate([[label, style, min(t[2]), f"{t[0]} / {t[1]} ({t[0] / max(t[1], 1):.0%})"] for (label, style), t in sorted(totals.items())],
+                   headers=["model", "style", "worst IoU building", "openings found"], floatfmt=".3f"))
+    print(f"seeds {args.seeds}, photos {args.photo[0]}x{args.photo[1]}, rectified onto the true wall corners, scored on the 256x256 facade grid")
 
 
 def opening_matches(truth: np.ndarray, predicted: np.ndarray) -> int:
@@ -139,6 +194,14 @@ def main(argv: list[str] | None = None) -> int:
     c.add_argument("--max-images", type=int, help="first N test images only")
     c.add_argument("--json")
     c.set_defaults(run=compare)
+    c.add_argument("--inference", nargs="+", choices=["tiles", "square"], help="run each model these ways (default: as trained)")
+    st = commands.add_parser("styles")
+    st.add_argument("--weights", nargs="+", default=["resources/models/segmentation-v1.pt"])
+    st.add_argument("--recipe", default="resources/generalization_campaign.v2.yaml")
+    st.add_argument("--seeds", type=int, nargs="+", default=[7001, 7002])
+    st.add_argument("--photo", type=int, nargs=2, default=[1024, 768], metavar=("WIDTH", "HEIGHT"))
+    st.add_argument("--inference", nargs="+", choices=["tiles", "square"])
+    st.set_defaults(run=styles)
     d = commands.add_parser("demo")
     d.add_argument("--samples", default="config/samples.tsv")
     d.add_argument("--results", type=Path, default=Path("results"))

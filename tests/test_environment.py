@@ -1,5 +1,6 @@
 """environment.yml and pyproject.toml pin the same packages at the same versions."""
 
+import os
 import re
 import tomllib
 
@@ -27,3 +28,11 @@ def test_python_versions_agree():
     environment = yaml.safe_load((REPO / "environment.yml").read_text())
     assert "python=3.11" in environment["dependencies"]
     assert project["requires-python"] == ">=3.11,<3.12"
+
+
+def test_jobs_import_facade3d_from_the_checkout(monkeypatch, tmp_path):
+    from facade3d.jobs import import_from_checkout
+
+    monkeypatch.setenv("PYTHONPATH", f"/elsewhere{os.pathsep}{tmp_path}")
+    import_from_checkout(tmp_path)
+    assert os.environ["PYTHONPATH"].split(os.pathsep) == [str(tmp_path), "/elsewhere"]

@@ -8,7 +8,7 @@ import pytest
 from PIL import Image
 
 from facade3d.errors import InputErrors
-from facade3d.samples import RESERVED_IDS, check_campaign, facade_id_regex, parse_corners, read_sample_sheet, row_files, sheet_files
+from facade3d.samples import RESERVED_IDS, check_campaign, facade_id_regex, parse_corners, photo_memory_mb, read_sample_sheet, row_files, sheet_files
 
 HEADER = "facade\timage\tcorners\twidth_m\theight_m\tsurvey\tgcp\tfocal_px\n"
 CORNERS = "10,10;190,12;188,90;12,88"
@@ -164,6 +164,18 @@ def test_a_truncated_photo_is_found_when_images_are_decoded(campaign):
         check_campaign(read_sample_sheet(path), path, "EPSG:2100", decode=True)
 
 
+def test_a_photo_that_viewers_turn_is_refused_with_what_to_do(campaign):
+    tmp, sheet = campaign
+    exif = Image.Exif()
+    exif[0x0112] = 6  # rotate 90 degrees clockwise when shown
+    Image.new("RGB", (200, 100)).save(tmp / "photo.jpg", exif=exif)
+    assert "photo.jpg: EXIF orientation 6: viewers show this photo turned" in problems(sheet(row(tmp)))
+    exif[0x0112] = 1
+    Image.new("RGB", (200, 100)).save(tmp / "photo.jpg", exif=exif)
+    path = sheet(row(tmp))
+    check_campaign(read_sample_sheet(path), path, "EPSG:2100")
+
+
 def test_bad_gcp_header(campaign):
     tmp, sheet = campaign
     (tmp / "bad.txt").write_text("WGS99\n1 2 3 4 5 photo.jpg\n")
@@ -196,3 +208,13 @@ def test_row_files_and_sheet_files_agree():
                           {"facade": "b", "image": "q.jpg", "survey": "t.csv", "gcp": "h.txt", "stereo_image": "q_r.jpg", "reference_mesh": ""}])
     assert row_files(sheet.iloc[0]) == {"images": ["p1.jpg", "p2.jpg"], "survey": "s.csv", "gcp": "g.txt", "reference_mesh": "m.ply"}
     assert sheet_files(sheet) == ["p1.jpg", "p2.jpg", "s.csv", "g.txt", "m.ply", "q.jpg", "t.csv", "h.txt", "q_r.jpg"]
+
+
+def test_memory_request_grows_with_the_photos(tmp_path):
+    Image.new("RGB", (2048, 1536)).save(tmp_path / "small.png")
+    Image.new("RGB", (8000, 6000)).save(tmp_path / "large.jpg")
+    assert photo_memory_mb([tmp_path / "small.png"]) == 750  # the floor
+    large = photo_memory_mb([tmp_path / "large.jpg"])
+    assert large == int(np.ceil(1.5 * (100 + 14 * 48.0))) and large > 698  # 698 MB measured in rectify
+    assert photo_memory_mb([tmp_path / "large.jpg", tmp_path / "small.png"]) > large
+    assert photo_memory_mb([tmp_path / "not_yet.jpg"]) == 750

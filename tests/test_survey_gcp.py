@@ -68,10 +68,19 @@ def test_gcp_list_round_trip(tmp_path):
     assert read_gcp_list(path) == original
 
 
+def test_gcp_names_with_spaces_are_quoted(tmp_path):
+    text = 'EPSG:2100\n1 2 3 4 5 "north wall.jpg" G1\n1 5 3 4 9 "north wall.jpg" "corner 2"\n9 2 3 8 5 a.jpg G3\n'
+    gcps = read_gcp_list(write(tmp_path, "gcp_list.txt", text))
+    assert [p.name for p in gcps.for_image("north wall.jpg")] == ["G1", "corner 2"]
+    write_gcp_list(tmp_path / "again.txt", gcps)
+    assert read_gcp_list(tmp_path / "again.txt") == gcps
+
+
 @pytest.mark.parametrize(
     "text, message",
     [
         ("", "empty file"),
+        ('EPSG:2100\n1 2 3 4 5 "north wall.jpg G1\n', "line 2: unbalanced quotes"),
         ("EPSG:999999\n1 2 3 4 5 a.jpg\n", "bad header"),
         ("1 2 3 4 5 a.jpg\n", "bad header"),
         ("EPSG:2100\n1 2 3 4 5 a.jpg G1\n1 2 3 4 5 a.jpg G2\n", "2 control point(s); at least 3"),

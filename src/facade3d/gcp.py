@@ -5,14 +5,17 @@ then one point per line, whitespace separated::
 
     geo_x geo_y geo_z im_x im_y image_name [gcp_name] [role]
 
-Pixel coordinates are in the original photo. ``role`` is our extension (ODM
-ignores extra columns): ``control`` (the default when absent) or ``check``.
+Pixel coordinates are in the original photo's stored pixel grid (EXIF orientation is
+not applied). ``role`` is our extension (ODM ignores extra columns): ``control`` (the
+default when absent) or ``check``. A name with spaces is quoted: ``"north wall.jpg"``
+(shell-style quotes; ODM itself cannot read such names).
 Check points are never used for fitting, only for the accuracy report.
 Lines starting with ``#`` and blank lines are ignored.
 """
 
 from __future__ import annotations
 
+import shlex
 from dataclasses import dataclass
 from os import PathLike
 
@@ -79,7 +82,10 @@ def read_gcp_list(path: str | PathLike[str]) -> GcpList:
     seen: set[tuple[str, str]] = set()
     for number, line in numbered[1:]:
         where = f"line {number}"
-        fields = line.split()
+        try:
+            fields = shlex.split(line)
+        except ValueError as exc:
+            raise InputError(path, f"unbalanced quotes ({exc}); quote a name with spaces as \"my photo.jpg\"", row=where) from None
         if len(fields) < 6:
             raise InputError(path, f"expected 'geo_x geo_y geo_z im_x im_y image_name [gcp_name] [role]', got {len(fields)} field(s)", row=where)
         try:
@@ -107,7 +113,7 @@ def write_gcp_list(path: str | PathLike[str], gcps: GcpList) -> None:
     """Write ``gcps`` in the ODM convention (millimetres for geo, 1/100 px for pixels)."""
     lines = [crs_label(gcps.crs)]
     for p in gcps.points:
-        fields = [f"{p.geo[0]:.4f}", f"{p.geo[1]:.4f}", f"{p.geo[2]:.4f}", f"{p.pixel[0]:.2f}", f"{p.pixel[1]:.2f}", p.image, p.name]
+        fields = [f"{p.geo[0]:.4f}", f"{p.geo[1]:.4f}", f"{p.geo[2]:.4f}", f"{p.pixel[0]:.2f}", f"{p.pixel[1]:.2f}", shlex.quote(p.image), shlex.quote(p.name)]
         if p.role != "control":
             fields.append(p.role)
         lines.append(" ".join(fields))

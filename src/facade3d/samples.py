@@ -177,16 +177,42 @@ def oracle_labels_path(photo: str) -> Path:
     return path.with_name(f"{path.stem}_labels.png")
 
 
+#: EXIF tag of the orientation a viewer applies before showing the pixels.
+EXIF_ORIENTATION = 0x0112
+
+
 def image_size(path: str | PathLike[str], decode: bool = False) -> tuple[int, int]:
     """(width, height) of an image from its header (and, with ``decode``, after decoding every pixel:
-    a truncated file fails here, not in a later stage); ValueError when it is not a readable image."""
+    a truncated file fails here, not in a later stage); ValueError when it is not a readable image,
+    or when its EXIF orientation asks viewers to turn it (corners and control points clicked in a
+    viewer would then be in another pixel grid than the one every stage reads)."""
     try:
         with Image.open(path) as image:
             if decode:
                 image.load()
-            return image.size
+            orientation = image.getexif().get(EXIF_ORIENTATION, 1)
+            size = image.size
     except (UnidentifiedImageError, OSError) as exc:
         raise ValueError(f"not a readable image ({exc})") from None
+    if orientation != 1:
+        raise ValueError(f"EXIF orientation {orientation}: viewers show this photo turned or mirrored, facade3d reads the stored "
+                         "pixels; write the turn into the pixels (e.g. `exiftran -ai` or `mogrify -auto-orient`) and give corners "
+                         "and control points in that image")
+    return size
+
+
+def photo_memory_mb(paths, floor_mb: int = 750, base_mb: float = 100.0, bytes_per_pixel: float = 14.0, headroom: float = 1.5) -> int:
+    """Memory (MB) to request for a job holding the photos ``paths``: ``headroom`` x (``base_mb`` +
+    ``bytes_per_pixel`` per pixel), at least ``floor_mb``. A photo not yet there (or unreadable) counts
+    nothing: its job is checked when it runs. Measured in rectify: 120 MB at 2048x1536, 698 MB at 8000x6000."""
+    pixels = 0
+    for path in paths:
+        try:
+            with Image.open(path) as image:
+                pixels += image.size[0] * image.size[1]
+        except (OSError, UnidentifiedImageError):
+            continue
+    return max(int(floor_mb), int(np.ceil(headroom * (base_mb + bytes_per_pixel * pixels / 1e6))))
 
 
 def check_campaign(

@@ -7,6 +7,7 @@ from facade3d.samples import (
     facade_id_regex,
     oracle_depth_path,
     oracle_labels_path,
+    photo_memory_mb,
     read_sample_sheet,
     row_files,
     row_images,
@@ -248,7 +249,10 @@ def segmentation_training_data():
 def segmentation_training_inputs(wildcards):
     """The synthetic training indexes of the synthetic sets used (real sets are read in place)."""
     used = config["segmentation"]["train"]["data"]
-    indexes = {"synthetic": f"{TRAINING_DIR}/index.csv", "synthetic_variety": f"{VARIETY_TRAINING_DIR}/index.csv"}
+    indexes = {
+        "synthetic": f"{TRAINING_DIR}/index.csv",
+        "synthetic_variety": f"{VARIETY_TRAINING_DIR}/index.csv",
+    }
     return {layout: index for layout, index in indexes.items() if layout in used}
 
 

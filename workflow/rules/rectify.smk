@@ -15,7 +15,9 @@ rule mosaic:
         "../../environment.yml"
     threads: 1
     resources:
-        mem_mb=4000,
+        mem_mb=lambda wildcards, input: photo_memory_mb(
+            input.images, floor_mb=4000, headroom=3.0
+        ),
         runtime=10,
     params:
         seed=config["seed"],
@@ -45,7 +47,7 @@ rule rectify:
         "../../environment.yml"
     threads: 1
     resources:
-        mem_mb=750,
+        mem_mb=lambda wildcards, input: photo_memory_mb([input.image]),
         runtime=5,
     params:
         row=lambda wildcards: ROWS[wildcards.facade],
