@@ -10,7 +10,7 @@ from facade3d.camera import PinholeCamera
 from facade3d.depth.facade import control_points_on_grid, fit_to_control_points, preview
 from facade3d.samples import oracle_depth_path
 from facade3d.depth.metrics import depth_metrics
-from facade3d.gcp import read_gcp_list
+from facade3d.gcp import GcpList, GroundControlPoint, read_gcp_list
 from facade3d.grid import FacadeGrid
 from facade3d.rectify import rectify_from_corners
 from facade3d.samples import parse_corners
@@ -35,6 +35,21 @@ def test_scale_fit_recovers_a_wrong_scale(small_campaign, facade, scene, view):
     assert fit.residual_rms_m < 0.1  # at 480 px a control point by the building corner samples the other wall
     assert not {p.name for p in gcps.checks(f"{view}.jpg")} & set(names), "check points never fit"
     assert depth_metrics(fit.apply(truth / 1.7), truth)["abs_rel"] < 5e-3
+
+
+def test_a_blunder_the_resection_rejected_stays_out_of_the_scale_fit(small_campaign):
+    outdir, _ = small_campaign
+    grid, row = facade_grid(outdir, "historic_front", "historic", "front")
+    truth = grid.resample_depth(np.load(oracle_depth_path(row["image"])))
+    gcps = read_gcp_list(row["gcp"])
+    first = gcps.controls("front.jpg")[0]
+    moved = GroundControlPoint(first.name, (first.geo[0] + 5.0, first.geo[1], first.geo[2]), first.pixel, first.image, first.role)
+    blundered = GcpList(gcps.crs, tuple(moved if p is first else p for p in gcps.points))
+    with_blunder, names = fit_to_control_points(truth, grid, blundered, [row["image"]])
+    without, kept = fit_to_control_points(truth, grid, blundered, [row["image"]], rejected=[first.name])
+    assert first.name in names and first.name not in kept and len(kept) == len(names) - 1
+    assert without.residual_rms_m < 0.1 < with_blunder.residual_rms_m
+    assert without.scale == pytest.approx(0.99960, rel=5e-3)
 
 
 def test_control_points_of_the_other_side_are_left_out(small_campaign):

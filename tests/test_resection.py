@@ -269,3 +269,11 @@ def test_a_wall_the_segmentation_took_for_a_window_stays_on_the_survey_wall(demo
     on_wall = np.array([(u, v) in truly_wall for u, v in zip(registered["u"], registered["v"])])
     distance = true_distance(outdir, np.column_stack([registered[k][on_wall] for k in "xyz"]), origin.offset)
     assert on_wall.sum() > 1000 and np.percentile(distance, 95) < 0.01
+
+
+def test_the_resections_blunders_are_named_for_the_other_stages():
+    from facade3d.resection import rejected_control_points
+
+    record = {"control_points": [{"name": "P2", "used": False}, {"name": "P1", "used": True}, {"name": "P0", "used": False}]}
+    assert rejected_control_points(record) == ["P0", "P2"]
+    assert rejected_control_points({}) == []

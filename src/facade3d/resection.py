@@ -43,6 +43,11 @@ SAMPLED_SUBSETS = 600
 GRAZING_DEG = 80.0  # wall planes seen further than this from their normal are other walls
 
 
+def rejected_control_points(record: dict) -> list[str]:
+    """Names of the control points a ``resection.json`` record rejected as blunders (the other stages leave them out too)."""
+    return sorted({p["name"] for p in record.get("control_points", []) if not p.get("used", True)})
+
+
 def accuracy(errors: np.ndarray) -> dict:
     """Statistics of (n, 3) errors (E, N, H): mean, sigma, RMSE per axis, 3D RMS, CE90, LE90."""
     errors = np.asarray(errors, dtype=np.float64).reshape(-1, 3)

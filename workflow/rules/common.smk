@@ -195,6 +195,8 @@ def depth_inputs(wildcards):
     source = depth_source(wildcards)
     if source == "network":
         files["weights"] = config["depth"]["weights"]
+        if RESECTION:  # its blunders stay out of the scale fit
+            files["resection"] = f"results/{wildcards.facade}/resection.json"
     elif source == "stereo":
         if not row["stereo_image"]:
             raise ValueError(

@@ -16,6 +16,7 @@ from facade3d.gcp import read_gcp_list
 from facade3d.grid import FacadeGrid
 from facade3d.logs import log_to
 from facade3d.rectify import Rectification
+from facade3d.resection import rejected_control_points
 from facade3d.samples import image_size, row_images
 
 log_to(snakemake.log[0])
@@ -49,9 +50,10 @@ else:
     info.update(oracle=str(oracle_depth_path(reference)))
 info["seconds"] = time.perf_counter() - began
 if snakemake.params.scale_fit["enabled"] and source == "network":  # stereo is metric by its baseline
-    fit, names = fit_to_control_points(depth, grid, read_gcp_list(snakemake.input.gcp), photos, snakemake.params.scale_fit["with_shift"])
+    rejected = rejected_control_points(json.loads(Path(snakemake.input.resection).read_text())) if "resection" in snakemake.input.keys() else []
+    fit, names = fit_to_control_points(depth, grid, read_gcp_list(snakemake.input.gcp), photos, snakemake.params.scale_fit["with_shift"], rejected)
     depth = fit.apply(depth).astype(np.float32)
-    info["scale_fit"] = {**fit.as_dict(), "control_points": names}
+    info["scale_fit"] = {**fit.as_dict(), "control_points": names, "rejected_by_resection": rejected}
 write_npy(snakemake.output.depth, depth)
 write_png(snakemake.output.preview, preview(depth))
 write_json(snakemake.output.info, info)

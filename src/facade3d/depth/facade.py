@@ -10,6 +10,7 @@ the reference camera's optical axis, metres, NaN = unknown; see
 from __future__ import annotations
 
 import logging
+from collections.abc import Collection
 from pathlib import Path
 
 import matplotlib
@@ -44,10 +45,14 @@ def control_points_on_grid(grid: FacadeGrid, gcps: GcpList, photos: list[str], r
     return np.array(pixels).reshape(-1, 2), np.array(coordinates).reshape(-1, 3), names
 
 
-def fit_to_control_points(depth: np.ndarray, grid: FacadeGrid, gcps: GcpList, photos: list[str], with_shift: bool = False) -> tuple[ScaleFit, list[str]]:
+def fit_to_control_points(depth: np.ndarray, grid: FacadeGrid, gcps: GcpList, photos: list[str], with_shift: bool = False,
+                          rejected: Collection[str] = ()) -> tuple[ScaleFit, list[str]]:
     """Scale (and shift) making the grid depth agree with the surveyed distances between
-    control points (grid distances of the projected CRS turned into ground distances)."""
+    control points (grid distances of the projected CRS turned into ground distances).
+    ``rejected``: names another stage rejected (the resection's blunders), left out here too."""
     pixels, coordinates, names = control_points_on_grid(grid, gcps, photos)
+    keep = np.array([name not in set(rejected) for name in names], dtype=bool)
+    pixels, coordinates, names = pixels[keep], coordinates[keep], [n for n, k in zip(names, keep) if k]
     if len(names) < 3:
         raise ValueError(f"{len(names)} control point(s) lie on the facade; the depth scale fit needs 3")
     origin = LocalOrigin.around(coordinates)
