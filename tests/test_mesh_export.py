@@ -64,7 +64,7 @@ def test_every_file_is_written_and_no_temporary_is_left(exported):
     assert names == ["diffuse.png", "georef.json", "mesh.glb", "mesh.mtl", "mesh.obj", "mesh.ply", "normal.png"]
     assert all(summary["bytes"][n] > 0 for n in names)
     mtl = files.mtl.read_text()
-    assert "map_Kd diffuse.png" in mtl and "norm normal.png" in mtl and "map_Bump normal.png" in mtl
+    assert "map_Kd diffuse.png" in mtl and "norm normal.png" in mtl and "map_Bump -bm 1 normal.png" in mtl
     assert "mtllib mesh.mtl" in files.obj.read_text()
 
 
@@ -74,11 +74,28 @@ def test_obj_reloads_in_trimesh_with_its_textures_the_right_way_up(exported):
     mesh, files, _ = exported
     loaded = trimesh.load(files.obj, force="mesh", process=False)
     assert loaded.vertices.shape == mesh.vertices.shape
-    np.testing.assert_allclose(loaded.vertices, mesh.vertices, atol=2e-6)
+    np.testing.assert_allclose(loaded.vertices, mesh.vertices @ GLTF_FROM_LOCAL.T, atol=2e-6)
     material = loaded.visual.material
     assert material.image.size == (240, 160) and material.kwargs["norm"] == ["normal.png"]
     clear, expected = quadrant_of(mesh)
     assert np.array_equal(sample(material.image, loaded.visual.uv)[clear], expected[clear])
+
+
+def test_obj_stands_y_up_with_the_extents_and_normals_of_the_glb(exported):
+    import trimesh
+
+    mesh, files, _ = exported
+    obj = trimesh.load(files.obj, force="mesh", process=False)
+    glb = trimesh.load(files.glb, force="mesh", process=False)
+    np.testing.assert_allclose(obj.bounds, glb.bounds, atol=1e-4)
+    heights = mesh.vertices[:, 2]
+    np.testing.assert_allclose(obj.bounds[:, 1], [heights.min(), heights.max()], atol=1e-5)  # Y = height
+    np.testing.assert_allclose(obj.bounds[:, 2], [-mesh.vertices[:, 1].max(), -mesh.vertices[:, 1].min()], atol=1e-5)  # Z = -N
+    wall = mesh.vertex_instance == 0
+    assert (obj.vertex_normals[wall] @ (GLTF_FROM_LOCAL @ mesh.outward) > 0.99).all()
+    np.testing.assert_allclose(obj.vertex_normals, glb.vertex_normals, atol=1e-4)
+    header = [line for line in files.obj.read_text().splitlines() if line.startswith("#")]
+    assert "# axes X = E, Y = H, Z = -N (Y up, as glTF), metres minus local_origin" in header
 
 
 def test_glb_reloads_in_trimesh_y_up_with_both_textures_and_the_georeference(exported):
@@ -147,7 +164,7 @@ def test_ply_keeps_class_instance_and_the_georeference(exported):
     assert np.array_equal(ply["vertex"]["class"], mesh.vertex_class) and np.array_equal(ply["vertex"]["instance"], mesh.vertex_instance)
     assert np.array_equal(np.vstack(ply["face"]["vertex_indices"]), mesh.faces)
     assert "crs EPSG:2100" in ply.comments and "local_origin 502000.000 3931000.000 0.000" in ply.comments
-    assert "TextureFile diffuse.png" in ply.comments
+    assert "TextureFile diffuse.png" in ply.comments and "axes x = E, y = N, z = H (Z up), metres minus local_origin" in ply.comments
     np.testing.assert_allclose(ply["vertex"]["texture_v"], 1.0 - (mesh.grid_uv[:, 1] + 0.5) / 40, atol=1e-6)
 
 
@@ -155,7 +172,8 @@ def test_georef_sidecar(exported):
     _, files, _ = exported
     record = json.loads(files.georef.read_text())
     assert record["crs"] == "EPSG:2100" and record["local_origin"] == {"E": 502000.0, "N": 3931000.0, "H": 0.0} and record["units"] == "metre"
-    assert record["axes"]["glb"].startswith("X = E, Y = H, Z = -N") and record["axes"]["obj"].startswith("x = E, y = N, z = H")
+    assert record["axes"]["glb"].startswith("X = E, Y = H, Z = -N") and record["axes"]["obj"] == record["axes"]["glb"]
+    assert record["axes"]["ply"].startswith("x = E, y = N, z = H")
     assert record["files"]["glb"] == "mesh.glb"
     lon, lat = record["local_origin_wgs84_lon_lat"]
     assert 23.9 < lon < 24.1 and 35.4 < lat < 35.6  # Chania

@@ -2,8 +2,8 @@
 
 - ``mesh.obj`` + ``mesh.mtl``: vertices, texture coordinates (origin bottom-left),
   vertex normals; the material names ``diffuse.png`` (``map_Kd``) and ``normal.png``
-  (``norm``, and ``map_Bump``, which Blender's importer reads as the normal map), by
-  paths relative to the MTL.
+  (``map_Bump -bm 1``, which Blender's importers read as a tangent-space normal map of
+  strength 1, and ``norm``, the PBR extension's normal map), by paths relative to the MTL.
 - ``mesh.glb``: glTF 2.0 binary; POSITION (float32), NORMAL, TANGENT (from the
   texture coordinates, so every viewer bends the normal map the same way),
   TEXCOORD_0 (origin top-left, as glTF defines), uint32 indices; one PBR material
@@ -16,12 +16,15 @@
   ``TextureFile`` comment).
 - ``georef.json``: CRS, local origin, axes and units of each file.
 
-Axes. OBJ and PLY keep the local frame of ``cloud_registered.ply``: x = E, y = N,
-z = H (Z up) minus the local origin, so CloudCompare overlays them on the cloud and
-the survey (Blender: import OBJ with *Up = Z, Forward = Y*). glTF is Y-up by
-definition, so the GLB holds (X, Y, Z) = (E, H, -N) minus the local origin (a
-rotation, no mirror): Blender, Unity and three.js then stand the facade upright.
-The georeference is in the GLB's ``asset.extras`` and ``scenes[0].extras`` too.
+Axes. OBJ and glTF are read Y-up (glTF by definition, OBJ by the convention of
+Blender's, MeshLab's and most viewers' importers), so both hold (X, Y, Z) =
+(E, H, -N) minus the local origin (:data:`GLTF_FROM_LOCAL`, a rotation, no mirror):
+Blender (importer defaults *Forward = -Z, Up = Y*), MeshLab, Unity and three.js
+stand the facade upright, and Blender's scene axes come out as x = E, y = N, z = H.
+The PLY keeps the local frame of ``cloud_registered.ply``: x = E, y = N, z = H
+(Z up) minus the local origin, so CloudCompare overlays it on the cloud and the
+survey. Each file states its axes in its header comments; the georeference is in
+the GLB's ``asset.extras`` and ``scenes[0].extras`` too.
 
 :func:`export_mesh` encodes everything first, writes each file to a temporary
 beside its target and renames them all only when every one is written: a failure
@@ -48,10 +51,10 @@ from .triangulate import FacadeMesh
 
 log = logging.getLogger(__name__)
 
-#: glTF (X, Y, Z) = GLTF_FROM_LOCAL @ local (E, N, H): X = E, Y = H, Z = -N.
+#: glTF and OBJ (X, Y, Z) = GLTF_FROM_LOCAL @ local (E, N, H): X = E, Y = H, Z = -N.
 GLTF_FROM_LOCAL = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
 LOCAL_AXES = "x = E, y = N, z = H (Z up), metres minus local_origin"
-GLTF_AXES = "X = E, Y = H, Z = -N (glTF Y up), metres minus local_origin"
+Y_UP_AXES = "X = E, Y = H, Z = -N (Y up, as glTF), metres minus local_origin"
 MATERIAL = "facade"
 
 
@@ -86,9 +89,9 @@ def georeference(origin: LocalOrigin, crs: str) -> dict:
         "crs": crs_label(parsed),
         "local_origin": origin.as_dict(),
         "units": "metre",
-        "axes": {"obj": LOCAL_AXES, "ply": LOCAL_AXES, "glb": GLTF_AXES},
+        "axes": {"obj": Y_UP_AXES, "ply": LOCAL_AXES, "glb": Y_UP_AXES},
         "gltf_from_local": GLTF_FROM_LOCAL.tolist(),
-        "to_campaign": "OBJ/PLY: E = x + E0, N = y + N0, H = z + H0; glTF: E = X + E0, N = -Z + N0, H = Y + H0 "
+        "to_campaign": "PLY: E = x + E0, N = y + N0, H = z + H0; OBJ and glTF: E = X + E0, N = -Z + N0, H = Y + H0 "
                        "(E0, N0, H0 = local_origin)",
         "local_origin_wgs84_lon_lat": None if lon is None else [round(lon, 8), round(lat, 8)],
         "texture_coordinates": {"obj": "origin bottom-left", "ply": "origin bottom-left", "glb": "origin top-left (glTF)"},
@@ -128,14 +131,14 @@ def export_mesh(mesh: FacadeMesh, rectified: np.ndarray, origin: LocalOrigin, cr
     def relative(target: Path, beside: Path) -> str:
         return Path(os.path.relpath(target, beside.parent)).as_posix()
 
-    header = [f"facade3d {__version__} facade mesh", f"crs {georef['crs']}",
-              "local_origin {:.3f} {:.3f} {:.3f}".format(*origin.offset), f"axes {LOCAL_AXES}"]
+    header = [f"facade3d {__version__} facade mesh", f"crs {georef['crs']}", "local_origin {:.3f} {:.3f} {:.3f}".format(*origin.offset)]
+    obj_header = header + [f"axes {Y_UP_AXES}", "Blender: import with Forward = -Z, Up = Y (the defaults); MeshLab: as it opens"]
     contents = {
         files.diffuse: pngs["diffuse"],
         files.normal: pngs["normal"],
         files.mtl: _mtl(relative(files.diffuse, files.mtl), relative(files.normal, files.mtl)),
-        files.obj: _obj(mesh, st_bottom, normals, relative(files.mtl, files.obj), header),
-        files.ply: _ply(mesh, normals, colours, st_bottom, header + [f"TextureFile {relative(files.diffuse, files.ply)}"]),
+        files.obj: _obj(mesh.vertices @ GLTF_FROM_LOCAL.T, mesh.faces, st_bottom, normals @ GLTF_FROM_LOCAL.T, relative(files.mtl, files.obj), obj_header),
+        files.ply: _ply(mesh, normals, colours, st_bottom, header + [f"axes {LOCAL_AXES}", f"TextureFile {relative(files.diffuse, files.ply)}"]),
         files.glb: _glb(mesh, normals, st_top, _tangents(mesh.vertices, mesh.faces, normals, st_bottom), pngs, georef),
         files.georef: _json({**georef, "files": {k: relative(getattr(files, k), files.georef) for k in ("obj", "mtl", "glb", "ply", "diffuse", "normal")}}),
     }
@@ -158,21 +161,32 @@ def _json(data: dict) -> bytes:
 
 
 def _mtl(diffuse: str, normal: str) -> bytes:
+    """The MTL of the one material: the rectified photo as colour, the normal map as a normal map.
+
+    MTL has no colour-space option, so the normal map is marked as data by the statements its
+    readers take as a normal map: ``map_Bump -bm 1`` is what Blender reads (both the legacy Python
+    importer and the C++ one of 3.3+ feed it through a Normal Map node, ``-bm`` setting its
+    strength; the legacy one also sets the image to Non-Color, the C++ one leaves the image's
+    colour space at Blender's default, which the user switches to Non-Color), ``norm`` is the PBR
+    extension's normal map (three.js' MTLLoader, tinyobjloader); Blender ignores ``norm``.
+    """
     return "\n".join([
-        "# facade3d material: diffuse = rectified photo, normal = tangent-space normal map (OpenGL, +Y up)",
+        "# facade3d material: diffuse = rectified photo (sRGB), normal = tangent-space normal map (OpenGL, +Y up)",
+        "# normal.png is non-colour data (linear, not sRGB): in Blender set its image node's Color Space to Non-Color",
         f"newmtl {MATERIAL}", "Ka 1.000 1.000 1.000", "Kd 1.000 1.000 1.000", "Ks 0.000 0.000 0.000", "Ns 1.0", "d 1.0", "illum 1",
-        f"map_Kd {diffuse}", f"norm {normal}", f"map_Bump {normal}", "",
+        f"map_Kd {diffuse}", f"norm {normal}", f"map_Bump -bm 1 {normal}", "",
     ]).encode("utf-8")
 
 
-def _obj(mesh: FacadeMesh, st: np.ndarray, normals: np.ndarray, mtl: str, header: list[str]) -> bytes:
+def _obj(vertices: np.ndarray, faces: np.ndarray, st: np.ndarray, normals: np.ndarray, mtl: str, header: list[str]) -> bytes:
+    """OBJ text: the header as comments, the material library, then v, vt, vn and f blocks (one index triple per corner)."""
     def rows(template: str, array: np.ndarray) -> str:  # one formatting call per block (np.savetxt is 20x slower)
         return (template * len(array)) % tuple(array.ravel().tolist())
 
-    one = mesh.faces + 1
+    one = faces + 1
     return "".join([
         "".join(f"# {line}\n" for line in header), f"mtllib {mtl}\no facade\n",
-        rows("v %.6f %.6f %.6f\n", mesh.vertices), rows("vt %.7f %.7f\n", st), rows("vn %.5f %.5f %.5f\n", normals),
+        rows("v %.6f %.6f %.6f\n", vertices), rows("vt %.7f %.7f\n", st), rows("vn %.5f %.5f %.5f\n", normals),
         f"usemtl {MATERIAL}\n", rows("f %d/%d/%d %d/%d/%d %d/%d/%d\n", np.repeat(one, 3, axis=1)),
     ]).encode("utf-8")
 
