@@ -77,19 +77,84 @@ def test_cloud_ply_round_trip(tmp_path):
     assert np.allclose(np.asarray(o3d_cloud.points), np.column_stack([cloud["x"], cloud["y"], cloud["z"]]))
 
 
-def test_las_keeps_absolute_coordinates_to_the_millimetre(tmp_path):
-    import laspy
-
-    from facade3d.cloud import VERTEX, write_cloud_las
-    from facade3d.crs import LocalOrigin, parse_crs
+def registered_cloud():
+    """Three registered points (local metres), their photo colours and origin, as the register rule writes them."""
+    from facade3d.cloud import VERTEX
+    from facade3d.crs import LocalOrigin
 
     cloud = np.zeros(3, dtype=VERTEX + [("feature", "i4"), ("hollow", "u1")])
     cloud["x"], cloud["y"], cloud["z"] = [0.0, 12.3456, 99.9], [0.0, 7.25, 30.0], [0.5, 1.0, 20.0]
     cloud["class"] = [ETRIMS.index("building"), ETRIMS.index("window"), ETRIMS.index("sky")]
-    cloud["red"], cloud["instance"], cloud["hollow"] = [255, 10, 0], [0, 3, 0], [0, 1, 0]
-    origin = LocalOrigin((502000.0, 3931000.0, 0.0))
-    write_cloud_las(tmp_path / "c.las", cloud, ETRIMS, origin, parse_crs("EPSG:2100"))
+    cloud["red"], cloud["instance"], cloud["hollow"], cloud["feature"] = [255, 10, 0], [0, 3, 0], [0, 1, 0], [2, 0, 5]
+    photo = np.array([[200, 180, 160], [30, 40, 50], [120, 130, 255]], np.uint8)
+    return cloud, photo, LocalOrigin((502000.0, 3931000.0, 0.0))
+
+
+def test_las_keeps_absolute_coordinates_to_the_millimetre(tmp_path):
+    import laspy
+
+    from facade3d.cloud import write_cloud_las
+    from facade3d.crs import parse_crs
+
+    cloud, photo, origin = registered_cloud()
+    write_cloud_las(tmp_path / "c.las", cloud, ETRIMS, origin, parse_crs("EPSG:2100"), photo)
     las = laspy.read(tmp_path / "c.las")
     assert np.allclose(las.x, 502000.0 + cloud["x"].astype(np.float64), atol=6e-4) and np.allclose(las.y, 3931000.0 + cloud["y"].astype(np.float64), atol=6e-4)
     assert list(las.classification) == [6, 6, 1] and list(las["facade_class"]) == list(cloud["class"]) and list(las["hollow"]) == [0, 1, 0]
-    assert list(las.red) == [255 * 257, 10 * 257, 0] and las.header.parse_crs().to_epsg() == 2100
+    assert las.header.parse_crs().to_epsg() == 2100
+
+
+def test_las_has_what_las_readers_check(tmp_path):
+    import laspy
+
+    from facade3d.cloud import write_cloud_las
+    from facade3d.crs import parse_crs
+
+    cloud, photo, origin = registered_cloud()
+    write_cloud_las(tmp_path / "c.las", cloud, ETRIMS, origin, parse_crs("EPSG:2100"), photo)
+    las = laspy.read(tmp_path / "c.las")
+    header = las.header
+    assert list(las.return_number) == [1, 1, 1] and list(las.number_of_returns) == [1, 1, 1]
+    assert list(header.number_of_points_by_return) == [3] + [0] * 14 and header.point_count == 3
+    assert np.array_equal(np.column_stack([las.red, las.green, las.blue]), photo.astype(np.uint16) * 257)  # the photo, not the class palette
+    statistics = {s.name.decode(): (s.min.tolist(), s.max.tolist()) for s in header.vlrs.get("ExtraBytesVlr")[0].extra_bytes_structs}
+    assert statistics == {"facade_class": ([int(cloud["class"].min())], [int(cloud["class"].max())]), "instance": ([0], [3]),
+                          "feature": ([0], [5]), "hollow": ([0], [1])}
+    assert header.global_encoding.wkt
+    (wkt_record,) = header.vlrs.get("WktCoordinateSystemVlr")
+    assert wkt_record.string.startswith('PROJCS["GGRS87 / Greek Grid"') and 'AUTHORITY["EPSG","2100"]' in wkt_record.string  # WKT1
+    assert not header.vlrs.get("GeoKeyDirectoryVlr")
+
+
+def test_las_refuses_colours_that_are_not_one_per_point(tmp_path):
+    from facade3d.cloud import write_cloud_las
+    from facade3d.crs import parse_crs
+
+    cloud, photo, origin = registered_cloud()
+    with pytest.raises(ValueError, match=r"photo colours must be \(3, 3\) uint8"):
+        write_cloud_las(tmp_path / "c.las", cloud, ETRIMS, origin, parse_crs("EPSG:2100"), photo[:2])
+    with pytest.raises(ValueError, match="no point"):
+        write_cloud_las(tmp_path / "c.las", cloud[:0], ETRIMS, origin, parse_crs("EPSG:2100"), photo[:0])
+    assert not (tmp_path / "c.las").exists()
+
+
+def test_las_reads_in_pdal(tmp_path):
+    """PDAL reads the header as QGIS does: LAS 1.4, the WKT CRS, single returns (Debian 13 packages no PDAL: skipped there)."""
+    import json
+    import shutil
+    import subprocess
+
+    from facade3d.cloud import write_cloud_las
+    from facade3d.crs import parse_crs
+
+    if shutil.which("pdal") is None:
+        pytest.skip("pdal is not installed (Debian 13 has no pdal package; conda-forge has one)")
+    cloud, photo, origin = registered_cloud()
+    write_cloud_las(tmp_path / "c.las", cloud, ETRIMS, origin, parse_crs("EPSG:2100"), photo)
+    metadata = json.loads(subprocess.run(["pdal", "info", "--metadata", str(tmp_path / "c.las")], check=True, capture_output=True, text=True, timeout=60).stdout)["metadata"]
+    assert metadata["count"] == 3 and metadata["minor_version"] == 4 and metadata["global_encoding"] & 16
+    assert "GGRS87" in metadata["spatialreference"]
+    stats = json.loads(subprocess.run(["pdal", "info", "--stats", str(tmp_path / "c.las")], check=True, capture_output=True, text=True, timeout=60).stdout)
+    by_name = {s["name"]: s for s in stats["stats"]["statistic"]}
+    assert by_name["ReturnNumber"]["minimum"] == by_name["ReturnNumber"]["maximum"] == 1
+    assert by_name["facade_class"]["maximum"] == int(cloud["class"].max())

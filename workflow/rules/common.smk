@@ -351,6 +351,7 @@ def register_inputs(wildcards):
         "depth": rules.depth.output.depth,
         "depth_info": rules.depth.output.info,
         "transform": rules.rectify.output.transform,
+        "rectified": rules.rectify.output.image,
         "gcp": row["gcp"],
         "survey": row["survey"],
         **survey_geometry_inputs(wildcards),

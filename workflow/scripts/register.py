@@ -8,11 +8,12 @@ import pandas as pd
 from facade3d.classes import ETRIMS
 from facade3d.cloud import read_cloud_ply, write_cloud_las, write_cloud_ply
 from facade3d.crs import parse_crs
-from facade3d.exchange import write_json
+from facade3d.exchange import read_rgb, write_json
 from facade3d.gcp import read_gcp_list
 from facade3d.georeference import register_on_walls
 from facade3d.grid import FacadeGrid
 from facade3d.logs import log_to
+from facade3d.mesh import vertex_colours
 from facade3d.report import plot_registration
 from facade3d.register import RegistrationSettings, register_facade
 from facade3d.samples import row_images
@@ -40,6 +41,7 @@ write_cloud_ply(
     [f"facade {snakemake.wildcards.facade}", f"crs {record['crs']}", f"local_origin {offset[0]:.3f} {offset[1]:.3f} {offset[2]:.3f}",
      "x, y, z: campaign coordinates minus local_origin, metres (float32)"],
 )
-write_cloud_las(snakemake.output.las, registered, ETRIMS, origin, campaign_crs)
+photo_colours = vertex_colours(read_rgb(snakemake.input.rectified), np.column_stack([registered["u"], registered["v"]]), grid.shape)
+write_cloud_las(snakemake.output.las, registered, ETRIMS, origin, campaign_crs, photo_colours)
 write_json(snakemake.output.record, {**record, "settings": settings.__dict__})
 plot_registration(record, snakemake.output.plot, snakemake.wildcards.facade)
