@@ -61,6 +61,7 @@ def test_protrusions_are_exact_on_planes():
 
 def test_cloud_ply_round_trip(tmp_path):
     import open3d as o3d
+    from plyfile import PlyData
 
     labels = drawn_labels()
     points = plane_points(labels, lambda lab: 0.5 * (lab != BUILDING))
@@ -72,9 +73,27 @@ def test_cloud_ply_round_trip(tmp_path):
     back = read_cloud_ply(tmp_path / "c.ply")
     for name in cloud.dtype.names:
         assert np.array_equal(back[name], cloud[name]), name
+    stored = PlyData.read(str(tmp_path / "c.ply"))["vertex"].data.dtype.names  # what CloudCompare keeps: scalar_* properties
+    assert stored == ("x", "y", "z", "red", "green", "blue", "scalar_class", "scalar_instance", "scalar_u", "scalar_v")
     o3d_cloud = o3d.io.read_point_cloud(str(tmp_path / "c.ply"))
     assert len(o3d_cloud.points) == len(cloud) and o3d_cloud.has_colors()
     assert np.allclose(np.asarray(o3d_cloud.points), np.column_stack([cloud["x"], cloud["y"], cloud["z"]]))
+
+
+def test_clouds_written_with_plain_property_names_still_read(tmp_path):
+    from plyfile import PlyData, PlyElement
+
+    from facade3d.errors import InputError
+
+    plain = np.zeros(2, dtype=[("x", "f4"), ("y", "f4"), ("z", "f4"), ("class", "u1"), ("hollow", "u1")])
+    plain["class"], plain["hollow"] = [WINDOW, DOOR], [0, 1]
+    PlyData([PlyElement.describe(plain, "vertex")]).write(str(tmp_path / "old.ply"))
+    back = read_cloud_ply(tmp_path / "old.ply")
+    assert list(back["class"]) == [WINDOW, DOOR] and list(back["hollow"]) == [0, 1]
+    both = np.zeros(1, dtype=[("x", "f4"), ("y", "f4"), ("z", "f4"), ("class", "u1"), ("scalar_class", "u1")])
+    PlyData([PlyElement.describe(both, "vertex")]).write(str(tmp_path / "both.ply"))
+    with pytest.raises(InputError, match="class appear both plain and as scalar_"):
+        read_cloud_ply(tmp_path / "both.ply")
 
 
 def registered_cloud():

@@ -211,7 +211,7 @@ def test_ply_round_trip_with_plyfile_and_open3d(tmp_path):
     data = PlyData.read(str(path))
     assert data.header.startswith("ply\nformat binary_little_endian")
     vertex = data["vertex"].data
-    assert vertex.dtype["scalar_distance_to_survey_m"] == np.float32
+    assert vertex.dtype["scalar_distance_to_survey_m"] == np.float32 and vertex["scalar_u"].tolist() == [0, 1, 0, 1]
     assert np.allclose(vertex["scalar_distance_to_survey_m"], evaluation.to_survey)
     assert np.allclose(vertex["scalar_signed_distance_to_truth_m"], evaluation.to_truth)
     rgb = np.column_stack([vertex["red"], vertex["green"], vertex["blue"]])

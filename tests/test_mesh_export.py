@@ -159,9 +159,15 @@ def test_files_open_in_open3d_with_textures_and_colours(exported):
 def test_ply_keeps_class_instance_and_the_georeference(exported):
     from plyfile import PlyData
 
+    from facade3d.exchange import read_ply
+
     mesh, files, _ = exported
     ply = PlyData.read(str(files.ply))
-    assert np.array_equal(ply["vertex"]["class"], mesh.vertex_class) and np.array_equal(ply["vertex"]["instance"], mesh.vertex_instance)
+    properties = ply["vertex"].data.dtype.names  # as CloudCompare sees them: it keeps only scalar_* as scalar fields
+    assert {"scalar_class", "scalar_instance", "scalar_u", "scalar_v"} <= set(properties) and not {"class", "instance", "u", "v"} & set(properties)
+    assert np.array_equal(ply["vertex"]["scalar_class"], mesh.vertex_class) and np.array_equal(ply["vertex"]["scalar_instance"], mesh.vertex_instance)
+    back = read_ply(files.ply).fields
+    assert np.array_equal(back["class"], mesh.vertex_class) and np.array_equal(back["u"], mesh.grid_uv[:, 0].astype(np.float32))
     assert np.array_equal(np.vstack(ply["face"]["vertex_indices"]), mesh.faces)
     assert "crs EPSG:2100" in ply.comments and "local_origin 502000.000 3931000.000 0.000" in ply.comments
     assert "TextureFile diffuse.png" in ply.comments and "axes x = E, y = N, z = H (Z up), metres minus local_origin" in ply.comments

@@ -13,7 +13,7 @@ from os import PathLike
 import numpy as np
 
 from .classes import ClassScheme
-from .exchange import atomic_path, read_ply
+from .exchange import atomic_path, read_ply, with_ply_names
 
 VERTEX = [("x", "f4"), ("y", "f4"), ("z", "f4"), ("red", "u1"), ("green", "u1"), ("blue", "u1"),
           ("class", "u1"), ("instance", "i4"), ("u", "u2"), ("v", "u2")]
@@ -47,16 +47,20 @@ def wall_mask(cloud: np.ndarray) -> np.ndarray:
 
 
 def write_cloud_ply(path: str | PathLike[str], cloud: np.ndarray, comments: list[str] = ()) -> None:
-    """Binary little-endian PLY of a structured vertex array (plyfile; open3d and CloudCompare read it)."""
+    """Binary little-endian PLY of a structured vertex array (plyfile; open3d and CloudCompare read it).
+
+    ``class``, ``instance``, ``feature``, ``hollow``, ``u`` and ``v`` are written as ``scalar_*``
+    properties (:func:`facade3d.exchange.with_ply_names`), which CloudCompare keeps as scalar fields.
+    """
     from plyfile import PlyData, PlyElement
 
-    data = PlyData([PlyElement.describe(np.asarray(cloud), "vertex")], text=False, byte_order="<", comments=list(comments))
+    data = PlyData([PlyElement.describe(with_ply_names(np.asarray(cloud)), "vertex")], text=False, byte_order="<", comments=list(comments))
     with atomic_path(path) as tmp:
         data.write(str(tmp))
 
 
 def read_cloud_ply(path: str | PathLike[str]) -> np.ndarray:
-    """The vertex array of a PLY cloud (:func:`facade3d.exchange.read_ply`: InputError naming a bad file)."""
+    """The vertex array of a PLY cloud, fields by their in-memory names (:func:`facade3d.exchange.read_ply`: InputError naming a bad file)."""
     return read_ply(path).fields
 
 

@@ -60,7 +60,7 @@ import numpy as np
 import pandas as pd
 
 from .crs import LocalOrigin
-from .exchange import atomic_path
+from .exchange import atomic_path, with_ply_names
 from .plane import fit_plane
 
 log = logging.getLogger(__name__)
@@ -534,7 +534,7 @@ def write_deviation_ply(path: str | PathLike[str], evaluation: Evaluation, origi
                         colour_by: str = "to_survey", triangles: np.ndarray | None = None, uv: np.ndarray | None = None,
                         comments: list[str] = ()) -> None:
     """Binary PLY: float x, y, z (local metres), red, green, blue (|colour_by| on the colour scale),
-    u, v (with ``uv``), float ``scalar_distance_to_survey_m`` and, when known,
+    the grid pixel ``scalar_u``, ``scalar_v`` (with ``uv``), float ``scalar_distance_to_survey_m`` and, when known,
     ``scalar_signed_distance_to_truth_m`` (CloudCompare shows ``scalar_*`` properties as scalar
     fields); faces when ``triangles`` (t, 3) is given. The comments record the origin and the scale."""
     from plyfile import PlyData, PlyElement
@@ -553,7 +553,7 @@ def write_deviation_ply(path: str | PathLike[str], evaluation: Evaluation, origi
     vertex["scalar_distance_to_survey_m"] = evaluation.to_survey
     if evaluation.to_truth is not None:
         vertex["scalar_signed_distance_to_truth_m"] = evaluation.to_truth
-    elements = [PlyElement.describe(vertex, "vertex")]
+    elements = [PlyElement.describe(with_ply_names(vertex), "vertex")]
     if triangles is not None:
         triangles = np.asarray(triangles, dtype=np.int32)
         if triangles.ndim != 2 or triangles.shape[1] != 3 or (len(triangles) and triangles.max() >= len(vertex)):

@@ -2,6 +2,14 @@
 
 Every writer writes to a temporary file beside the target and renames it, so
 a failure never leaves a finished-looking, half-written output.
+
+PLY property names. CloudCompare's command line loads only ``scalar_*`` vertex
+properties as scalar fields and drops the rest, so the per-vertex attributes of
+:data:`PLY_SCALAR_PROPERTIES` are stored as ``scalar_<name>`` in every PLY the
+project writes (the clouds, ``mesh.ply``, ``deviation.ply``) while the arrays in
+memory keep the plain names: writers pass their vertex arrays through
+:func:`with_ply_names`, and :func:`read_ply` gives the plain names back (also
+reading files written with the plain names).
 """
 
 from __future__ import annotations
@@ -21,6 +29,25 @@ from PIL import Image
 
 from .crs import LocalOrigin
 from .errors import InputError
+
+
+#: Per-vertex attributes stored as ``scalar_<name>`` PLY properties (see the module docstring).
+PLY_SCALAR_PROPERTIES = ("class", "instance", "feature", "hollow", "u", "v")
+PLY_SCALAR_PREFIX = "scalar_"
+
+
+def with_ply_names(vertex: np.ndarray) -> np.ndarray:
+    """The structured vertex array with the fields of :data:`PLY_SCALAR_PROPERTIES` renamed ``scalar_<name>`` (a view)."""
+    from numpy.lib import recfunctions
+
+    return recfunctions.rename_fields(vertex, {name: PLY_SCALAR_PREFIX + name for name in PLY_SCALAR_PROPERTIES})
+
+
+def _with_memory_names(vertex: np.ndarray) -> np.ndarray:
+    """The inverse of :func:`with_ply_names`: ``scalar_<name>`` properties of :data:`PLY_SCALAR_PROPERTIES` back to ``<name>``."""
+    from numpy.lib import recfunctions
+
+    return recfunctions.rename_fields(vertex, {PLY_SCALAR_PREFIX + name: name for name in PLY_SCALAR_PROPERTIES})
 
 
 @contextmanager
@@ -175,7 +202,8 @@ def read_training_index(root: str | PathLike[str], files: tuple[str, ...]) -> tu
 @dataclass(frozen=True)
 class PlyModel:
     """A PLY read for evaluation: vertices (n, 3) float64, triangles (t, 3) or None, the vertex
-    array, and the ``crs`` and ``local_origin`` of its comments (None when absent)."""
+    array (fields by their in-memory names: ``class``, not ``scalar_class``), and the ``crs`` and
+    ``local_origin`` of its comments (None when absent)."""
 
     vertices: np.ndarray
     triangles: np.ndarray | None
@@ -196,7 +224,11 @@ def read_ply(path: str | PathLike[str]) -> PlyModel:
         raise InputError(path, f"not a readable PLY ({exc})") from None
     if "vertex" not in data or not {"x", "y", "z"} <= set(data["vertex"].data.dtype.names):
         raise InputError(path, "no vertex element with x, y, z")
-    fields = data["vertex"].data
+    names = data["vertex"].data.dtype.names
+    both = [name for name in PLY_SCALAR_PROPERTIES if name in names and PLY_SCALAR_PREFIX + name in names]
+    if both:
+        raise InputError(path, f"vertex properties {', '.join(both)} appear both plain and as {PLY_SCALAR_PREFIX}<name>")
+    fields = _with_memory_names(data["vertex"].data)
     vertices = np.column_stack([np.asarray(fields[k], dtype=np.float64) for k in "xyz"])
     triangles = None
     if "face" in data and len(data["face"].data):

@@ -11,9 +11,11 @@
   glTF expects, metallic 0, roughness 1, double-sided: a facade is an open surface
   seen from both sides); both PNGs embedded.
 - ``mesh.ply``: binary little-endian; per vertex x, y, z (float32), normal, colour
-  sampled from the diffuse texture, ``class`` (ETRIMS index), ``instance`` and
-  ``texture_u``/``texture_v`` (origin bottom-left; MeshLab shows the texture from the
-  ``TextureFile`` comment).
+  sampled from the diffuse texture, ``scalar_class`` (ETRIMS index), ``scalar_instance``,
+  the grid pixel ``scalar_u``/``scalar_v`` (``scalar_*``: CloudCompare keeps them as scalar
+  fields; :func:`facade3d.exchange.read_ply` reads them back as ``class``, ``instance``, ``u``,
+  ``v``) and ``texture_u``/``texture_v`` (origin bottom-left; MeshLab shows the texture from
+  the ``TextureFile`` comment).
 - ``georef.json``: CRS, local origin, axes and units of each file.
 
 Axes. OBJ and glTF are read Y-up (glTF by definition, OBJ by the convention of
@@ -45,7 +47,7 @@ import numpy as np
 
 from .. import __version__
 from ..crs import LocalOrigin, crs_label, geographic_position, parse_crs
-from ..exchange import atomic_path
+from ..exchange import atomic_path, with_ply_names
 from .texture import TextureSettings, diffuse_texture, normal_map, texture_coordinates, vertex_colours
 from .triangulate import FacadeMesh
 
@@ -204,10 +206,11 @@ def _ply(mesh: FacadeMesh, normals: np.ndarray, colours: np.ndarray, st: np.ndar
     vertex["texture_u"], vertex["texture_v"] = st.T
     vertex["u"], vertex["v"] = np.asarray(mesh.grid_uv, dtype=np.float64).T
     face = np.empty(len(mesh.faces), dtype=[("vertex_indices", "<i4", (3,))])
-    data = PlyData([PlyElement.describe(vertex, "vertex"),
+    data = PlyData([PlyElement.describe(with_ply_names(vertex), "vertex"),
                     PlyElement.describe(face, "face", len_types={"vertex_indices": "u1"}, val_types={"vertex_indices": "i4"})],
                    text=False, byte_order="<",
-                   comments=comments + ["class: ETRIMS index (facade3d.classes.ETRIMS); instance: elements.csv instance, 0 = none; u, v: grid pixel"])
+                   comments=comments + ["scalar_class: ETRIMS index (facade3d.classes.ETRIMS); scalar_instance: elements.csv instance, 0 = none; "
+                                         "scalar_u, scalar_v: grid pixel"])
     # plyfile's header; the body packed by numpy in the same layout (plyfile writes list properties row by row, ~2 s per 10^5 faces)
     packed = np.empty(len(mesh.faces), dtype=[("count", "u1"), ("index", "<i4", (3,))])
     packed["count"], packed["index"] = 3, mesh.faces
