@@ -170,10 +170,12 @@ def test_las_reads_in_pdal(tmp_path):
         pytest.skip("pdal is not installed (Debian 13 has no pdal package; conda-forge has one)")
     cloud, photo, origin = registered_cloud()
     write_cloud_las(tmp_path / "c.las", cloud, ETRIMS, origin, parse_crs("EPSG:2100"), photo)
-    metadata = json.loads(subprocess.run(["pdal", "info", "--metadata", str(tmp_path / "c.las")], check=True, capture_output=True, text=True, timeout=60).stdout)["metadata"]
+    def pdal_info(option):
+        return json.loads(subprocess.run(["pdal", "info", option, str(tmp_path / "c.las")], check=True, capture_output=True, text=True, timeout=60).stdout)
+
+    metadata = pdal_info("--metadata")["metadata"]
     assert metadata["count"] == 3 and metadata["minor_version"] == 4 and metadata["global_encoding"] & 16
     assert "GGRS87" in metadata["spatialreference"]
-    stats = json.loads(subprocess.run(["pdal", "info", "--stats", str(tmp_path / "c.las")], check=True, capture_output=True, text=True, timeout=60).stdout)
-    by_name = {s["name"]: s for s in stats["stats"]["statistic"]}
+    by_name = {s["name"]: s for s in pdal_info("--stats")["stats"]["statistic"]}
     assert by_name["ReturnNumber"]["minimum"] == by_name["ReturnNumber"]["maximum"] == 1
     assert by_name["facade_class"]["maximum"] == int(cloud["class"].max())

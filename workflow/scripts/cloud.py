@@ -21,5 +21,5 @@ write_cloud_ply(
     snakemake.output.cloud,
     cloud,
     [f"facade {snakemake.wildcards.facade}", f"frame camera of {grid.reference}: x right, y down, z forward, metres",
-     "class: ETRIMS index (facade3d.classes.ETRIMS); instance: elements.csv instance, 0 = none; u, v: grid pixel"],
+     "scalar_class: ETRIMS index (facade3d.classes.ETRIMS); scalar_instance: elements.csv instance, 0 = none; scalar_u, scalar_v: grid pixel"],
 )
