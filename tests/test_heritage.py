@@ -277,6 +277,40 @@ def test_dxf_elevation_drawing(tmp_path, elements_csv):
     assert "EPSG:2100" in title and "1:50" in title and "test_facade" in title and "502012.345" in title
 
 
+def test_a_door_is_a_door_in_the_drawing_and_the_city_model(tmp_path, elements_csv):
+    openings = read_openings(elements_csv, GRID, (WIDTH, HEIGHT))
+    assert sorted((o.cls, o.name) for o in openings) == [("door", "door_2"), ("window", "window_1")]  # the class flows from elements.csv
+    write_elevation_dxf(tmp_path / "elevation.dxf", true_frame(), openings, None, "test_facade", scale=50)
+    msp = ezdxf.readfile(tmp_path / "elevation.dxf").modelspace()
+    assert [e.dxf.text for e in msp.query('TEXT[layer=="DOOR"]')] == ["door_2"]
+    assert [e.dxf.text for e in msp.query('TEXT[layer=="WINDOW"]')] == ["window_1"]
+    assert len(msp.query('LWPOLYLINE[layer=="DOOR"]')) == 1 and len(msp.query('LWPOLYLINE[layer=="WINDOW"]')) == 1
+    data = facade_cityjson(true_frame(), openings, "test_facade")
+    geometry = data["CityObjects"]["test_facade"]["geometry"][0]
+    vertices = np.array(data["vertices"]) * data["transform"]["scale"] + data["transform"]["translate"]
+    surfaces = geometry["semantics"]["surfaces"]
+    (door,) = [b for b, v in zip(geometry["boundaries"], geometry["semantics"]["values"]) if surfaces[v]["type"] == "Door"]
+    door_st = true_frame().to_frame(vertices[door[0]])
+    assert np.allclose([door_st[:, 0].min(), door_st[:, 0].max(), door_st[:, 1].min()], [DOOR[0], DOOR[2], DOOR[1]], atol=0.02)
+
+
+def test_dxf_opens_on_the_facade(tmp_path, elements_csv):
+    openings = read_openings(elements_csv, GRID, (WIDTH, HEIGHT))
+    write_elevation_dxf(tmp_path / "elevation.dxf", true_frame(), openings, survey_table(), "test_facade", scale=50)
+    doc = ezdxf.readfile(tmp_path / "elevation.dxf")
+    extmin, extmax = np.array(doc.header["$EXTMIN"])[:2], np.array(doc.header["$EXTMAX"])[:2]
+    (title_box,) = doc.modelspace().query('LWPOLYLINE[layer=="TITLE"]')
+    title = np.array([p[:2] for p in title_box.get_points()])
+    # the façade's left edge and top, the title block under it (wider than this 4 m façade)
+    assert np.allclose(extmin, [0.0, title[:, 1].min()], atol=0.01)
+    assert np.allclose(extmax, [max(WIDTH, title[:, 0].max()), HEIGHT], atol=0.01)
+    (view,) = doc.viewports.get("*Active")
+    centre = np.array(view.dxf.center)[:2]
+    assert np.allclose(centre, (extmin + extmax) / 2, atol=1e-6)
+    size = extmax - extmin
+    assert max(size[1], size[0] / 1.34) < view.dxf.height < 1.2 * max(size[1], size[0] / 1.34)  # the whole drawing in a 4:3 window
+
+
 # ---------------------------------------------------------------- CityJSON
 
 def newell(points: np.ndarray) -> np.ndarray:

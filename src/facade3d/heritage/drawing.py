@@ -6,6 +6,12 @@ DOOR: closed LWPOLYLINEs, round arches as a true arc through a bulge), LEDGE
 (POINT entities) and SURVEY_IDS (their ids as TEXT), TITLE (title block: façade,
 CRS, frame origin and orientation, scale, date). Units are metres ($INSUNITS 6);
 text heights are chosen for printing at the given scale.
+
+An opening is drawn on the layer of its class and labelled with its element name
+(``door_1`` on DOOR), both as ``elements.csv`` gives them. The drawing extents
+($EXTMIN/$EXTMAX) are the bounding box of everything drawn, and the initial view
+(the ``*Active`` VPORT CAD programs open on) is centred on it and shows it whole,
+instead of ezdxf's default 1000 m view around the origin.
 """
 
 from __future__ import annotations
@@ -17,6 +23,7 @@ from os import PathLike
 import ezdxf
 import numpy as np
 import pandas as pd
+from ezdxf import bbox
 from scipy.cluster.hierarchy import fcluster, linkage
 from scipy.spatial import ConvexHull, QhullError
 
@@ -31,6 +38,10 @@ SURVEY_PLANE_TOLERANCE_M = 0.25
 #: Ledge survey points closer than this (metres, on the plane) belong to the same ledge.
 LEDGE_GAP_M = 1.0
 TEXT_MM = 2.5  # text height on paper
+#: Width / height of the window the initial view is sized for (a 4:3 CAD window; wider windows show more).
+VIEW_ASPECT = 4.0 / 3.0
+#: The initial view is this much larger than the drawing, a margin around it.
+VIEW_MARGIN = 1.05
 
 LAYERS = {  # name: (ACI colour, ETRIMS class whose palette colour it takes or None)
     "FACADE_OUTLINE": (7, None),
@@ -99,10 +110,21 @@ def write_elevation_dxf(path: str | PathLike[str], frame: ElevationFrame, openin
             msp.add_lwpolyline([tuple(p) for p in group], close=len(group) > 2, dxfattribs={"layer": "LEDGE"})
             counts["ledges"] += 1
     _title_block(msp, frame, facade, scale, date, text_h)
+    _set_extents_and_view(doc, msp)
     with atomic_path(path) as tmp:
         doc.saveas(tmp)
     log.info("%s: DXF with %d openings, %d survey points, %d ledges", facade, counts["openings"], counts["survey_points"], counts["ledges"])
     return counts
+
+
+def _set_extents_and_view(doc, msp) -> None:
+    """Drawing extents = the bounding box of the modelspace's entities (ezdxf writes them to $EXTMIN/$EXTMAX on
+    saving); the initial view centred on that box, its height showing the box whole in a :data:`VIEW_ASPECT`
+    window with the :data:`VIEW_MARGIN`."""
+    box = bbox.extents(msp)  # never empty: the façade outline is always drawn
+    msp.reset_extents((box.extmin.x, box.extmin.y, 0.0), (box.extmax.x, box.extmax.y, 0.0))
+    width, height = box.size.x, box.size.y
+    doc.set_modelspace_vport(max(height, width / VIEW_ASPECT) * VIEW_MARGIN, center=(box.center.x, box.center.y))
 
 
 def _ledge_polylines(st: np.ndarray, gap_m: float) -> list[np.ndarray]:
