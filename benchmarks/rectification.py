@@ -1,7 +1,11 @@
 """Rectification accuracy on the demo campaign, printed as a table.
 
 Usage: .venv/bin/python benchmarks/rectification.py [--campaign results/campaign]
-(after `make demo`, or any campaign made by facade3d.synth.campaign).
+(after `make demo`, or any campaign made by facade3d.synth.campaign), or
+       .venv/bin/python benchmarks/rectification.py --seeds 7001 7002 [--photo 2048 1536]
+(unseen façades of the generalization recipe: per façade the automatic corners' largest
+error against the true ones, their confidence, or the refusal and its reason; then how
+many were accepted within 10 px, accepted more than 20 px off (the outcome to avoid), refused).
 
 Per sample row, for the true corners and for automatic rectification (vanishing
 points; the extent from line segments alone, or from the exact building labels
@@ -70,12 +74,49 @@ def _inner(image: np.ndarray, margin: float = 0.03) -> np.ndarray:
     return image[int(h * margin) : h - int(h * margin), int(w * margin) : w - int(w * margin)]
 
 
+def unseen(args) -> int:
+    """Automatic rectification on the generator recipe's façades of ``args.seeds``."""
+    from facade3d.synth.campaign import read_generator
+    from facade3d.synth.training import render_drawn_facades
+
+    rows, outcome = [], {"within 10 px": 0, "accepted, 10-20 px": 0, "accepted, > 20 px": 0, "refused": 0}
+    for seed in args.seeds:
+        for name, spec, camera, rendering, wall in render_drawn_facades(read_generator(args.generator), seed, tuple(args.photo)):
+            true_corners, _ = camera.project(wall.corners())
+            extra = {}
+            if args.checks:
+                extra = {"size_m": (wall.width, wall.height), "intrinsics": camera.intrinsics}
+            try:
+                found = auto_rectify(rendering.photo, seed=0, **extra)
+            except AutoRectificationError as exc:
+                outcome["refused"] += 1
+                rows.append({"facade": f"{seed}/{name}", "style": spec["style"], "result": f"refused: {exc.reason}"})
+                continue
+            error = float(np.linalg.norm(found.corners - true_corners, axis=1).max())
+            outcome["within 10 px" if error <= 10 else "accepted, 10-20 px" if error <= 20 else "accepted, > 20 px"] += 1
+            checks = found.diagnostics.get("checks", {})
+            rows.append({"facade": f"{seed}/{name}", "style": spec["style"],
+                         "result": f"largest corner error {error:.1f} px, confidence {found.confidence:.2f}",
+                         "checks": ", ".join(f"{k} {v:.2f}" for k, v in checks.items())})
+    print(pd.DataFrame(rows).fillna("").to_markdown(index=False))
+    print()
+    print(pd.DataFrame([outcome]).to_markdown(index=False))
+    print(f"\nseeds {args.seeds}, photos {args.photo[0]}x{args.photo[1]}, plausibility checks {'on' if args.checks else 'off'}")
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--campaign", default="results/campaign", type=Path)
     parser.add_argument("--recipe", default=REPO / "resources" / "demo_campaign.v1.yaml", type=Path)
     parser.add_argument("--repeat", default=3, type=int)
+    parser.add_argument("--seeds", type=int, nargs="+", help="unseen façades of --generator instead of a campaign")
+    parser.add_argument("--generator", default=REPO / "resources" / "generalization_campaign.v2.yaml", type=Path)
+    parser.add_argument("--photo", type=int, nargs=2, default=[2048, 1536], metavar=("WIDTH", "HEIGHT"))
+    parser.add_argument("--checks", action="store_true", help="give the plausibility checks the façade's size and the camera")
     args = parser.parse_args(argv)
+    if args.seeds:
+        return unseen(args)
     sheet_path = args.campaign / "samples.tsv"
     if not sheet_path.is_file():
         print(f"{sheet_path} not found: run `make demo` first (or pass --campaign)", file=sys.stderr)

@@ -132,19 +132,14 @@ def styles(args: argparse.Namespace) -> None:
     from facade3d.rectify import rectify_from_corners
     from facade3d.segment.metrics import confusion_matrix, scores
     from facade3d.segment.network import predict, upsample_labels
-    from facade3d.synth.campaign import read_generator, view_camera
-    from facade3d.synth.render import Renderer
-    from facade3d.synth.scene import build_scene
-    from facade3d.synth.variety import draw_recipe
+    from facade3d.synth.campaign import read_generator
+    from facade3d.synth.training import render_drawn_facades
 
     generator = read_generator(args.recipe)
     facades = []
     for seed in args.seeds:
-        for name, spec in draw_recipe(generator, seed, tuple(args.photo))["scenes"].items():
-            scene = build_scene(name, spec)
-            camera = view_camera(scene, spec["views"]["photo"], *args.photo)
-            rendering = Renderer(scene.mesh, scene.lighting, seed=seed).render(camera, noise_seed=seed)
-            corners, _ = camera.project(scene.walls["front"].corners())
+        for name, spec, camera, rendering, wall in render_drawn_facades(generator, seed, tuple(args.photo)):
+            corners, _ = camera.project(wall.corners())
             rect = rectify_from_corners(";".join(f"{x:.2f},{y:.2f}" for x, y in corners), max_size=max(args.photo))
             facades.append((f"{seed}/{name}", spec["style"], rect.warp(rendering.photo), rect.warp(rendering.labels, nearest=True, fill=0)))
     rows, totals = [], {}

@@ -25,6 +25,10 @@ FULL_SUPPORT = 20  # inlier count at which a VP's support term saturates at 1
 BORDER_MARGIN = 0.10  # corners may lie this fraction of the image size outside it
 VP_THRESHOLD_DEG = 1.5  # RANSAC inlier angle
 SEGMENT_TRIM_PERCENT = 2.0  # extent from segments: endpoints ignored at each side
+EDGE_TOLERANCE = 0.002  # a segment within this share of the image diagonal supports an edge
+FULL_EDGE_SUPPORT = 0.5  # an edge with segments along this share of its length is fully supported
+MAX_ANGLE_ERROR_DEG = 10.0  # sides this far from a right angle in space score 0
+MAX_ASPECT_ERROR = 0.15  # an aspect ratio this far (relative) from width_m / height_m scores 0
 
 
 class AutoRectificationError(ValueError):
@@ -203,6 +207,64 @@ def _check_quadrilateral(corners: np.ndarray, width: int, height: int) -> None:
         raise AutoRectificationError(f"the corners found lie outside the image: {np.round(corners, 1).tolist()}")
 
 
+def edge_support(corners: np.ndarray, segments: np.ndarray, tolerance_px: float, tolerance_deg: float = 2.0, step_px: float = 2.0) -> np.ndarray:
+    """Share (4,) of each edge (top, right, bottom, left of corners TL, TR, BR, BL) that image
+    line segments run along: a point of the edge counts when a segment of about its direction
+    (``tolerance_deg``) passes within ``tolerance_px``. A wall's true outline is drawn by its own
+    contrast (roof line, corners, foot); a line through shadows or paving is not, along its length."""
+    corners = np.asarray(corners, dtype=np.float64)
+    starts, ends = segments[:, :2], segments[:, 2:]
+    seg_dir = ends - starts
+    seg_len = np.maximum(np.linalg.norm(seg_dir, axis=1), 1e-9)
+    shares = np.zeros(4)
+    for k in range(4):
+        a, b = corners[k], corners[(k + 1) % 4]
+        length = float(np.linalg.norm(b - a))
+        if not np.isfinite(length) or length < 1:
+            continue
+        direction = (b - a) / length
+        cosine = np.abs(seg_dir @ direction) / seg_len
+        near = segments[cosine >= np.cos(np.radians(tolerance_deg))]
+        if not len(near):
+            continue
+        samples = a + np.outer(np.arange(0.0, length, step_px), direction)
+        p, q = near[:, :2], near[:, 2:]
+        d = q - p
+        t = np.clip(((samples[:, None, :] - p[None]) * d[None]).sum(axis=2) / np.maximum((d * d).sum(axis=1), 1e-9)[None], 0, 1)
+        distance = np.linalg.norm(samples[:, None, :] - (p[None] + t[..., None] * d[None]), axis=2).min(axis=1)
+        shares[k] = float((distance <= tolerance_px).mean())
+    return shares
+
+
+def rectangle_in_space(corners: np.ndarray, intrinsics: np.ndarray) -> tuple[float, float]:
+    """(width / height, angle between the sides in degrees) of the parallelogram in space whose image is
+    ``corners`` (TL, TR, BR, BL), seen by a camera of ``intrinsics`` (3, 3): what a metric rectification
+    would make of them. A wall's rectangle gives its own aspect ratio and 90 degrees."""
+    rays = (np.linalg.inv(intrinsics) @ np.column_stack([corners, np.ones(4)]).T).T
+    tl, tr, br, bl = rays
+    # TL + BR = TR + BL for a parallelogram; depth of TL fixed to 1
+    depths, *_ = np.linalg.lstsq(np.column_stack([-tr, br, -bl]), -tl, rcond=None)
+    points = np.vstack([tl, depths[0] * tr, depths[1] * br, depths[2] * bl])
+    across, up = points[1] - points[0], points[3] - points[0]
+    angle = float(np.degrees(np.arccos(np.clip(across @ up / (np.linalg.norm(across) * np.linalg.norm(up)), -1, 1))))
+    return float(np.linalg.norm(across) / np.linalg.norm(up)), angle
+
+
+def plausibility(corners: np.ndarray, segments: np.ndarray, image_size: tuple[int, int], size_m: tuple[float, float] | None,
+                 intrinsics: np.ndarray | None) -> dict[str, float]:
+    """Scores in [0, 1] of whether automatic corners are the wall's (see :func:`auto_rectify`)."""
+    tolerance = max(2.0, EDGE_TOLERANCE * np.hypot(*image_size))
+    support = edge_support(corners, segments, tolerance)
+    checks = {f"support_{side}": float(min(1.0, share / FULL_EDGE_SUPPORT)) for side, share in zip(("top", "right", "bottom", "left"), support)}
+    if intrinsics is not None:
+        aspect, angle = rectangle_in_space(corners, intrinsics)
+        checks["right_angle"] = float(max(0.0, 1 - abs(angle - 90.0) / MAX_ANGLE_ERROR_DEG))
+        if size_m is not None:
+            mismatch = abs(np.log(aspect / (size_m[0] / size_m[1])))
+            checks["aspect"] = float(max(0.0, 1 - mismatch / np.log(1 + MAX_ASPECT_ERROR)))
+    return checks
+
+
 def auto_rectify(
     image: np.ndarray,
     labels: np.ndarray | None = None,
@@ -210,6 +272,8 @@ def auto_rectify(
     *,
     min_confidence: float = 0.5,
     seed: int = 0,
+    size_m: tuple[float, float] | None = None,
+    intrinsics: np.ndarray | None = None,
 ) -> AutoRectification:
     """Facade corners of a photo (h, w, 3) uint8 RGB from its vertical and horizontal vanishing points.
 
@@ -275,6 +339,12 @@ def auto_rectify(
         corners = corners_h[:, :2] / corners_h[:, 2:]
     diagnostics.update(extent=method, extent_points=len(points), corners=corners.tolist())
     _check_quadrilateral(corners, width, height)
+    checks = plausibility(corners, segments, (width, height), size_m, intrinsics)
+    confidence *= min(checks.values())
+    diagnostics.update(checks=checks, vp_confidence=diagnostics["confidence"], confidence=confidence)
+    if confidence < min_confidence:
+        weak = ", ".join(f"{name} {value:.2f}" for name, value in sorted(checks.items(), key=lambda kv: kv[1])[:3])
+        raise AutoRectificationError(f"the corners found are not plausible (confidence {confidence:.2f} below {min_confidence:.2f}; weakest: {weak})")
     log.info("auto-rectified: confidence %.2f, extent from %s, corners %s", confidence, method, np.round(corners, 1).tolist())
     return AutoRectification(corners, confidence, vps["vertical"], vps["horizontal"], diagnostics)
 

@@ -97,6 +97,17 @@ def generator_spec(generator: dict, seed: int, photo: tuple[int, int]) -> tuple[
     return spec, spec["views"]["photo"]
 
 
+def render_drawn_facades(generator: dict, seed: int, photo: tuple[int, int]):
+    """Each façade a generator recipe draws with ``seed``, photographed: yields (name, spec, camera,
+    rendering, front wall) — the unseen façades the benchmarks measure on."""
+    from .variety import draw_recipe
+
+    for name, spec in draw_recipe(generator, seed, photo)["scenes"].items():
+        scene = build_scene(name, spec)
+        camera = view_camera(scene, spec["views"]["photo"], *photo)
+        yield name, spec, camera, Renderer(scene.mesh, scene.lighting, seed=seed).render(camera, noise_seed=seed), scene.walls["front"]
+
+
 #: Offset of the seeds a generator-recipe training set draws its façades with (seed * this + i), far
 #: from the small seeds the generalization benchmark measures on.
 GENERATOR_SEED_STRIDE = 100_000
