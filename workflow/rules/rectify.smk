@@ -54,5 +54,6 @@ rule rectify:
         max_size=config["rectify"]["max_size"],
         min_confidence=config["rectify"]["auto_min_confidence"],
         seed=config["seed"],
+        default_focal_factor=config["camera"]["default_focal_factor"],
     script:
         "../scripts/rectify.py"

@@ -6,7 +6,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from facade3d.exchange import read_rgb, write_png
+from facade3d.camera import intrinsics_for
+from facade3d.exchange import read_exif_focal_px, read_rgb, write_png
 from facade3d.gcp import read_gcp_list
 from facade3d.logs import log_to
 from facade3d.rectify.view import rectify_view
@@ -33,8 +34,14 @@ else:
     sources = {Path(row_images(row)[0]).name: np.eye(3)}
 # Automatic corners must keep the first photo's control points on the facade.
 gcps = read_gcp_list(snakemake.input.gcp).for_image(Path(row_images(row)[0]).name) if corners is None else ()
+image = read_rgb(snakemake.input.image)
+intrinsics = None  # automatic corners are checked in space with a focal length known, not guessed
+if corners is None and "mosaic" not in snakemake.input.keys():
+    K, focal_source = intrinsics_for(image.shape[1], image.shape[0], row["focal_px"], row["cx_px"], row["cy_px"],
+                                     read_exif_focal_px(snakemake.input.image), snakemake.params.default_focal_factor)
+    intrinsics = None if focal_source.startswith("default") else K
 rectification, rectified = rectify_view(
-    read_rgb(snakemake.input.image),
+    image,
     corners,
     size_m=size_m,
     max_size=snakemake.params.max_size,
@@ -43,6 +50,7 @@ rectification, rectified = rectify_view(
     seed=snakemake.params.seed,
     method=method,
     wall_points={p.name: np.array(p.pixel) + offset for p in gcps},
+    intrinsics=intrinsics,
 )
 write_png(snakemake.output.image, rectified)
 rectification.save(snakemake.output.transform)

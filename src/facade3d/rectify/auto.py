@@ -27,8 +27,10 @@ VP_THRESHOLD_DEG = 1.5  # RANSAC inlier angle
 SEGMENT_TRIM_PERCENT = 2.0  # extent from segments: endpoints ignored at each side
 EDGE_TOLERANCE = 0.002  # a segment within this share of the image diagonal supports an edge
 FULL_EDGE_SUPPORT = 0.5  # an edge with segments along this share of its length is fully supported
+FULL_CONTRAST = 15.0  # Lab distance (beyond the side minus inside it, from the wall colour) of a clear wall boundary
+REFINE_SEARCH = 0.03  # each side is moved at most this share of the image diagonal onto its best-supported line
 MAX_ANGLE_ERROR_DEG = 10.0  # sides this far from a right angle in space score 0
-MAX_ASPECT_ERROR = 0.15  # an aspect ratio this far (relative) from width_m / height_m scores 0
+MAX_ASPECT_ERROR = 0.05  # an aspect ratio this far (relative) from width_m / height_m scores 0
 
 
 class AutoRectificationError(ValueError):
@@ -236,6 +238,80 @@ def edge_support(corners: np.ndarray, segments: np.ndarray, tolerance_px: float,
     return shares
 
 
+def _line_through(vp: np.ndarray, point: np.ndarray) -> np.ndarray:
+    return np.cross(vp, np.array([point[0], point[1], 1.0]))
+
+
+def _corners_of(lines: dict[str, np.ndarray]) -> np.ndarray:
+    corners_h = np.cross([lines["left"], lines["right"], lines["right"], lines["left"]], [lines["top"], lines["top"], lines["bottom"], lines["bottom"]])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return corners_h[:, :2] / corners_h[:, 2:]
+
+
+SIDES = {"top": (0, 1, "horizontal"), "right": (1, 2, "vertical"), "bottom": (2, 3, "horizontal"), "left": (3, 0, "vertical")}
+
+
+def wall_colour(lab: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """Median Lab colour (3,) inside the quadrilateral ``corners`` shrunk by a fifth about its centre: the wall's."""
+    centre = corners.mean(axis=0)
+    inner = np.round(centre + 0.8 * (corners - centre)).astype(np.int32)
+    mask = np.zeros(lab.shape[:2], np.uint8)
+    cv2.fillConvexPoly(mask, inner, 1)
+    pixels = lab[mask.astype(bool)]
+    return np.median(pixels, axis=0) if len(pixels) else np.full(3, np.nan)
+
+
+def side_contrast(lab: np.ndarray, a: np.ndarray, b: np.ndarray, inward: np.ndarray, wall: np.ndarray, band_px: float) -> float:
+    """How much the side a-b separates the wall from what is beyond it: the Lab distance from the wall
+    colour of the band just outside it minus that of the band just inside (a wall's foot against
+    paving scores high; a paving line below it or a board line above it, with the same on both sides, ~0)."""
+    length = float(np.linalg.norm(b - a))
+    if not np.isfinite(length) or length < 2:
+        return -np.inf
+    along = np.linspace(0.1, 0.9, max(8, int(length / 4)))
+    points = a + np.outer(along, b - a)
+    depths = np.linspace(0.25 * band_px, band_px, 4)
+
+    def band(sign: float) -> np.ndarray:
+        samples = (points[:, None, :] + sign * depths[None, :, None] * inward).reshape(-1, 2)
+        x = np.clip(np.round(samples[:, 0]).astype(int), 0, lab.shape[1] - 1)
+        y = np.clip(np.round(samples[:, 1]).astype(int), 0, lab.shape[0] - 1)
+        return np.median(lab[y, x], axis=0)
+
+    return float(np.linalg.norm(band(-1.0) - wall) - np.linalg.norm(band(1.0) - wall))
+
+
+def refine_sides(corners: np.ndarray, vps: dict[str, np.ndarray], segments: np.ndarray, lab: np.ndarray, tolerance_px: float,
+                 search_px: float, rounds: int = 2) -> np.ndarray:
+    """Corners whose sides, each kept through its vanishing point, are moved (up to ``search_px``) onto
+    the line that best bounds the wall: supported by the image's segments along its length
+    (:func:`edge_support`) and with the wall's colour inside it but not beyond it (:func:`side_contrast`).
+    The extent of the segments marks the wall roughly; its outline's own edges mark it exactly."""
+    lines = {side: np.cross([*corners[i], 1.0], [*corners[j], 1.0]) for side, (i, j, _) in SIDES.items()}
+    band = 4 * tolerance_px
+    for _ in range(rounds):
+        for side, (i, j, family) in SIDES.items():
+            current = _corners_of(lines)
+            if not np.isfinite(current).all():
+                return corners
+            wall = wall_colour(lab, current)
+            a, b = current[i], current[j]
+            along = (b - a) / max(np.linalg.norm(b - a), 1e-9)
+            normal = np.array([-along[1], along[0]])  # corners run clockwise in the image: this points inward
+            best, best_line = -np.inf, lines[side]
+            for offset in sorted(np.arange(-search_px, search_px + 1.0, 1.0), key=abs):
+                trial = dict(lines, **{side: _line_through(vps[family], (a + b) / 2 + offset * normal)})
+                ends = _corners_of(trial)[[i, j]]
+                if not np.isfinite(ends).all():
+                    continue
+                share = edge_support(np.vstack([ends, ends[::-1]]), segments, tolerance_px)[0]
+                score = min(1.0, share / FULL_EDGE_SUPPORT) * max(0.0, side_contrast(lab, ends[0], ends[1], normal, wall, band))
+                if score > best + 1e-9:
+                    best, best_line = score, trial[side]
+            lines[side] = best_line
+    return _corners_of(lines)
+
+
 def rectangle_in_space(corners: np.ndarray, intrinsics: np.ndarray) -> tuple[float, float]:
     """(width / height, angle between the sides in degrees) of the parallelogram in space whose image is
     ``corners`` (TL, TR, BR, BL), seen by a camera of ``intrinsics`` (3, 3): what a metric rectification
@@ -250,12 +326,19 @@ def rectangle_in_space(corners: np.ndarray, intrinsics: np.ndarray) -> tuple[flo
     return float(np.linalg.norm(across) / np.linalg.norm(up)), angle
 
 
-def plausibility(corners: np.ndarray, segments: np.ndarray, image_size: tuple[int, int], size_m: tuple[float, float] | None,
+def plausibility(corners: np.ndarray, segments: np.ndarray, lab: np.ndarray, size_m: tuple[float, float] | None,
                  intrinsics: np.ndarray | None) -> dict[str, float]:
     """Scores in [0, 1] of whether automatic corners are the wall's (see :func:`auto_rectify`)."""
-    tolerance = max(2.0, EDGE_TOLERANCE * np.hypot(*image_size))
+    height, width = lab.shape[:2]
+    tolerance = max(2.0, EDGE_TOLERANCE * np.hypot(width, height))
     support = edge_support(corners, segments, tolerance)
-    checks = {f"support_{side}": float(min(1.0, share / FULL_EDGE_SUPPORT)) for side, share in zip(("top", "right", "bottom", "left"), support)}
+    wall = wall_colour(lab, corners)
+    checks = {}
+    for k, side in enumerate(("top", "right", "bottom", "left")):
+        a, b = corners[k], corners[(k + 1) % 4]
+        along = (b - a) / max(np.linalg.norm(b - a), 1e-9)
+        contrast = side_contrast(lab, a, b, np.array([-along[1], along[0]]), wall, 4 * tolerance)
+        checks[side] = float(np.clip(contrast / FULL_CONTRAST, 0, 1) * (0.5 + 0.5 * min(1.0, support[k] / FULL_EDGE_SUPPORT)))
     if intrinsics is not None:
         aspect, angle = rectangle_in_space(corners, intrinsics)
         checks["right_angle"] = float(max(0.0, 1 - abs(angle - 90.0) / MAX_ANGLE_ERROR_DEG))
@@ -334,12 +417,15 @@ def auto_rectify(
         ends = _homogeneous(supporting[1].reshape(-1, 2))
         points = np.vstack([points, ends[(ends @ left) * (ends @ right) * (centre @ left) * (centre @ right) > 0, :2]])
     top, bottom = _sort_along(_bounding_lines(vps["horizontal"], points, trim), centre, np.array([0.0, 1.0]))
-    corners_h = np.cross([left, right, right, left], [top, top, bottom, bottom])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        corners = corners_h[:, :2] / corners_h[:, 2:]
+    corners = _corners_of({"left": left, "right": right, "top": top, "bottom": bottom})
+    _check_quadrilateral(corners, width, height)
+    tolerance = max(2.0, EDGE_TOLERANCE * np.hypot(width, height))
+    lab = cv2.cvtColor(image, cv2.COLOR_RGB2LAB).astype(np.float32)
+    if labels is None:  # the segments' extent is rough; a label outline is already the wall's
+        corners = refine_sides(corners, vps, segments, lab, tolerance, REFINE_SEARCH * np.hypot(width, height))
     diagnostics.update(extent=method, extent_points=len(points), corners=corners.tolist())
     _check_quadrilateral(corners, width, height)
-    checks = plausibility(corners, segments, (width, height), size_m, intrinsics)
+    checks = plausibility(corners, segments, lab, size_m, intrinsics)
     confidence *= min(checks.values())
     diagnostics.update(checks=checks, vp_confidence=diagnostics["confidence"], confidence=confidence)
     if confidence < min_confidence:

@@ -22,13 +22,15 @@ def rectify_view(
     seed: int = 0,
     method: str = "corners",
     wall_points: dict[str, np.ndarray] | None = None,
+    intrinsics: np.ndarray | None = None,
 ) -> tuple[Rectification, np.ndarray]:
     """Rectify ``image`` (h, w, 3) uint8, the photo or the mosaic the corners refer to.
 
     ``corners`` (4, 2) in that image's pixels (``method`` says where they came from: ``corners``
     given, ``survey`` projected), or None for automatic rectification (vanishing points),
-    which raises when its confidence is low, or when it leaves any of ``wall_points`` (name ->
-    pixel (2,) in the same image: the control points on the facade) outside its quadrilateral.
+    which raises when its confidence is low (its plausibility checks use ``size_m`` and, when the
+    focal length is known, the camera ``intrinsics``), or when it leaves any of ``wall_points``
+    (name -> pixel (2,) in the same image: the control points on the facade) outside its quadrilateral.
     Returns the rectification and the rectified image.
     """
     image = np.asarray(image)
@@ -37,7 +39,7 @@ def rectify_view(
     if corners is None:
         from .auto import auto_rectify
 
-        found = auto_rectify(image, min_confidence=min_confidence, seed=seed)
+        found = auto_rectify(image, min_confidence=min_confidence, seed=seed, size_m=size_m, intrinsics=intrinsics)
         log.info("automatic corners %s (confidence %.2f)", np.round(found.corners, 1).tolist(), found.confidence)
         outside = [name for name, pixel in (wall_points or {}).items() if not _inside_quadrilateral(found.corners, pixel)]
         if outside:
