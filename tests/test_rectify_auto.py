@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from facade3d.classes import ETRIMS
+from conftest import REPO
 from facade3d.rectify.auto import (AutoRectificationError, auto_rectify, detect_segments, edge_support, estimate_vanishing_point, plausibility,
                                    rectangle_in_space, straightness_error_deg)
 from facade3d.synth.campaign import view_camera
@@ -145,34 +146,47 @@ def test_hough_fallback_without_lsd(monkeypatch):
 
 
 def test_rectify_view_without_corners_uses_vanishing_points(recipe):
+    """Accepted where the checks hold (a generator facade of a development seed, never a benchmark's),
+    refused where they do not (the demo's stone front at 640x480: its aspect ratio is 3.5 % off)."""
     from facade3d.rectify.view import rectify_view
-    from facade3d.synth.campaign import view_camera
+    from facade3d.synth.campaign import read_generator, view_camera
     from facade3d.synth.render import Renderer
     from facade3d.synth.scene import build_scene
+    from facade3d.synth.training import render_drawn_facades
 
-    scene = build_scene("historic", recipe["scenes"]["historic"])
-    camera = view_camera(scene, recipe["scenes"]["historic"]["views"]["front"], 640, 480)
-    photo = Renderer(scene.mesh, scene.lighting, seed=1).render(camera).photo
-    rect, image = rectify_view(photo, None, size_m=(14.0, 9.0), max_size=512, sources={"front.jpg": np.eye(3)})
+    generator = read_generator(REPO / "resources" / "generalization_campaign.v2.yaml")
+    _, _, camera, rendering, wall = next(render_drawn_facades(generator, 8001, (800, 600)))
+    true_corners, _ = camera.project(wall.corners())
+    rect, image = rectify_view(rendering.photo, None, size_m=(wall.width, wall.height), max_size=512, sources={"front.jpg": np.eye(3)},
+                               intrinsics=camera.intrinsics)
     assert rect.method == "auto" and 0.5 <= rect.confidence <= 1.0
+    assert {"aspect", "right_angle", "bottom"} <= set(rect.details["checks"])
+    assert np.linalg.norm(rect.corners - true_corners, axis=1).max() < 6.0  # measured 3.3 px
     assert image.shape == (rect.height, rect.width, 3)
-
-
-def test_automatic_corners_that_leave_a_control_point_off_the_facade_are_refused(recipe):
-    from facade3d.rectify.view import rectify_view
-    from facade3d.synth.campaign import view_camera
-    from facade3d.synth.render import Renderer
-    from facade3d.synth.scene import build_scene
-
+    with pytest.raises(ValueError, match=r"cannot check its corners without a known focal length \(focal_px or EXIF\)"):
+        rectify_view(rendering.photo, None, size_m=(wall.width, wall.height), max_size=512, sources={"front.jpg": np.eye(3)})
+    with pytest.raises(ValueError, match=r"without the facade's size \(width_m, height_m\) and a known focal"):
+        rectify_view(rendering.photo, None, size_m=None, max_size=512, sources={"front.jpg": np.eye(3)})
     scene = build_scene("historic", recipe["scenes"]["historic"])
     camera = view_camera(scene, recipe["scenes"]["historic"]["views"]["front"], 640, 480)
     photo = Renderer(scene.mesh, scene.lighting, seed=1).render(camera).photo
-    wall = scene.walls["front"]
+    with pytest.raises(AutoRectificationError, match="not plausible .* weakest: aspect"):
+        rectify_view(photo, None, size_m=(14.0, 9.0), max_size=512, sources={"front.jpg": np.eye(3)}, intrinsics=camera.intrinsics)
+
+
+def test_automatic_corners_that_leave_a_control_point_off_the_facade_are_refused():
+    from facade3d.rectify.view import rectify_view
+    from facade3d.synth.campaign import read_generator
+    from facade3d.synth.training import render_drawn_facades
+
+    generator = read_generator(REPO / "resources" / "generalization_campaign.v2.yaml")
+    _, _, camera, rendering, wall = next(render_drawn_facades(generator, 8001, (800, 600)))
+    common = dict(size_m=(wall.width, wall.height), max_size=512, sources={"front.jpg": np.eye(3)}, intrinsics=camera.intrinsics)
     on_wall = {"G1": camera.project(wall.point(3.0, 4.0)[None])[0][0]}
-    rect, _ = rectify_view(photo, None, size_m=(14.0, 9.0), max_size=512, sources={"front.jpg": np.eye(3)}, wall_points=on_wall)
+    rect, _ = rectify_view(rendering.photo, None, wall_points=on_wall, **common)
     assert rect.method == "auto"
     with pytest.raises(ValueError, match=r"leaves the control point\(s\) G9 outside the facade it found: give the facade's corners"):
-        rectify_view(photo, None, size_m=(14.0, 9.0), max_size=512, sources={"front.jpg": np.eye(3)}, wall_points={**on_wall, "G9": np.array([2.0, 470.0])})
+        rectify_view(rendering.photo, None, wall_points={**on_wall, "G9": np.array([2.0, 590.0])}, **common)
 
 
 def test_implausible_corners_are_refused_and_plausible_ones_kept(oblique_view):

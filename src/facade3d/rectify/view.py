@@ -28,9 +28,10 @@ def rectify_view(
 
     ``corners`` (4, 2) in that image's pixels (``method`` says where they came from: ``corners``
     given, ``survey`` projected), or None for automatic rectification (vanishing points),
-    which raises when its confidence is low (its plausibility checks use ``size_m`` and, when the
-    focal length is known, the camera ``intrinsics``), or when it leaves any of ``wall_points``
-    (name -> pixel (2,) in the same image: the control points on the facade) outside its quadrilateral.
+    which needs ``size_m`` and the camera ``intrinsics`` (a known focal length) to check its corners
+    in space, and raises without them, when its confidence is low, or when it leaves any of
+    ``wall_points`` (name -> pixel (2,) in the same image: the control points on the facade) outside
+    its quadrilateral.
     Returns the rectification and the rectified image.
     """
     image = np.asarray(image)
@@ -38,6 +39,13 @@ def rectify_view(
         raise ValueError(f"image must be (h, w, 3), got {image.shape}")
     if corners is None:
         from .auto import auto_rectify
+
+        if size_m is None or intrinsics is None:
+            missing = " and ".join(m for m, absent in (("the facade's size (width_m, height_m)", size_m is None),
+                                                        ("a known focal length (focal_px or EXIF)", intrinsics is None)) if absent)
+            raise ValueError(f"automatic rectification cannot check its corners without {missing}: on unseen facades "
+                             "unchecked vanishing-point corners were accepted up to 300 px off; give the facade's corners "
+                             "in the sample sheet, or what is missing")
 
         found = auto_rectify(image, min_confidence=min_confidence, seed=seed, size_m=size_m, intrinsics=intrinsics)
         log.info("automatic corners %s (confidence %.2f)", np.round(found.corners, 1).tolist(), found.confidence)
