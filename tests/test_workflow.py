@@ -134,7 +134,8 @@ def check_report_images(html, expected):
 
 def test_segmentation_network_trains_and_labels(workdir, recipe):
     """train_segmentation and segment with the network (a tiny one: its labels are not good)."""
-    config = small_config(workdir, recipe, segmentation={"source": "network", "train": {"epochs": 1, "ngf": 4, "ndf": 4, "model": "pix2pix"}})
+    config = small_config(workdir, recipe, segmentation={"source": "network", "weights": "results/models/segmentation_unet_ce_ngf8.pt",
+                                                         "train": {"epochs": 1, "ngf": 4, "ndf": 4, "model": "pix2pix"}})
     result = snakemake(workdir, "results/historic_front/labels.png", "--configfile", str(config))
     assert result.returncode == 0, result.stderr[-3000:]
     checkpoint = json.loads((workdir / "results" / "models" / "segmentation_unet_ce_ngf8.pt.json").read_text())
@@ -209,6 +210,21 @@ def test_a_brought_checkpoint_is_never_planned_for_training(workdir, tmp_path, r
     output = result.stdout + result.stderr
     assert result.returncode != 0 and "depth.weights: the brought checkpoint" in output and "fcrm.pt does not exist" in output
     assert brought.read_bytes() == b"the user's weights"
+
+
+def test_brought_weights_of_the_wrong_kind_stop_the_run_before_any_facade(workdir, tmp_path, recipe):
+    """A segmentation checkpoint given as depth weights: check_weights fails first, no facade job runs,
+    and the brought file is unchanged."""
+    brought = tmp_path / "depth.pt"
+    shutil.copy(REPO / "resources" / "models" / "segmentation-v1.pt", brought)
+    before = brought.read_bytes()
+    config = small_config(workdir, recipe, depth={"weights": str(brought)})
+    result = snakemake(workdir, "results/historic_front/depth.npy", "--configfile", str(config))
+    output = result.stdout + result.stderr
+    assert result.returncode != 0 and "Error in rule check_weights" in output
+    log = (workdir / "logs" / "check_weights" / "check_weights.log").read_text()
+    assert f"{brought}: holds a 'facade-segmentation' model, expected 'fcrn-depth'" in log
+    assert not (workdir / "results" / "historic_front").exists() and brought.read_bytes() == before
 
 
 def test_a_row_without_corners_is_rectified_on_the_surveyed_wall(workdir, unseen_campaign):

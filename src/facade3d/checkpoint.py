@@ -22,7 +22,7 @@ from os import PathLike
 from pathlib import Path
 
 from .errors import InputError
-from .exchange import atomic_path
+from .exchange import atomic_path, sha256_file
 
 FORMAT = "facade3d-checkpoint/1"
 #: Where the workflow's own trained models live; weights configured anywhere else are brought by the user.
@@ -110,7 +110,7 @@ def load_checkpoint(path: str | PathLike[str], kind: str, architecture: dict | N
         if recorded is not None and recorded != checksum:
             raise InputError(path, f"the weights (sha256 {checksum[:12]}...) are not those its provenance {sidecar.name} describes "
                                    f"({str(recorded)[:12]}...): a file replaced or damaged")
-        if recorded_file is not None and recorded_file != hashlib.sha256(path.read_bytes()).hexdigest():
+        if recorded_file is not None and recorded_file != sha256_file(path):
             raise InputError(path, f"the file's sha256 is not the {str(recorded_file)[:12]}... its provenance {sidecar.name} records")
     for key, value in (architecture or {}).items():
         stored = payload["architecture"].get(key)
@@ -134,7 +134,7 @@ def ship_checkpoint(source: str | PathLike[str], kind: str, target: str | PathLi
     save_checkpoint(target, kind, payload["architecture"], state, training, storage="float16")
     sidecar = Path(str(target) + ".json")
     summary = json.loads(sidecar.read_text())
-    summary.update(file_sha256=hashlib.sha256(Path(target).read_bytes()).hexdigest(), file_bytes=Path(target).stat().st_size)
+    summary.update(file_sha256=sha256_file(target), file_bytes=Path(target).stat().st_size)
     with atomic_path(sidecar) as tmp:
         tmp.write_text(json.dumps(summary, indent=2, sort_keys=True, default=str) + "\n")
     return summary

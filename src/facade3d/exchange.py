@@ -15,6 +15,7 @@ reading files written with the plain names).
 from __future__ import annotations
 
 import glob
+import hashlib
 import json
 import os
 import tempfile
@@ -29,6 +30,15 @@ from PIL import Image
 
 from .crs import LocalOrigin
 from .errors import InputError
+
+
+def sha256_file(path: str | PathLike[str]) -> str:
+    """SHA-256 (hex) of a file's bytes, read in 1 MiB blocks."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
 
 
 #: Per-vertex attributes stored as ``scalar_<name>`` PLY properties (see the module docstring).

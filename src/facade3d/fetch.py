@@ -9,7 +9,6 @@ existing folder is verified, never written over.
 
 from __future__ import annotations
 
-import hashlib
 import logging
 import shutil
 import tempfile
@@ -22,6 +21,7 @@ from pathlib import Path, PurePosixPath
 import yaml
 
 from .errors import InputError
+from .exchange import sha256_file
 
 log = logging.getLogger(__name__)
 
@@ -56,14 +56,6 @@ def read_sources(path: str | PathLike[str] = SOURCES) -> dict[str, DataSource]:
             raise InputError(path, f"{name} lacks {', '.join(missing)}")
         sources[name] = DataSource(name, entry["folder"], entry["url"], path.parent / entry["manifest"], entry.get("licence", ""))
     return sources
-
-
-def sha256_file(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def verify_folder(folder: Path, expected: dict[str, str]) -> list[str]:

@@ -17,7 +17,6 @@ Layout under ``outdir`` (results/campaign/ in the workflow)::
 
 from __future__ import annotations
 
-import hashlib
 import logging
 from dataclasses import dataclass
 from os import PathLike
@@ -31,7 +30,7 @@ from ..camera import PinholeCamera
 from ..classes import ETRIMS
 from ..crs import crs_label, geographic_position, parse_crs
 from ..errors import InputError
-from ..exchange import atomic_path, write_jpeg, write_json, write_labelled_mesh_ply, write_npy, write_png
+from ..exchange import atomic_path, sha256_file, write_jpeg, write_json, write_labelled_mesh_ply, write_npy, write_png
 from ..gcp import GcpList, GroundControlPoint, write_gcp_list
 from ..survey import write_survey
 from .geometry import Facade
@@ -208,7 +207,7 @@ def generate_campaign(recipe_path: str | PathLike[str], outdir: str | PathLike[s
         "recipe_version": recipe["version"],
         "settings": settings.__dict__,
         "files": {
-            name: {"bytes": (outdir / name).stat().st_size, "sha256": _sha256(outdir / name)}
+            name: {"bytes": (outdir / name).stat().st_size, "sha256": sha256_file(outdir / name)}
             for name in campaign_files(recipe)
             if name != "manifest.json"
         },
@@ -270,14 +269,6 @@ def check_sheet_matches(configured: pd.DataFrame, generated: pd.DataFrame, confi
         for column in ("width_m", "height_m", "focal_px", "stereo_baseline_m"):
             if abs(float(mine[column]) - float(row[column])) > 1e-3:
                 raise InputError(configured_path, f"{column} {mine[column]} differs from the generated {row[column]}", row=f"facade {facade!r}")
-
-
-def _sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def _visible_corners(camera: PinholeCamera, wall: Facade, where: str) -> np.ndarray:
