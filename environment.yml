@@ -38,3 +38,4 @@ dependencies:
       - snakemake-executor-plugin-slurm==2.8.0
       - pytest==9.2.0
       - snakefmt==2.1.0
+      - ruff==0.17.7

@@ -83,8 +83,15 @@ def stages(args) -> None:
             runs = [pd.read_csv(f, sep="\t").iloc[0] for f in folder.glob("*.tsv")]
             if folder.name in ("synth_campaign", "synth_training_set", "train_depth") or not runs:
                 continue
-            rows.append({"stage": folder.name, "facades": len(runs), "time per façade (s, median)": round(statistics.median(r["s"] for r in runs), 2),
-                         "peak RSS (MB, max)": round(max(r["max_rss"] for r in runs)), "CPU time (s, median)": round(statistics.median(r["cpu_time"] for r in runs), 2)})
+            rows.append(
+                {
+                    "stage": folder.name,
+                    "facades": len(runs),
+                    "time per façade (s, median)": round(statistics.median(r["s"] for r in runs), 2),
+                    "peak RSS (MB, max)": round(max(r["max_rss"] for r in runs)),
+                    "CPU time (s, median)": round(statistics.median(r["cpu_time"] for r in runs), 2),
+                }
+            )
         table = pd.DataFrame(rows)
         total = table["time per façade (s, median)"].sum()
         print(f"rectified size {args.max_size} px, grid 256x256, depth network 304x228; sum per façade {total:.1f} s\n")
@@ -101,8 +108,15 @@ def scaling(args) -> None:
                 times[cores] = snakemake(root, cores, *targets(root))
         base = times[args.cores[0]]
         for cores, seconds in times.items():
-            rows.append({"façades": facades, "cores": cores, "wall (s)": round(seconds, 1), "per façade (s)": round(seconds / facades, 1),
-                         "speed-up": round(base / seconds, 2)})
+            rows.append(
+                {
+                    "façades": facades,
+                    "cores": cores,
+                    "wall (s)": round(seconds, 1),
+                    "per façade (s)": round(seconds / facades, 1),
+                    "speed-up": round(base / seconds, 2),
+                }
+            )
     print(pd.DataFrame(rows).to_markdown(index=False))
 
 
@@ -132,17 +146,34 @@ def dry_run(root: Path, config_args: list[str]) -> tuple[float, int]:
 
 def dry_run_row(facades: int, variant: str, runs: list[tuple[float, int]]) -> dict:
     seconds, jobs = statistics.median(r[0] for r in runs), runs[0][1]
-    return {"façades": facades, "workflow": variant, "jobs": jobs, "dry run (s, median)": round(seconds, 2), "ms per job": round(1000 * seconds / jobs, 2)}
+    return {
+        "façades": facades,
+        "workflow": variant,
+        "jobs": jobs,
+        "dry run (s, median)": round(seconds, 2),
+        "ms per job": round(1000 * seconds / jobs, 2),
+    }
 
 
 def floor_workflow(root: Path, facades: int, rules: int) -> Path:
     """A Snakefile with ``rules`` chained per-façade rules, one file each, ``shell: "true"``:
     what Snakemake needs for the DAG alone, whatever the rules do."""
     root.mkdir()
-    lines = [f'FACADES = [f"f{{i:05d}}" for i in range({facades})]', "", "rule all:",
-             f'    input: expand("r/{{facade}}/s{rules - 1}.txt", facade=FACADES)', ""]
+    lines = [
+        f'FACADES = [f"f{{i:05d}}" for i in range({facades})]',
+        "",
+        "rule all:",
+        f'    input: expand("r/{{facade}}/s{rules - 1}.txt", facade=FACADES)',
+        "",
+    ]
     for k in range(rules):
-        lines += [f"rule s{k}:", *([f'    input: "r/{{facade}}/s{k - 1}.txt"'] if k else []), f'    output: "r/{{facade}}/s{k}.txt"', '    shell: "true"', ""]
+        lines += [
+            f"rule s{k}:",
+            *([f'    input: "r/{{facade}}/s{k - 1}.txt"'] if k else []),
+            f'    output: "r/{{facade}}/s{k}.txt"',
+            '    shell: "true"',
+            "",
+        ]
     (root / "Snakefile").write_text("\n".join(lines))
     return root
 

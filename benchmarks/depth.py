@@ -127,7 +127,9 @@ def _speed_one(resnet_depth: int, repeat: int) -> dict:
 def speed(args) -> None:
     rows = []
     for depth in (18, 34, 50):  # one process each, so the peak memory is that model's
-        result = subprocess.run([sys.executable, __file__, "_speed_one", str(depth), str(args.repeat)], capture_output=True, text=True, check=True)
+        result = subprocess.run(
+            [sys.executable, __file__, "_speed_one", str(depth), str(args.repeat)], capture_output=True, text=True, check=True
+        )
         rows.append(json.loads(result.stdout.strip().splitlines()[-1]))
     print(f"CPU threads: {torch.get_num_threads()}\n")
     print(pd.DataFrame(rows).to_markdown(index=False))

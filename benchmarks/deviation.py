@@ -36,7 +36,7 @@ import trimesh
 
 from facade3d.classes import ETRIMS
 from facade3d.crs import LocalOrigin
-from facade3d.deviation import (deviation_stats, distance_to_survey, evaluate_facade, facade_survey_mask, signed_distance_to_mesh)
+from facade3d.deviation import deviation_stats, distance_to_survey, evaluate_facade, facade_survey_mask, signed_distance_to_mesh
 from facade3d.exchange import read_ply
 from facade3d.survey import read_survey
 
@@ -51,8 +51,8 @@ def nearest_brute_force(points: np.ndarray, reference: np.ndarray) -> np.ndarray
     """Distance of each point (n, 3) to its nearest reference point (m, 3), float64, no tree."""
     out = np.empty(len(points))
     for start in range(0, len(points), CHUNK):
-        block = points[start:start + CHUNK]
-        out[start:start + CHUNK] = np.sqrt(((block[:, None, :] - reference[None, :, :]) ** 2).sum(axis=2).min(axis=1))
+        block = points[start : start + CHUNK]
+        out[start : start + CHUNK] = np.sqrt(((block[:, None, :] - reference[None, :, :]) ** 2).sum(axis=2).min(axis=1))
     return out
 
 
@@ -68,9 +68,9 @@ def closest_on_mesh(points: np.ndarray, mesh: trimesh.Trimesh) -> tuple[np.ndarr
     bound = cKDTree(surface).query(points)[0]
     signed, closest = np.empty(len(points)), np.empty((len(points), 3))
     for start in range(0, len(points), CHUNK):
-        block = points[start:start + CHUNK]
+        block = points[start : start + CHUNK]
         gap = np.maximum(np.maximum(low[None] - block[:, None], block[:, None] - high[None]), 0.0)
-        point_id, face_id = np.nonzero(np.sqrt((gap**2).sum(axis=2)) <= bound[start:start + CHUNK, None] + 1e-9)
+        point_id, face_id = np.nonzero(np.sqrt((gap**2).sum(axis=2)) <= bound[start : start + CHUNK, None] + 1e-9)
         candidates = trimesh.triangles.closest_point(triangles[face_id], block[point_id])
         distance = np.linalg.norm(candidates - block[point_id], axis=1)
         side = np.einsum("ij,ij->i", block[point_id] - candidates, mesh.face_normals[face_id])
@@ -92,11 +92,15 @@ def meshlab_distance(points: np.ndarray, mesh: trimesh.Trimesh) -> np.ndarray:
     centre = points.mean(axis=0)
     meshes = pymeshlab.MeshSet()
     meshes.add_mesh(pymeshlab.Mesh(vertex_matrix=np.ascontiguousarray(points - centre)))
-    meshes.add_mesh(pymeshlab.Mesh(vertex_matrix=np.ascontiguousarray(mesh.vertices - centre),
-                                   face_matrix=np.ascontiguousarray(mesh.faces, dtype=np.int32)))
+    meshes.add_mesh(
+        pymeshlab.Mesh(
+            vertex_matrix=np.ascontiguousarray(mesh.vertices - centre), face_matrix=np.ascontiguousarray(mesh.faces, dtype=np.int32)
+        )
+    )
     reach = float(np.linalg.norm(np.ptp(np.vstack([points, mesh.vertices]), axis=0))) + 1.0
-    meshes.compute_scalar_by_distance_from_another_mesh_per_vertex(measuremesh=0, refmesh=1, signeddist=False,
-                                                                   maxdist=pymeshlab.PureValue(reach))
+    meshes.compute_scalar_by_distance_from_another_mesh_per_vertex(
+        measuremesh=0, refmesh=1, signeddist=False, maxdist=pymeshlab.PureValue(reach)
+    )
     return meshes.mesh(0).vertex_scalar_array()
 
 
@@ -129,19 +133,29 @@ def main(argv=None) -> int:
         meshlab = meshlab_distance(vertices, mesh)
 
         sign_differs = (np.sign(ours_mesh) != np.sign(theirs_mesh)) & (np.abs(theirs_mesh) > TOLERANCE_M)
-        agreement.append({
-            "facade": facade, "vertices": len(vertices), "survey points": len(survey), "mesh triangles": len(truth.triangles),
-            "nearest survey: max |Δ| (mm)": 1000 * np.abs(ours_survey - theirs_survey).max(),
-            "to mesh vs MeshLab, unsigned: max |Δ| (mm)": 1000 * np.abs(np.abs(ours_mesh) - meshlab).max(),
-            "to mesh vs trimesh, signed: max |Δ| (mm)": 1000 * np.abs(ours_mesh - theirs_mesh).max(),
-            "signs differing (|d| > 1 mm)": int(sign_differs.sum()),
-            "ours (s)": round(ours_time, 3), "brute force (s)": round(their_time, 2),
-        })
+        agreement.append(
+            {
+                "facade": facade,
+                "vertices": len(vertices),
+                "survey points": len(survey),
+                "mesh triangles": len(truth.triangles),
+                "nearest survey: max |Δ| (mm)": 1000 * np.abs(ours_survey - theirs_survey).max(),
+                "to mesh vs MeshLab, unsigned: max |Δ| (mm)": 1000 * np.abs(np.abs(ours_mesh) - meshlab).max(),
+                "to mesh vs trimesh, signed: max |Δ| (mm)": 1000 * np.abs(ours_mesh - theirs_mesh).max(),
+                "signs differing (|d| > 1 mm)": int(sign_differs.sum()),
+                "ours (s)": round(ours_time, 3),
+                "brute force (s)": round(their_time, 2),
+            }
+        )
         # The statistics deviation.json gets (default settings), and the measure's floor.
         record = evaluate_facade(vertices, origin, survey_table, truth=(truth.vertices, truth.triangles), wall=wall).record
         floor = {"to_survey": deviation_stats(distance_to_survey(on_truth, survey, origin))}
-        for name, stats in (("model", record["model"]), ("model, wall only", {k[5:]: v for k, v in record["model"].items() if k.startswith("wall_")}),
-                            ("baseline", record["baseline"]), ("true surface", floor)):
+        for name, stats in (
+            ("model", record["model"]),
+            ("model, wall only", {k[5:]: v for k, v in record["model"].items() if k.startswith("wall_")}),
+            ("baseline", record["baseline"]),
+            ("true surface", floor),
+        ):
             row = {"facade": facade, "surface": name, **{f"to survey {k[:-2]}": stats["to_survey"][k] for k in COLUMNS}}
             if "to_truth" in stats:
                 row.update({f"to truth {k[:-2]}": stats["to_truth"][k] for k in ("signed_mean_m", *COLUMNS)})

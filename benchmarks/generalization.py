@@ -43,8 +43,11 @@ GRAZING_DEG = 75.0
 
 
 #: What the surveyor measured besides the wall grid, corners and control points (recipe keys).
-SURVEYS = {"full": {}, "no-back-points": {"survey_back_points": False},
-           "wall-only": {"survey_back_points": False, "survey_outlines": False, "gcp_at_openings": False}}
+SURVEYS = {
+    "full": {},
+    "no-back-points": {"survey_back_points": False},
+    "wall-only": {"survey_back_points": False, "survey_outlines": False, "gcp_at_openings": False},
+}
 
 
 def prepare(root: Path, seed: int, size: tuple[int, int], facades: int, mode: str, method: str, survey: str = "full") -> list[str]:
@@ -129,13 +132,17 @@ def true_surface_within(root: Path, facade: str, within_m: float = WITHIN_M, sam
     model = read_ply(root / "results" / facade / "mesh.ply")
     model_origin = np.asarray(model.origin.offset)
     model_scene = o3d.t.geometry.RaycastingScene()
-    model_scene.add_triangles(o3d.core.Tensor((model.vertices + model_origin - scene_origin).astype(np.float32)),
-                              o3d.core.Tensor(model.triangles.astype(np.uint32)))
+    model_scene.add_triangles(
+        o3d.core.Tensor((model.vertices + model_origin - scene_origin).astype(np.float32)),
+        o3d.core.Tensor(model.triangles.astype(np.uint32)),
+    )
     gap = model_scene.compute_distance(o3d.core.Tensor(points[visible].astype(np.float32))).numpy()
     kind = classes[chosen][visible]
     is_wall = kind == ETRIMS.index("building")
-    return {"wall_within": float((gap[is_wall] <= within_m).mean()) if is_wall.any() else float("nan"),
-            "openings_within": float((gap[~is_wall] <= within_m).mean()) if (~is_wall).any() else float("nan")}
+    return {
+        "wall_within": float((gap[is_wall] <= within_m).mean()) if is_wall.any() else float("nan"),
+        "openings_within": float((gap[~is_wall] <= within_m).mean()) if (~is_wall).any() else float("nan"),
+    }
 
 
 def model_to_truth(root: Path, facade: str, photo: str) -> dict:
@@ -154,13 +161,19 @@ def model_to_truth(root: Path, facade: str, photo: str) -> dict:
     model = read_ply(results / "mesh.ply")
     truth = read_ply(root / photo.rsplit("/", 1)[0] / "mesh_true.ply")
     scene = o3d.t.geometry.RaycastingScene()
-    scene.add_triangles(o3d.core.Tensor((truth.vertices - model.origin.offset).astype(np.float32)), o3d.core.Tensor(truth.triangles.astype(np.uint32)))
+    scene.add_triangles(
+        o3d.core.Tensor((truth.vertices - model.origin.offset).astype(np.float32)), o3d.core.Tensor(truth.triangles.astype(np.uint32))
+    )
     gap = scene.compute_distance(o3d.core.Tensor(model.vertices.astype(np.float32))).numpy()
     grid = FacadeGrid.load(results / "rectify.json", results / "depth.json")
     labels = grid.resample(np.array(Image.open(root / oracle_labels_path(photo))), fill=0).astype(np.uint8)
     wall = labels[model.fields["v"].astype(int), model.fields["u"].astype(int)] == ETRIMS.index("building")
-    return {"wall_mean_m": float(gap[wall].mean()), "wall_p95_m": float(np.percentile(gap[wall], 95)),
-            "all_mean_m": float(gap.mean()), "all_p95_m": float(np.percentile(gap, 95))}
+    return {
+        "wall_mean_m": float(gap[wall].mean()),
+        "wall_p95_m": float(np.percentile(gap[wall], 95)),
+        "all_mean_m": float(gap.mean()),
+        "all_p95_m": float(np.percentile(gap, 95)),
+    }
 
 
 def _face_classes(path: Path) -> np.ndarray:
@@ -186,30 +199,34 @@ def measure(root: Path, facades: list[str]) -> pd.DataFrame:
         check = registration.get("check_accuracy", {})
         resection = root / "results" / facade / "resection.json"
         outline = json.loads(resection.read_text()).get("wall_outline", {}) if resection.is_file() else {}
-        rows.append({
-            "facade": facade,
-            "openings": len(mine),
-            "found": len(matched),
-            "spurious": spurious,
-            "window_mae_m": matched.loc[matched["class"] == "window", "abs_error_m"].mean(),
-            "door_mae_m": matched.loc[matched["class"] == "door", "abs_error_m"].mean(),
-            "worst_m": matched["abs_error_m"].max(),
-            "depth_window_mae_m": _depth_error(matched, elements, "window"),
-            "depth_door_mae_m": _depth_error(matched, elements, "door"),
-            **distances,
-            "wall_within_5cm": coverage["wall_within"],
-            "openings_within_5cm": coverage["openings_within"],
-            "converged": bool(registration["converged"]),
-            "check_rmse_m": check.get("rms_3d_m"),
-            "survey_corner_px": max(outline["given_corners_off_px"]) if "given_corners_off_px" in outline else np.nan,
-            "unused_gcps_named": len(registration.get("unused_control_points", [])),
-        })
+        rows.append(
+            {
+                "facade": facade,
+                "openings": len(mine),
+                "found": len(matched),
+                "spurious": spurious,
+                "window_mae_m": matched.loc[matched["class"] == "window", "abs_error_m"].mean(),
+                "door_mae_m": matched.loc[matched["class"] == "door", "abs_error_m"].mean(),
+                "worst_m": matched["abs_error_m"].max(),
+                "depth_window_mae_m": _depth_error(matched, elements, "window"),
+                "depth_door_mae_m": _depth_error(matched, elements, "door"),
+                **distances,
+                "wall_within_5cm": coverage["wall_within"],
+                "openings_within_5cm": coverage["openings_within"],
+                "converged": bool(registration["converged"]),
+                "check_rmse_m": check.get("rms_3d_m"),
+                "survey_corner_px": max(outline["given_corners_off_px"]) if "given_corners_off_px" in outline else np.nan,
+                "unused_gcps_named": len(registration.get("unused_control_points", [])),
+            }
+        )
     return pd.DataFrame(rows)
 
 
 def _depth_error(matched: pd.DataFrame, elements: pd.DataFrame, cls: str) -> float:
     """Mean absolute error of the depth source's own protrusions (before the survey's back faces took precedence)."""
-    mine = matched[matched["class"] == cls].merge(elements[["element", "depth_protrusion_m"]], left_on="estimate_element", right_on="element")
+    mine = matched[matched["class"] == cls].merge(
+        elements[["element", "depth_protrusion_m"]], left_on="estimate_element", right_on="element"
+    )
     return float((mine["depth_protrusion_m"] - mine["truth_m"]).abs().mean()) if len(mine) else float("nan")
 
 
@@ -220,7 +237,9 @@ def main() -> None:
     parser.add_argument("--size", type=int, nargs=2, default=[2048, 1536])
     parser.add_argument("--facades", type=int, default=6)
     parser.add_argument("--method", default="resection", choices=["resection", "similarity"])
-    parser.add_argument("--survey", default="full", choices=list(SURVEYS), help="what the survey measured besides the wall (default: everything)")
+    parser.add_argument(
+        "--survey", default="full", choices=list(SURVEYS), help="what the survey measured besides the wall (default: everything)"
+    )
     parser.add_argument("--cores", type=int, default=2)
     parser.add_argument("--keep", type=Path, help="keep each run's folder under this directory")
     args = parser.parse_args()
@@ -232,8 +251,10 @@ def main() -> None:
             base = Path(tempfile.mkdtemp(prefix=f"facade3d-gen-{mode}-{seed}-"))
             facades = prepare(base, seed, tuple(args.size), args.facades, mode, args.method, args.survey)
             targets = [f"results/{f}/deviation.json" for f in facades] + ["results/table1.csv"]
-            seconds, _ = run_snakemake(base, ["--cores", str(args.cores), "--rerun-triggers", "mtime", "--configfile", "config/bench.yaml",
-                                              "--keep-going", *targets])
+            seconds, _ = run_snakemake(
+                base,
+                ["--cores", str(args.cores), "--rerun-triggers", "mtime", "--configfile", "config/bench.yaml", "--keep-going", *targets],
+            )
             table = measure(base, facades).assign(mode=mode, seed=seed)
             tables.append(table)
             print(f"{mode} seed {seed}: {len(facades)} façades in {seconds:.0f} s", flush=True)
@@ -241,17 +262,48 @@ def main() -> None:
                 shutil.copytree(base, args.keep / base.name, dirs_exist_ok=True, ignore=shutil.ignore_patterns(".snakemake"))
             shutil.rmtree(base)
     results = pd.concat(tables, ignore_index=True)
-    columns = ["mode", "seed", "facade", "openings", "found", "spurious", "window_mae_m", "door_mae_m", "worst_m", "depth_window_mae_m", "depth_door_mae_m", "wall_mean_m", "wall_p95_m",
-               "all_mean_m", "all_p95_m", "wall_within_5cm", "openings_within_5cm", "converged", "check_rmse_m", "survey_corner_px"]
+    columns = [
+        "mode",
+        "seed",
+        "facade",
+        "openings",
+        "found",
+        "spurious",
+        "window_mae_m",
+        "door_mae_m",
+        "worst_m",
+        "depth_window_mae_m",
+        "depth_door_mae_m",
+        "wall_mean_m",
+        "wall_p95_m",
+        "all_mean_m",
+        "all_p95_m",
+        "wall_within_5cm",
+        "openings_within_5cm",
+        "converged",
+        "check_rmse_m",
+        "survey_corner_px",
+    ]
     print(f"\n## Per façade ({args.method}, survey {args.survey}, {args.size[0]}x{args.size[1]})\n")
     print(results[columns].to_markdown(index=False, floatfmt=".3f"))
     total = results.groupby("mode").agg(
-        facades=("facade", "size"), openings=("openings", "sum"), found=("found", "sum"), spurious=("spurious", "sum"),
-        window_mae_m=("window_mae_m", "mean"), door_mae_m=("door_mae_m", "mean"), worst_m=("worst_m", "max"),
-        depth_window_mae_m=("depth_window_mae_m", "mean"), depth_door_mae_m=("depth_door_mae_m", "mean"),
-        wall_p95_m=("wall_p95_m", "max"), all_p95_m=("all_p95_m", "max"), wall_within_5cm=("wall_within_5cm", "min"),
-        openings_within_5cm=("openings_within_5cm", "min"), converged=("converged", "sum"), check_rmse_m=("check_rmse_m", "max"),
-        survey_corner_px=("survey_corner_px", "max"))
+        facades=("facade", "size"),
+        openings=("openings", "sum"),
+        found=("found", "sum"),
+        spurious=("spurious", "sum"),
+        window_mae_m=("window_mae_m", "mean"),
+        door_mae_m=("door_mae_m", "mean"),
+        worst_m=("worst_m", "max"),
+        depth_window_mae_m=("depth_window_mae_m", "mean"),
+        depth_door_mae_m=("depth_door_mae_m", "mean"),
+        wall_p95_m=("wall_p95_m", "max"),
+        all_p95_m=("all_p95_m", "max"),
+        wall_within_5cm=("wall_within_5cm", "min"),
+        openings_within_5cm=("openings_within_5cm", "min"),
+        converged=("converged", "sum"),
+        check_rmse_m=("check_rmse_m", "max"),
+        survey_corner_px=("survey_corner_px", "max"),
+    )
     print("\n## In total (p95 and check RMSE: the worst façade; within 5 cm: the lowest; MAE: the mean over façades)\n")
     print(total.reset_index().to_markdown(index=False, floatfmt=".3f"))
 

@@ -89,13 +89,24 @@ def main(argv=None) -> int:
             settings = MeshSettings(method=method, poisson_depth=args.poisson_depth)
             mesh, mesh_time = timed(args.repeat, lambda: build_mesh(cloud, grid_shape, hollow, settings))
             with tempfile.TemporaryDirectory() as folder:
-                _, export_time = timed(args.repeat, lambda: export_mesh(mesh, rectified, origin, record["crs"], MeshFiles.in_directory(folder)))
+                _, export_time = timed(
+                    args.repeat, lambda: export_mesh(mesh, rectified, origin, record["crs"], MeshFiles.in_directory(folder))
+                )
             distance = distance_to_reference(mesh, *truth) if truth else np.full(1, np.nan)
-            rows.append({"facade": facade_dir.name, "method": method if method == "delaunay" else f"poisson (depth {args.poisson_depth})",
-                         "hollow": ",".join(map(str, sorted(hollow))) or "-", "vertices": len(mesh.vertices), "faces": len(mesh.faces),
-                         "area (m²)": round(mesh.area_m2, 1), "mean to true (m)": round(float(distance.mean()), 3),
-                         "p95 to true (m)": round(float(np.percentile(distance, 95)), 3),
-                         "mesh (s)": round(mesh_time, 2), "export (s)": round(export_time, 2)})
+            rows.append(
+                {
+                    "facade": facade_dir.name,
+                    "method": method if method == "delaunay" else f"poisson (depth {args.poisson_depth})",
+                    "hollow": ",".join(map(str, sorted(hollow))) or "-",
+                    "vertices": len(mesh.vertices),
+                    "faces": len(mesh.faces),
+                    "area (m²)": round(mesh.area_m2, 1),
+                    "mean to true (m)": round(float(distance.mean()), 3),
+                    "p95 to true (m)": round(float(np.percentile(distance, 95)), 3),
+                    "mesh (s)": round(mesh_time, 2),
+                    "export (s)": round(export_time, 2),
+                }
+            )
     print(tabulate(rows, headers="keys", tablefmt="github"))
     return 0
 

@@ -31,7 +31,6 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-
 from PIL import Image
 
 from facade3d.camera import PinholeCamera
@@ -95,9 +94,14 @@ def unseen(args) -> int:
             error = float(np.linalg.norm(found.corners - true_corners, axis=1).max())
             outcome["within 10 px" if error <= 10 else "accepted, 10-20 px" if error <= 20 else "accepted, > 20 px"] += 1
             checks = found.diagnostics.get("checks", {})
-            rows.append({"facade": f"{seed}/{name}", "style": spec["style"],
-                         "result": f"largest corner error {error:.1f} px, confidence {found.confidence:.2f}",
-                         "checks": ", ".join(f"{k} {v:.2f}" for k, v in checks.items())})
+            rows.append(
+                {
+                    "facade": f"{seed}/{name}",
+                    "style": spec["style"],
+                    "result": f"largest corner error {error:.1f} px, confidence {found.confidence:.2f}",
+                    "checks": ", ".join(f"{k} {v:.2f}" for k, v in checks.items()),
+                }
+            )
     print(pd.DataFrame(rows).fillna("").to_markdown(index=False))
     print()
     print(pd.DataFrame([outcome]).to_markdown(index=False))

@@ -47,8 +47,14 @@ def main(argv=None) -> int:
                 start = time.perf_counter()
                 refine(cloud, np.ones(cloud_size, bool), surface, np.array([5.0, 4.0, 15.0]), max_iterations=1)
                 times.append(time.perf_counter() - start)
-            rows.append({"survey points": survey_size, "cloud points": cloud_size, "surface build (s)": round(build, 4),
-                         "one iteration (s, median)": round(statistics.median(times), 4)})
+            rows.append(
+                {
+                    "survey points": survey_size,
+                    "cloud points": cloud_size,
+                    "surface build (s)": round(build, 4),
+                    "one iteration (s, median)": round(statistics.median(times), 4),
+                }
+            )
     print(pd.DataFrame(rows).to_markdown(index=False))
     return 0
 

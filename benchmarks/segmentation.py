@@ -35,7 +35,7 @@ from facade3d.grid import FacadeGrid
 from facade3d.samples import oracle_labels_path, read_sample_sheet, row_images
 from facade3d.segment.datasets import load_split
 from facade3d.segment.evaluation import evaluate
-from facade3d.segment.network import SegmentationSettings, Segmenter, pix2pix_step, load_segmenter
+from facade3d.segment.network import SegmentationSettings, Segmenter, load_segmenter, pix2pix_step
 from facade3d.segment.pix2pix import GANLoss, NLayerDiscriminator, palette_targets
 
 
@@ -65,6 +65,7 @@ def timing(args: argparse.Namespace) -> None:
                     optimizer.zero_grad()
                     loss.backward()
                     optimizer.step()
+
             step()  # warm-up
             began = time.perf_counter()
             for _ in range(args.steps):
@@ -95,10 +96,26 @@ def compare(args: argparse.Namespace) -> None:
             test = load_split(layout, root, args.seed)["test"]
             result = evaluate(model, test, args.max_images)
             results[f"{label}|{layout}"] = result
-            rows.append([label, layout, result["images"], result["pixel_accuracy"],
-                         result["mean_iou"], result["iou"].get("window"), result["iou"].get("door"), result["mse_rgb"]])
-    print(tabulate(rows, headers=["model", "test set", "images", "pixel acc.", "mean IoU", "IoU window", "IoU door", "MSE rgb [0,1]"],
-                   floatfmt=".3f", missingval="-"))
+            rows.append(
+                [
+                    label,
+                    layout,
+                    result["images"],
+                    result["pixel_accuracy"],
+                    result["mean_iou"],
+                    result["iou"].get("window"),
+                    result["iou"].get("door"),
+                    result["mse_rgb"],
+                ]
+            )
+    print(
+        tabulate(
+            rows,
+            headers=["model", "test set", "images", "pixel acc.", "mean IoU", "IoU window", "IoU door", "MSE rgb [0,1]"],
+            floatfmt=".3f",
+            missingval="-",
+        )
+    )
     print("mean IoU: classes in the truth, 'various' left out (eTRIMS' 8 classes); CMP's background pixels left out")
     if args.json:
         with open(args.json, "w") as out:
@@ -121,10 +138,22 @@ def demo(args: argparse.Namespace) -> None:
         true_openings, predicted_openings = (find_elements(labels, ETRIMS)[1] for labels in (truth, predicted))
         matched = opening_matches(true_openings, predicted_openings)
         found, true_total, predicted_total = found + matched, true_total + true_openings.max(), predicted_total + predicted_openings.max()
-        rows.append([facade, result["pixel_accuracy"], *(result["iou"].get(c) for c in ("building", "window", "door")),
-                     f"{matched} of {true_openings.max()} ({predicted_openings.max()} predicted)"])
-    print(tabulate(rows, headers=["facade", "pixel acc.", "IoU building", "IoU window", "IoU door", "openings found (IoU >= 0.5)"],
-                   floatfmt=".3f", missingval="-"))
+        rows.append(
+            [
+                facade,
+                result["pixel_accuracy"],
+                *(result["iou"].get(c) for c in ("building", "window", "door")),
+                f"{matched} of {true_openings.max()} ({predicted_openings.max()} predicted)",
+            ]
+        )
+    print(
+        tabulate(
+            rows,
+            headers=["facade", "pixel acc.", "IoU building", "IoU window", "IoU door", "openings found (IoU >= 0.5)"],
+            floatfmt=".3f",
+            missingval="-",
+        )
+    )
     print(f"opening recall {found} / {true_total}, precision {found} / {predicted_total}")
 
 
@@ -150,16 +179,38 @@ def styles(args: argparse.Namespace) -> None:
             result = scores(confusion_matrix(grid_truth, predicted, len(ETRIMS.names)), ETRIMS)
             true_openings, predicted_openings = (find_elements(labels, ETRIMS)[1] for labels in (grid_truth, predicted))
             matched = opening_matches(true_openings, predicted_openings)
-            rows.append([label, facade, style, result["iou"]["building"], result["iou"]["window"], result["iou"]["door"],
-                         f"{matched} of {true_openings.max()} ({predicted_openings.max()} predicted)"])
+            rows.append(
+                [
+                    label,
+                    facade,
+                    style,
+                    result["iou"]["building"],
+                    result["iou"]["window"],
+                    result["iou"]["door"],
+                    f"{matched} of {true_openings.max()} ({predicted_openings.max()} predicted)",
+                ]
+            )
             total = totals.setdefault((label, style), [0, 0, []])
             total[0], total[1] = total[0] + matched, total[1] + int(true_openings.max())
             total[2].append(result["iou"]["building"])
-    print(tabulate(rows, headers=["model", "facade", "style", "IoU building", "IoU window", "IoU door", "openings found (IoU >= 0.5)"],
-                   floatfmt=".3f", missingval="-"))
-    print(tabulate([[label, style, min(t[2]), f"{t[0]} / {t[1]} ({t[0] / max(t[1], 1):.0%})"] for (label, style), t in sorted(totals.items())],
-                   headers=["model", "style", "worst IoU building", "openings found"], floatfmt=".3f"))
-    print(f"seeds {args.seeds}, photos {args.photo[0]}x{args.photo[1]}, rectified onto the true wall corners, scored on the 256x256 facade grid")
+    print(
+        tabulate(
+            rows,
+            headers=["model", "facade", "style", "IoU building", "IoU window", "IoU door", "openings found (IoU >= 0.5)"],
+            floatfmt=".3f",
+            missingval="-",
+        )
+    )
+    print(
+        tabulate(
+            [[label, style, min(t[2]), f"{t[0]} / {t[1]} ({t[0] / max(t[1], 1):.0%})"] for (label, style), t in sorted(totals.items())],
+            headers=["model", "style", "worst IoU building", "openings found"],
+            floatfmt=".3f",
+        )
+    )
+    print(
+        f"seeds {args.seeds}, photos {args.photo[0]}x{args.photo[1]}, rectified onto the true wall corners, scored on the 256x256 facade grid"
+    )
 
 
 def opening_matches(truth: np.ndarray, predicted: np.ndarray) -> int:

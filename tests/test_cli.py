@@ -16,7 +16,22 @@ def test_depth_command_writes_the_rule_files(tmp_path, capsys):
     model = FCRN(18)
     save_checkpoint(tmp_path / "w.pt", "fcrn-depth", model.config(), model.state_dict(), {"data": "test"}, target="relative")
     Image.fromarray(np.random.default_rng(0).integers(0, 255, (90, 120, 3), dtype=np.uint8)).save(tmp_path / "photo.png")
-    assert main(["depth", str(tmp_path / "photo.png"), "--weights", str(tmp_path / "w.pt"), "--out", str(tmp_path / "out"), "--size", "64", "64"]) == 0
+    assert (
+        main(
+            [
+                "depth",
+                str(tmp_path / "photo.png"),
+                "--weights",
+                str(tmp_path / "w.pt"),
+                "--out",
+                str(tmp_path / "out"),
+                "--size",
+                "64",
+                "64",
+            ]
+        )
+        == 0
+    )
     out = tmp_path / "out" / "photo"
     assert np.load(out / "depth.npy").shape == (64, 64)
     assert Image.open(out / "depth.png").size == (64, 64)

@@ -118,7 +118,9 @@ def test_las_keeps_absolute_coordinates_to_the_millimetre(tmp_path):
     cloud, photo, origin = registered_cloud()
     write_cloud_las(tmp_path / "c.las", cloud, ETRIMS, origin, parse_crs("EPSG:2100"), photo)
     las = laspy.read(tmp_path / "c.las")
-    assert np.allclose(las.x, 502000.0 + cloud["x"].astype(np.float64), atol=6e-4) and np.allclose(las.y, 3931000.0 + cloud["y"].astype(np.float64), atol=6e-4)
+    assert np.allclose(las.x, 502000.0 + cloud["x"].astype(np.float64), atol=6e-4) and np.allclose(
+        las.y, 3931000.0 + cloud["y"].astype(np.float64), atol=6e-4
+    )
     assert list(las.classification) == [6, 6, 1] and list(las["facade_class"]) == list(cloud["class"]) and list(las["hollow"]) == [0, 1, 0]
     assert las.header.parse_crs().to_epsg() == 2100
 
@@ -135,10 +137,16 @@ def test_las_has_what_las_readers_check(tmp_path):
     header = las.header
     assert list(las.return_number) == [1, 1, 1] and list(las.number_of_returns) == [1, 1, 1]
     assert list(header.number_of_points_by_return) == [3] + [0] * 14 and header.point_count == 3
-    assert np.array_equal(np.column_stack([las.red, las.green, las.blue]), photo.astype(np.uint16) * 257)  # the photo, not the class palette
+    assert np.array_equal(
+        np.column_stack([las.red, las.green, las.blue]), photo.astype(np.uint16) * 257
+    )  # the photo, not the class palette
     statistics = {s.name.decode(): (s.min.tolist(), s.max.tolist()) for s in header.vlrs.get("ExtraBytesVlr")[0].extra_bytes_structs}
-    assert statistics == {"facade_class": ([int(cloud["class"].min())], [int(cloud["class"].max())]), "instance": ([0], [3]),
-                          "feature": ([0], [5]), "hollow": ([0], [1])}
+    assert statistics == {
+        "facade_class": ([int(cloud["class"].min())], [int(cloud["class"].max())]),
+        "instance": ([0], [3]),
+        "feature": ([0], [5]),
+        "hollow": ([0], [1]),
+    }
     assert header.global_encoding.wkt
     (wkt_record,) = header.vlrs.get("WktCoordinateSystemVlr")
     assert wkt_record.string.startswith('PROJCS["GGRS87 / Greek Grid"') and 'AUTHORITY["EPSG","2100"]' in wkt_record.string  # WKT1
@@ -170,8 +178,11 @@ def test_las_reads_in_pdal(tmp_path):
         pytest.skip("pdal is not installed (Debian 13 has no pdal package; conda-forge has one)")
     cloud, photo, origin = registered_cloud()
     write_cloud_las(tmp_path / "c.las", cloud, ETRIMS, origin, parse_crs("EPSG:2100"), photo)
+
     def pdal_info(option):
-        return json.loads(subprocess.run(["pdal", "info", option, str(tmp_path / "c.las")], check=True, capture_output=True, text=True, timeout=60).stdout)
+        return json.loads(
+            subprocess.run(["pdal", "info", option, str(tmp_path / "c.las")], check=True, capture_output=True, text=True, timeout=60).stdout
+        )
 
     metadata = pdal_info("--metadata")["metadata"]
     assert metadata["count"] == 3 and metadata["minor_version"] == 4 and metadata["global_encoding"] & 16

@@ -8,19 +8,20 @@ import pytest
 
 from facade3d.camera import PinholeCamera
 from facade3d.depth.facade import control_points_on_grid, fit_to_control_points, preview
-from facade3d.samples import oracle_depth_path
 from facade3d.depth.metrics import depth_metrics
 from facade3d.gcp import GcpList, GroundControlPoint, read_gcp_list
 from facade3d.grid import FacadeGrid
 from facade3d.rectify import rectify_from_corners
-from facade3d.samples import parse_corners
+from facade3d.samples import oracle_depth_path, parse_corners
 
 
 def facade_grid(outdir, facade, scene, view):
     sheet = pd.read_csv(outdir / "samples.tsv", sep="\t", dtype=str, keep_default_na=False).set_index("facade")
     camera = PinholeCamera.from_dict(json.loads((outdir / scene / f"{view}_camera.json").read_text())["camera"])
     row = sheet.loc[facade]
-    rect = rectify_from_corners(parse_corners(row["corners"]), (float(row["width_m"]), float(row["height_m"])), 1024, sources={f"{view}.jpg": np.eye(3)})
+    rect = rectify_from_corners(
+        parse_corners(row["corners"]), (float(row["width_m"]), float(row["height_m"])), 1024, sources={f"{view}.jpg": np.eye(3)}
+    )
     return FacadeGrid.of(rect, 256, 256, camera.intrinsics, f"{view}.jpg"), row
 
 

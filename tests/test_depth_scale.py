@@ -7,7 +7,9 @@ from facade3d.camera import PinholeCamera
 from facade3d.depth.scale import ScaleFit, fit_depth_scale, sample_depth
 
 CAMERA = PinholeCamera.look_at([3.0, -12.0, 1.7], [7.0, 0.0, 4.0], 320, 240, 280.0)
-PIXELS = np.array([[20.5, 30.25], [300.0, 25.0], [160.0, 120.0], [40.0, 220.0], [290.75, 210.5], [100.0, 80.0], [230.0, 160.0], [180.0, 40.0]])
+PIXELS = np.array(
+    [[20.5, 30.25], [300.0, 25.0], [160.0, 120.0], [40.0, 220.0], [290.75, 210.5], [100.0, 80.0], [230.0, 160.0], [180.0, 40.0]]
+)
 
 
 def plane_depth(camera: PinholeCamera) -> np.ndarray:
@@ -41,7 +43,14 @@ def test_scale_only_is_recovered():
     assert fit.residual_rms_m < 1e-3
     assert (fit.points, fit.pairs) == (8, 28)
     assert np.allclose(fit.apply(TRUE / 1.7), TRUE, rtol=1e-3)
-    assert fit.as_dict() == {"scale": fit.scale, "shift": 0.0, "residual_rms_m": fit.residual_rms_m, "pairs": 28, "points": 8, "with_shift": False}
+    assert fit.as_dict() == {
+        "scale": fit.scale,
+        "shift": 0.0,
+        "residual_rms_m": fit.residual_rms_m,
+        "pairs": 28,
+        "points": 8,
+        "with_shift": False,
+    }
 
 
 def test_scale_and_shift_are_recovered():

@@ -47,8 +47,9 @@ def grid_points(step, nx, ny, z=0.0):
 
 def survey_table(local_points, code="wall"):
     points = np.asarray(local_points) + OFFSET
-    return pd.DataFrame({"id": [f"P{i}" for i in range(len(points))], "E": points[:, 0], "N": points[:, 1],
-                         "H": points[:, 2], "code": code})
+    return pd.DataFrame(
+        {"id": [f"P{i}" for i in range(len(points))], "E": points[:, 0], "N": points[:, 1], "H": points[:, 2], "code": code}
+    )
 
 
 def test_plane_at_a_known_offset_from_the_survey_points():
@@ -65,14 +66,16 @@ UNIT_TRIANGLE = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])  #
 
 
 def test_signed_distance_to_a_unit_triangle_and_its_sign():
-    points = np.array([
-        [0.2, 0.2, 0.5],    # above the face: in front
-        [0.2, 0.3, -0.3],   # below the face: behind
-        [1.0, 1.0, 0.2],    # the hypotenuse's edge region, closest (0.5, 0.5, 0)
-        [-1.0, -1.0, 0.5],  # the vertex region of (0, 0, 0)
-        [-1.0, -2.0, -1.0],  # the same vertex, from behind
-        [-1.0, -1.0, 0.0],  # level with the face beyond its vertex: counts as in front
-    ])
+    points = np.array(
+        [
+            [0.2, 0.2, 0.5],  # above the face: in front
+            [0.2, 0.3, -0.3],  # below the face: behind
+            [1.0, 1.0, 0.2],  # the hypotenuse's edge region, closest (0.5, 0.5, 0)
+            [-1.0, -1.0, 0.5],  # the vertex region of (0, 0, 0)
+            [-1.0, -2.0, -1.0],  # the same vertex, from behind
+            [-1.0, -1.0, 0.0],  # level with the face beyond its vertex: counts as in front
+        ]
+    )
     expected = np.array([0.5, -0.3, np.sqrt(0.54), 1.5, -np.sqrt(6.0), np.sqrt(2.0)])
     signed = signed_distance_to_mesh(points, UNIT_TRIANGLE + OFFSET, [[0, 1, 2]], ORIGIN)
     assert np.allclose(signed, expected, atol=1e-9)
@@ -126,8 +129,9 @@ def test_sign_on_the_synthetic_mesh_is_positive_outside(small_campaign):
 
 def test_statistics_of_known_arrays():
     stats = deviation_stats(np.array([3.0, -4.0, np.nan]), signed=True)
-    assert stats == pytest.approx({"count": 2, "mean_m": 3.5, "rms_m": np.sqrt(12.5), "median_m": 3.5, "p95_m": 3.95,
-                                   "max_m": 4.0, "signed_mean_m": -0.5})
+    assert stats == pytest.approx(
+        {"count": 2, "mean_m": 3.5, "rms_m": np.sqrt(12.5), "median_m": 3.5, "p95_m": 3.95, "max_m": 4.0, "signed_mean_m": -0.5}
+    )
     assert "signed_mean_m" not in deviation_stats([1.0])
     empty = deviation_stats([], signed=True)
     assert empty["count"] == 0 and all(v is None for k, v in empty.items() if k != "count")
@@ -151,6 +155,7 @@ def test_baseline_on_a_planar_survey_lies_on_it():
     tilted[:, 2] = 0.4 + 0.05 * tilted[:, 0] - 0.02 * tilted[:, 1]
     baseline = baseline_vertices(model, tilted + OFFSET, ORIGIN)
     from facade3d.plane import fit_plane
+
     centre, axes = fit_plane(model)
     assert np.allclose((baseline - centre) @ axes[:2].T, (model - centre) @ axes[:2].T)  # the grid is kept
     plane = lambda p: (p[:, 2] - (0.4 + 0.05 * p[:, 0] - 0.02 * p[:, 1])) / np.sqrt(1 + 0.05**2 + 0.02**2)
@@ -206,8 +211,9 @@ def test_ply_round_trip_with_plyfile_and_open3d(tmp_path):
     vertices = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]])
     evaluation = Evaluation(vertices, np.array([0.0, 0.05, 0.1, 0.2]), np.array([0.0, -0.1, 0.05, 0.1]))
     path = tmp_path / "deviation.ply"
-    write_deviation_ply(path, evaluation, ORIGIN, 0.1, triangles=[[0, 1, 2], [1, 3, 2]], uv=[[0, 0], [1, 0], [0, 1], [1, 1]],
-                        comments=["crs EPSG:2100"])
+    write_deviation_ply(
+        path, evaluation, ORIGIN, 0.1, triangles=[[0, 1, 2], [1, 3, 2]], uv=[[0, 0], [1, 0], [0, 1], [1, 1]], comments=["crs EPSG:2100"]
+    )
     data = PlyData.read(str(path))
     assert data.header.startswith("ply\nformat binary_little_endian")
     vertex = data["vertex"].data
@@ -249,8 +255,10 @@ def test_grid_map_and_histogram_pngs(tmp_path):
     assert image.shape == (480, 1200, 3)
     pixels = {tuple(p) for p in image.reshape(-1, 3)}
     assert (0, 0, 255) in pixels and (255, 0, 0) in pixels  # 0 blue, beyond the maximum red
-    rows = [HistogramRow("distance (m)", {"model": values, "baseline": values / 2}),
-            HistogramRow("signed (m)", {"model": -values}, signed=True)]
+    rows = [
+        HistogramRow("distance (m)", {"model": values, "baseline": values / 2}),
+        HistogramRow("signed (m)", {"model": -values}, signed=True),
+    ]
     write_histogram_png(tmp_path / "hist.png", rows, 0.5, bins=10, title="t", panel_px=(300, 200))
     with Image.open(tmp_path / "hist.png") as hist:
         assert hist.size == (600, 400) and len(set(np.array(hist.convert("L")).ravel())) > 10
@@ -293,8 +301,10 @@ def test_read_ply_names_the_bad_file(tmp_path):
 def test_campaign_summary_and_tables():
     first, _ = planar_case()
     second, _ = planar_case(DeviationSettings(baseline=False))
-    registrations = {"a": {"converged": True, "refinement": {"reason": "ok"}, "check_accuracy": {"rms_3d_m": 0.01}},
-                     "b": {"converged": False, "refinement": {"reason": "max_iterations"}, "check_accuracy": {}}}
+    registrations = {
+        "a": {"converged": True, "refinement": {"reason": "ok"}, "check_accuracy": {"rms_3d_m": 0.01}},
+        "b": {"converged": False, "refinement": {"reason": "max_iterations"}, "check_accuracy": {}},
+    }
     summary = campaign_summary({"b": second.record, "a": first.record}, registrations)
     assert list(summary["facades"]) == ["a", "b"] and summary["not_converged"] == ["b"] and not summary["all_converged"]
     assert summary["facades"]["a"]["registration"]["check_rms_3d_m"] == 0.01 and summary["facades"]["b"]["baseline"] is None
@@ -303,8 +313,10 @@ def test_campaign_summary_and_tables():
     assert "| a " in text and "**no**" in text and "did not converge for: b" in text
     with pytest.raises(ValueError, match="no registration record for facade b"):
         campaign_summary({"b": second.record}, {})
-    stats = {"oracle": {"a": {"mean_m": 0.01, "rms_m": 0.02}, "b": {"mean_m": 0.03, "rms_m": 0.04}},
-             "network": {"a": {"mean_m": 0.5, "rms_m": 0.6}}}
+    stats = {
+        "oracle": {"a": {"mean_m": 0.01, "rms_m": 0.02}, "b": {"mean_m": 0.03, "rms_m": 0.04}},
+        "network": {"a": {"mean_m": 0.5, "rms_m": 0.6}},
+    }
     table = comparison_table(stats, ("mean_m", "rms_m"))
     assert list(table.columns) == ["oracle mean_m", "oracle rms_m", "network mean_m", "network rms_m"]
     assert table.loc["a", "network rms_m"] == 0.6 and table.loc["b"].isna().tolist() == [False, False, True, True]
@@ -324,8 +336,7 @@ def test_on_the_synthetic_survey(small_campaign):
     s, t = np.meshgrid(np.linspace(0.05, wall["width_m"] - 0.05, 64), np.linspace(0.05, wall["height_m"] - 0.05, 48))
     model = base + s.reshape(-1, 1) * axis + t.reshape(-1, 1) * np.array([0, 0, 1.0]) + 0.01 * normal
     truth = read_ply(outdir / "historic" / "mesh_true.ply")
-    deviation = evaluate_facade(model, origin, read_survey(outdir / "historic" / "survey.csv"),
-                                truth=(truth.vertices, truth.triangles))
+    deviation = evaluate_facade(model, origin, read_survey(outdir / "historic" / "survey.csv"), truth=(truth.vertices, truth.triangles))
     record = deviation.record
     assert set(record["survey"]["used_by_code"]) == {"gcp", "opening", "wall"}  # not the side wall's ledges
     # In front of the wall by 1 cm; over the recessed openings the distance is to their reveals and back faces.
@@ -354,7 +365,9 @@ def test_distances_equal_a_brute_force_float64_search_near_edges(small_campaign)
     got = signed_distance_to_mesh(points, truth.vertices, truth.triangles, origin)
     faces = (truth.vertices - np.asarray(origin.offset))[truth.triangles]
     faces = faces[np.linalg.norm(np.cross(faces[:, 1] - faces[:, 0], faces[:, 2] - faces[:, 0]), axis=1) > 1e-12]
-    brute = np.array([np.linalg.norm(p - trimesh.triangles.closest_point(faces, np.tile(p, (len(faces), 1))), axis=1).min() for p in points])
+    brute = np.array(
+        [np.linalg.norm(p - trimesh.triangles.closest_point(faces, np.tile(p, (len(faces), 1))), axis=1).min() for p in points]
+    )
     assert np.allclose(np.abs(got), brute, atol=1e-9)
     in_air = (d > 0) | ((s > door["s0"]) & (s < door["s0"] + door["width"]) & (d > -door["depth"]))  # in front, or in the recess
     clear = brute > 1e-3

@@ -41,12 +41,15 @@ def test_fetch_unpacks_verifies_and_then_finds_it_present(tmp_path, capsys):
     assert done["status"] == "present" and done["files"] == 2
 
 
-@pytest.mark.parametrize("damage, message", [
-    ("corrupt", "do not match toy.sha256: base/a.png has another sha256"),
-    ("missing", "base/a.png missing"),
-    ("not_zip", "not a zip archive"),
-    ("escape", "points outside the dataset folder"),
-])
+@pytest.mark.parametrize(
+    "damage, message",
+    [
+        ("corrupt", "do not match toy.sha256: base/a.png has another sha256"),
+        ("missing", "base/a.png missing"),
+        ("not_zip", "not a zip archive"),
+        ("escape", "points outside the dataset folder"),
+    ],
+)
 def test_a_bad_archive_leaves_nothing_in_data_root(tmp_path, damage, message):
     sources, files = make_dataset(tmp_path)
     if damage == "corrupt":

@@ -20,7 +20,9 @@ def test_exact_depth_on_the_grid_lies_on_the_wall(small_campaign, recipe):
     sheet = pd.read_csv(outdir / "samples.tsv", sep="\t", dtype=str, keep_default_na=False).set_index("facade")
     camera = PinholeCamera.from_dict(json.loads((outdir / "historic" / "front_camera.json").read_text())["camera"])
     wall = build_scene("historic", recipe["scenes"]["historic"]).walls["front"]
-    rect = rectify_from_corners(parse_corners(sheet.loc["historic_front", "corners"]), (wall.width, wall.height), 1024, sources={"front.jpg": np.eye(3)})
+    rect = rectify_from_corners(
+        parse_corners(sheet.loc["historic_front", "corners"]), (wall.width, wall.height), 1024, sources={"front.jpg": np.eye(3)}
+    )
     grid = FacadeGrid.of(rect, 256, 256, camera.intrinsics, "front.jpg")
     depth = grid.resample_depth(np.load(outdir / "historic" / "front_depth.npy"))
     labels = grid.resample(np.array(Image.open(outdir / "historic" / "front_labels.png")), fill=0)

@@ -16,8 +16,18 @@ from facade3d.classes import ETRIMS
 from facade3d.crs import LocalOrigin
 from facade3d.elements import elements_table, find_elements
 from facade3d.errors import InputError
-from facade3d.heritage import (ElevationFrame, facade_cityjson, grid_st, mean_boundary_distance, read_openings, render_orthophoto,
-                               write_cityjson, write_elevation_dxf, write_orthophoto, write_preview)
+from facade3d.heritage import (
+    ElevationFrame,
+    facade_cityjson,
+    grid_st,
+    mean_boundary_distance,
+    read_openings,
+    render_orthophoto,
+    write_cityjson,
+    write_elevation_dxf,
+    write_orthophoto,
+    write_preview,
+)
 from facade3d.heritage.plane import rectangle_ring, round_arch_ring
 
 WIDTH, HEIGHT = 4.0, 3.0
@@ -60,6 +70,7 @@ def elements_csv(tmp_path):
 
 
 # ---------------------------------------------------------------- frame
+
 
 def test_frame_is_vertical_least_squares_and_oriented():
     rng = np.random.default_rng(7)
@@ -116,6 +127,7 @@ def test_grid_st_pixel_centres():
 
 # ---------------------------------------------------------------- openings from elements.csv
 
+
 def test_openings_match_the_true_outlines(elements_csv):
     openings = {o.cls: o for o in read_openings(elements_csv, GRID, (WIDTH, HEIGHT))}
     assert set(openings) == {"window", "door"}
@@ -164,7 +176,9 @@ def textured_facade():
             faces += [[a, b, d], [a, d, c]]
     stn = np.column_stack([wall_st, np.zeros(len(wall_st))])
     uv = np.column_stack([wall_st[:, 0] / WIDTH, (HEIGHT - wall_st[:, 1]) / HEIGHT * 0.75])
-    back = np.array([[WINDOW[0], WINDOW[1], -0.3], [WINDOW[2], WINDOW[1], -0.3], [WINDOW[2], WINDOW[3], -0.3], [WINDOW[0], WINDOW[3], -0.3]])
+    back = np.array(
+        [[WINDOW[0], WINDOW[1], -0.3], [WINDOW[2], WINDOW[1], -0.3], [WINDOW[2], WINDOW[3], -0.3], [WINDOW[0], WINDOW[3], -0.3]]
+    )
     k = len(stn)
     stn = np.vstack([stn, back])
     uv = np.vstack([uv, [[0.1, 0.9], [0.2, 0.9], [0.2, 0.8], [0.1, 0.8]]])
@@ -173,7 +187,7 @@ def textured_facade():
     texture[300:] = (220, 20, 20)
     y, x = np.mgrid[0:400, 0:400] + 0.5
     for ds, dt in DOTS:
-        texture[(x - ds * 100) ** 2 + (y - (HEIGHT - dt) * 100) ** 2 <= 3.5 ** 2] = 0
+        texture[(x - ds * 100) ** 2 + (y - (HEIGHT - dt) * 100) ** 2 <= 3.5**2] = 0
     points = frame.to_campaign(stn)
     origin = LocalOrigin.around(points)
     return frame, origin, origin.to_local(points), np.array(faces), uv, texture
@@ -219,7 +233,7 @@ def test_orthophoto_geometry_scale_and_transparency(tmp_path):
     with Image.open(tmp_path / "preview.png") as preview:
         picture = np.array(preview)
     assert picture.shape[1] > 220 and picture.shape[0] > 170
-    below = picture[170 + 12:]  # under the image: the scale bar's black quarters
+    below = picture[170 + 12 :]  # under the image: the scale bar's black quarters
     assert (below.max(axis=2) < 30).sum() > 20
 
 
@@ -235,6 +249,7 @@ def test_orthophoto_refuses_bad_input():
 
 # ---------------------------------------------------------------- DXF
 
+
 def survey_table() -> pd.DataFrame:
     rows = []
     for s0 in (0.3, 3.7):  # two ledges, surveyed on their left and right edges, 7 cm proud
@@ -243,8 +258,15 @@ def survey_table() -> pd.DataFrame:
     rows += [(0.5, 0.5, 0.0, "wall"), (3.0, 2.8, 0.0, "wall"), (1.0, 1.0, 0.0, "opening")]
     rows += [(2.0, 1.0, 5.0, "wall")]  # another wall's point: not drawn
     points = campaign(*np.array([r[:3] for r in rows]).T)
-    return pd.DataFrame({"id": [f"P{i:03d}" for i in range(len(rows))], "E": points[:, 0], "N": points[:, 1], "H": points[:, 2],
-                         "code": [r[3] for r in rows]})
+    return pd.DataFrame(
+        {
+            "id": [f"P{i:03d}" for i in range(len(rows))],
+            "E": points[:, 0],
+            "N": points[:, 1],
+            "H": points[:, 2],
+            "code": [r[3] for r in rows],
+        }
+    )
 
 
 def test_dxf_elevation_drawing(tmp_path, elements_csv):
@@ -312,6 +334,7 @@ def test_dxf_opens_on_the_facade(tmp_path, elements_csv):
 
 
 # ---------------------------------------------------------------- CityJSON
+
 
 def newell(points: np.ndarray) -> np.ndarray:
     normal = np.sum(np.cross(points, np.roll(points, -1, axis=0)), axis=0)

@@ -8,8 +8,16 @@ from numpy.lib import recfunctions
 
 from facade3d.classes import ETRIMS
 from facade3d.cloud import VERTEX
-from facade3d.mesh import (FacadeMesh, MeshSettings, build_mesh, diffuse_texture, distance_to_reference, normal_map, texture_coordinates,
-                           vertex_colours)
+from facade3d.mesh import (
+    FacadeMesh,
+    MeshSettings,
+    build_mesh,
+    diffuse_texture,
+    distance_to_reference,
+    normal_map,
+    texture_coordinates,
+    vertex_colours,
+)
 
 STEP = 0.1  # metres per grid pixel of the hand-built clouds
 WINDOW = ETRIMS.index("window")
@@ -63,7 +71,9 @@ def test_no_face_bridges_a_recess_and_the_recess_is_kept():
     depth = face_points(mesh)[:, :, 1]
     assert not ((depth.min(axis=1) < 0.25) & (depth.max(axis=1) > 0.25)).any()  # no face with one foot on each level
     assert (depth.min(axis=1) > 0.25).sum() == 2 * 15 * 15  # the recess back: every cell inside it
-    assert longest_edges(mesh).max() <= mesh.stats["max_edge_m"] and mesh.stats["max_edge_m"] == pytest.approx(3.0 * STEP * np.sqrt(2), rel=1e-4)
+    assert longest_edges(mesh).max() <= mesh.stats["max_edge_m"] and mesh.stats["max_edge_m"] == pytest.approx(
+        3.0 * STEP * np.sqrt(2), rel=1e-4
+    )
     # the ring of 17 x 17 - 15 x 15 cells round the recess loses both triangles, except its 4 corner
     # cells: split along the short diagonal, their triangle of three wall points stays
     assert mesh.stats["faces_long_edge"] == 2 * 60 + 4
@@ -147,11 +157,14 @@ def test_poisson_follows_the_wall_and_cuts_hollow_openings():
     assert (np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]) @ mesh.outward > 0).mean() > 0.9
 
 
-@pytest.mark.parametrize("bad, message", [
-    (dict(hollow_instances={0}), "instance 0"),
-    (dict(grid_shape=(40, 50)), "outside the 40 x 50 grid"),
-    (dict(settings=MeshSettings(drop_classes=("building", "window"))), "0 point"),
-])
+@pytest.mark.parametrize(
+    "bad, message",
+    [
+        (dict(hollow_instances={0}), "instance 0"),
+        (dict(grid_shape=(40, 50)), "outside the 40 x 50 grid"),
+        (dict(settings=MeshSettings(drop_classes=("building", "window"))), "0 point"),
+    ],
+)
 def test_bad_input_is_refused(bad, message):
     arguments = {"cloud": grid_cloud(), "grid_shape": (40, 60), **bad}
     with pytest.raises(ValueError, match=message):
@@ -173,7 +186,9 @@ def test_bad_settings_and_clouds_are_refused():
 def test_texture_coordinates_put_the_origin_where_each_format_wants_it():
     corners = np.array([[0.0, 0.0], [255.0, 255.0]])
     np.testing.assert_allclose(texture_coordinates(corners, (256, 256), "top-left"), [[0.5 / 256, 0.5 / 256], [255.5 / 256, 255.5 / 256]])
-    np.testing.assert_allclose(texture_coordinates(corners, (256, 256), "bottom-left"), [[0.5 / 256, 255.5 / 256], [255.5 / 256, 0.5 / 256]])
+    np.testing.assert_allclose(
+        texture_coordinates(corners, (256, 256), "bottom-left"), [[0.5 / 256, 255.5 / 256], [255.5 / 256, 0.5 / 256]]
+    )
     with pytest.raises(ValueError, match="top-left, bottom-left"):
         texture_coordinates(corners, (256, 256), "centre")
 
@@ -231,7 +246,12 @@ def _oracle_cloud(outdir, scene_name, view, wall_name, grid=256):
     cloud["class"] = classes[face[ok]]
     cloud["u"], cloud["v"] = u.ravel()[ok], v.ravel()[ok]
     for number, opening in enumerate(wall["openings"], start=1):
-        inside = (s[ok] >= opening["s0"]) & (s[ok] <= opening["s0"] + opening["width"]) & (t[ok] >= opening["t0"]) & (t[ok] <= opening["t0"] + opening["height"])
+        inside = (
+            (s[ok] >= opening["s0"])
+            & (s[ok] <= opening["s0"] + opening["width"])
+            & (t[ok] >= opening["t0"])
+            & (t[ok] <= opening["t0"] + opening["height"])
+        )
         cloud["instance"][inside & np.isin(cloud["class"], [WINDOW, ETRIMS.index("door")])] = number
     hollow = {n for n, o in enumerate(wall["openings"], start=1) if o["hollow"]}
     return cloud, hollow, vertices, faces, wall

@@ -8,10 +8,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_mesh import grid_cloud
 
 from facade3d.crs import LocalOrigin
 from facade3d.mesh import GLTF_FROM_LOCAL, MeshFiles, build_mesh, export_mesh, georeference
-from test_mesh import grid_cloud
 
 REPO = Path(__file__).resolve().parents[1]
 ORIGIN = LocalOrigin((502000.0, 3931000.0, 0.0))
@@ -142,7 +142,9 @@ def test_files_open_in_open3d_with_textures_and_colours(exported):
 
     mesh, files, _ = exported
     obj = o3d.io.read_triangle_mesh(str(files.obj), True)
-    assert len(obj.vertices) == len(mesh.vertices) and len(obj.triangles) == len(mesh.faces) and obj.has_textures() and obj.has_triangle_uvs()
+    assert (
+        len(obj.vertices) == len(mesh.vertices) and len(obj.triangles) == len(mesh.faces) and obj.has_textures() and obj.has_triangle_uvs()
+    )
     glb = o3d.io.read_triangle_model(str(files.glb))
     assert glb.materials[0].albedo_img is not None and glb.materials[0].normal_img is not None
     assert np.asarray(glb.materials[0].normal_img).shape == (160, 240, 3)
@@ -164,8 +166,12 @@ def test_ply_keeps_class_instance_and_the_georeference(exported):
     mesh, files, _ = exported
     ply = PlyData.read(str(files.ply))
     properties = ply["vertex"].data.dtype.names  # as CloudCompare sees them: it keeps only scalar_* as scalar fields
-    assert {"scalar_class", "scalar_instance", "scalar_u", "scalar_v"} <= set(properties) and not {"class", "instance", "u", "v"} & set(properties)
-    assert np.array_equal(ply["vertex"]["scalar_class"], mesh.vertex_class) and np.array_equal(ply["vertex"]["scalar_instance"], mesh.vertex_instance)
+    assert {"scalar_class", "scalar_instance", "scalar_u", "scalar_v"} <= set(properties) and not {"class", "instance", "u", "v"} & set(
+        properties
+    )
+    assert np.array_equal(ply["vertex"]["scalar_class"], mesh.vertex_class) and np.array_equal(
+        ply["vertex"]["scalar_instance"], mesh.vertex_instance
+    )
     back = read_ply(files.ply).fields
     assert np.array_equal(back["class"], mesh.vertex_class) and np.array_equal(back["u"], mesh.grid_uv[:, 0].astype(np.float32))
     assert np.array_equal(np.vstack(ply["face"]["vertex_indices"]), mesh.faces)
@@ -177,7 +183,9 @@ def test_ply_keeps_class_instance_and_the_georeference(exported):
 def test_georef_sidecar(exported):
     _, files, _ = exported
     record = json.loads(files.georef.read_text())
-    assert record["crs"] == "EPSG:2100" and record["local_origin"] == {"E": 502000.0, "N": 3931000.0, "H": 0.0} and record["units"] == "metre"
+    assert (
+        record["crs"] == "EPSG:2100" and record["local_origin"] == {"E": 502000.0, "N": 3931000.0, "H": 0.0} and record["units"] == "metre"
+    )
     assert record["axes"]["glb"].startswith("X = E, Y = H, Z = -N") and record["axes"]["obj"] == record["axes"]["glb"]
     assert record["axes"]["ply"].startswith("x = E, y = N, z = H")
     assert record["files"]["glb"] == "mesh.glb"
@@ -190,8 +198,11 @@ def test_georef_sidecar(exported):
 def test_a_failed_export_leaves_no_file(exported, tmp_path):
     mesh = exported[0]
     (tmp_path / "blocked").write_text("a file where a folder should be")
-    files = MeshFiles(*(tmp_path / n for n in ("mesh.obj", "mesh.mtl")), tmp_path / "blocked" / "mesh.glb",
-                      *(tmp_path / n for n in ("mesh.ply", "diffuse.png", "normal.png", "georef.json")))
+    files = MeshFiles(
+        *(tmp_path / n for n in ("mesh.obj", "mesh.mtl")),
+        tmp_path / "blocked" / "mesh.glb",
+        *(tmp_path / n for n in ("mesh.ply", "diffuse.png", "normal.png", "georef.json")),
+    )
     with pytest.raises(OSError):
         export_mesh(mesh, quadrant_photo(), ORIGIN, "EPSG:2100", files)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["blocked"]
@@ -206,8 +217,12 @@ def _validator_prefix() -> Path:
         if shutil.which("npm") is None:
             pytest.skip("npm is not installed: cannot install the Khronos glTF validator")
         try:
-            subprocess.run(["npm", "install", "--prefix", str(prefix), "--no-audit", "--no-fund", GLTF_VALIDATOR],
-                           check=True, capture_output=True, timeout=120)
+            subprocess.run(
+                ["npm", "install", "--prefix", str(prefix), "--no-audit", "--no-fund", GLTF_VALIDATOR],
+                check=True,
+                capture_output=True,
+                timeout=120,
+            )
         except (subprocess.CalledProcessError, subprocess.TimeoutExpired) as exc:
             pytest.skip(f"could not install {GLTF_VALIDATOR} into {prefix} (no registry?): {exc}")
     return prefix
@@ -216,8 +231,13 @@ def _validator_prefix() -> Path:
 def test_glb_passes_the_khronos_validator(exported):
     prefix = _validator_prefix()
     _, files, _ = exported
-    run = subprocess.run(["node", str(REPO / "tools" / "gltf_validate.mjs"), str(files.glb)], capture_output=True, text=True, timeout=60,
-                         env={**os.environ, "FACADE3D_NODE_PREFIX": str(prefix)})
+    run = subprocess.run(
+        ["node", str(REPO / "tools" / "gltf_validate.mjs"), str(files.glb)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env={**os.environ, "FACADE3D_NODE_PREFIX": str(prefix)},
+    )
     report = json.loads(run.stdout.splitlines()[-1])
     assert report["errors"] == 0 and report["warnings"] == 0, report["messages"]
     assert run.returncode == 0

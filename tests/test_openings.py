@@ -66,5 +66,9 @@ def test_raised_features_split_where_the_survey_steps_up_or_changes_offset():
     pilaster = ledge(4.0, 0.0, 0.4, 3.0, 0.05)
     points = np.array(courses + pilaster)
     found = surveyed_raised(points, ["ledge"] * len(points), np.zeros(3), NORMAL)
-    assert [(round(f.box[2] - f.box[0], 2), round(f.proud_m, 3), f.points) for f in found] == [(19.76, 0.08, 10), (19.76, 0.08, 10), (0.36, 0.05, 10)]
+    assert [(round(f.box[2] - f.box[0], 2), round(f.proud_m, 3), f.points) for f in found] == [
+        (19.76, 0.08, 10),
+        (19.76, 0.08, 10),
+        (0.36, 0.05, 10),
+    ]
     assert found[0].contains(np.array([[10.0, 2.95], [10.0, 2.5]])).tolist() == [True, False]

@@ -53,7 +53,10 @@ def test_resized_covers_the_same_rectangle():
 
 def test_output_size_with_and_without_real_size():
     width, height, mpp = output_size(CORNERS, None, 4096)
-    assert (width, height) == (round((np.linalg.norm(CORNERS[1] - CORNERS[0]) + np.linalg.norm(CORNERS[2] - CORNERS[3])) / 2), round((np.linalg.norm(CORNERS[2] - CORNERS[1]) + np.linalg.norm(CORNERS[3] - CORNERS[0])) / 2))
+    assert (width, height) == (
+        round((np.linalg.norm(CORNERS[1] - CORNERS[0]) + np.linalg.norm(CORNERS[2] - CORNERS[3])) / 2),
+        round((np.linalg.norm(CORNERS[2] - CORNERS[1]) + np.linalg.norm(CORNERS[3] - CORNERS[0])) / 2),
+    )
     assert mpp is None
     width, height, mpp = output_size(CORNERS, (14.0, 9.0), 700)
     assert max(width, height) <= 700
@@ -72,7 +75,11 @@ def test_true_corners_map_the_facade_to_the_output_rectangle(small_campaign, rec
     """Every point of the true facade rectangle lands where its metres say, within 1 px."""
     outdir, _ = small_campaign
     sheet = pd.read_csv(outdir / "samples.tsv", sep="\t", dtype=str, keep_default_na=False).set_index("facade")
-    for facade_id, scene_name, view, wall_name in (("historic_front", "historic", "front", "front"), ("modern_front", "modern", "oblique", "front"), ("modern_side", "modern", "oblique", "side")):
+    for facade_id, scene_name, view, wall_name in (
+        ("historic_front", "historic", "front", "front"),
+        ("modern_front", "modern", "oblique", "front"),
+        ("modern_side", "modern", "oblique", "side"),
+    ):
         camera = PinholeCamera.from_dict(json.loads((outdir / scene_name / f"{view}_camera.json").read_text())["camera"])
         wall = build_scene(scene_name, recipe["scenes"][scene_name]).walls[wall_name]
         rect = rectify_from_corners(parse_corners(sheet.loc[facade_id, "corners"]), (wall.width, wall.height), 4096)

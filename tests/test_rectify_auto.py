@@ -5,11 +5,19 @@ import json
 import cv2
 import numpy as np
 import pytest
+from conftest import REPO
 
 from facade3d.classes import ETRIMS
-from conftest import REPO
-from facade3d.rectify.auto import (AutoRectificationError, auto_rectify, detect_segments, edge_support, estimate_vanishing_point, plausibility,
-                                   rectangle_in_space, straightness_error_deg)
+from facade3d.rectify.auto import (
+    AutoRectificationError,
+    auto_rectify,
+    detect_segments,
+    edge_support,
+    estimate_vanishing_point,
+    plausibility,
+    rectangle_in_space,
+    straightness_error_deg,
+)
 from facade3d.synth.campaign import view_camera
 from facade3d.synth.render import Renderer
 from facade3d.synth.scene import build_scene
@@ -157,8 +165,14 @@ def test_rectify_view_without_corners_uses_vanishing_points(recipe):
     generator = read_generator(REPO / "resources" / "generalization_campaign.v2.yaml")
     _, _, camera, rendering, wall = next(render_drawn_facades(generator, 8001, (800, 600)))
     true_corners, _ = camera.project(wall.corners())
-    rect, image = rectify_view(rendering.photo, None, size_m=(wall.width, wall.height), max_size=512, sources={"front.jpg": np.eye(3)},
-                               intrinsics=camera.intrinsics)
+    rect, image = rectify_view(
+        rendering.photo,
+        None,
+        size_m=(wall.width, wall.height),
+        max_size=512,
+        sources={"front.jpg": np.eye(3)},
+        intrinsics=camera.intrinsics,
+    )
     assert rect.method == "auto" and 0.5 <= rect.confidence <= 1.0
     assert {"aspect", "right_angle", "bottom"} <= set(rect.details["checks"])
     assert np.linalg.norm(rect.corners - true_corners, axis=1).max() < 6.0  # measured 3.3 px

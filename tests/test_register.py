@@ -12,15 +12,14 @@ from facade3d.camera import PinholeCamera
 from facade3d.classes import ETRIMS
 from facade3d.cloud import labelled_cloud
 from facade3d.crs import parse_crs
-from facade3d.samples import oracle_depth_path, oracle_labels_path
 from facade3d.elements import elements_table, find_elements, with_protrusions
 from facade3d.features import FeatureSettings, identify_features
 from facade3d.gcp import GcpList, GroundControlPoint, read_gcp_list
 from facade3d.grid import FacadeGrid
-from facade3d.rectify import rectify_from_corners
 from facade3d.plane import fit_plane
+from facade3d.rectify import rectify_from_corners
 from facade3d.register import RegistrationSettings, SurveySurface, accuracy, refine, register_facade, robust_similarity, umeyama
-from facade3d.samples import parse_corners
+from facade3d.samples import oracle_depth_path, oracle_labels_path, parse_corners
 from facade3d.survey import read_survey
 
 
@@ -120,7 +119,16 @@ def true_distance(outdir, points_local, origin):
 
 def test_oracle_cloud_lands_on_the_true_mesh(oracle_front):
     outdir, row, grid, depth, features, _ = oracle_front
-    registered, record, origin = register_facade(features, grid, depth, read_gcp_list(row["gcp"]), read_survey(row["survey"]), [row["image"]], parse_crs("EPSG:2100"), RegistrationSettings())
+    registered, record, origin = register_facade(
+        features,
+        grid,
+        depth,
+        read_gcp_list(row["gcp"]),
+        read_survey(row["survey"]),
+        [row["image"]],
+        parse_crs("EPSG:2100"),
+        RegistrationSettings(),
+    )
     wall = (registered["class"] == ETRIMS.index("building")) & (registered["feature"] == 0)
     distance = true_distance(outdir, np.column_stack([registered[k][wall] for k in "xyz"]), origin.offset)
     assert np.sqrt(np.mean(distance**2)) <= 0.01
@@ -130,10 +138,21 @@ def test_oracle_cloud_lands_on_the_true_mesh(oracle_front):
 
 def test_oracle_openings_are_protruded_inside_the_survey_outline(oracle_front):
     outdir, row, grid, depth, features, elements = oracle_front
-    registered, record, origin = register_facade(features, grid, depth, read_gcp_list(row["gcp"]), read_survey(row["survey"]), [row["image"]],
-                                                 parse_crs("EPSG:2100"), RegistrationSettings(), elements)
+    registered, record, origin = register_facade(
+        features,
+        grid,
+        depth,
+        read_gcp_list(row["gcp"]),
+        read_survey(row["survey"]),
+        [row["image"]],
+        parse_crs("EPSG:2100"),
+        RegistrationSettings(),
+        elements,
+    )
     windows = [p for p in record["protrusions"] if p["element"]]
-    assert len(windows) == 3 and all(p["status"] == "protruded inside the survey outline" and p["survey_outline_points"] >= 8 for p in windows)
+    assert len(windows) == 3 and all(
+        p["status"] == "protruded inside the survey outline" and p["survey_outline_points"] >= 8 for p in windows
+    )
     protruded = (registered["feature"] > 0) & (registered["class"] == ETRIMS.index("window"))
     distance = true_distance(outdir, np.column_stack([registered[k][protruded] for k in "xyz"]), origin.offset)
     assert np.percentile(distance, 95) < 0.01  # on the true back faces
@@ -143,8 +162,17 @@ def test_oracle_openings_are_protruded_inside_the_survey_outline(oracle_front):
 def test_hollow_openings_are_flagged_and_pushed_in(oracle_front):
     outdir, row, grid, depth, features, elements = oracle_front
     hollow = elements.assign(hollow=elements["element"] == elements["element"].iloc[0])
-    registered, record, _ = register_facade(features, grid, depth, read_gcp_list(row["gcp"]), read_survey(row["survey"]), [row["image"]],
-                                            parse_crs("EPSG:2100"), RegistrationSettings(hollow_offset_m=0.3), hollow)
+    registered, record, _ = register_facade(
+        features,
+        grid,
+        depth,
+        read_gcp_list(row["gcp"]),
+        read_survey(row["survey"]),
+        [row["image"]],
+        parse_crs("EPSG:2100"),
+        RegistrationSettings(hollow_offset_m=0.3),
+        hollow,
+    )
     flagged = registered["hollow"] == 1
     assert flagged.any() and set(registered["instance"][flagged]) == {int(hollow["instance"].iloc[0])}
     assert [p["hollow"] for p in record["protrusions"] if p["element"]].count(True) == 1
@@ -152,8 +180,17 @@ def test_hollow_openings_are_flagged_and_pushed_in(oracle_front):
 
 def test_ledges_get_their_own_surface_and_the_wall_stays_flat(small_campaign):
     outdir, row, grid, depth, features, elements = oracle_view(small_campaign[0], "historic_side", "side", (10.0, 9.0))
-    registered, record, origin = register_facade(features, grid, depth, read_gcp_list(row["gcp"]), read_survey(row["survey"]), [row["image"]],
-                                                 parse_crs("EPSG:2100"), RegistrationSettings(), elements)
+    registered, record, origin = register_facade(
+        features,
+        grid,
+        depth,
+        read_gcp_list(row["gcp"]),
+        read_survey(row["survey"]),
+        [row["image"]],
+        parse_crs("EPSG:2100"),
+        RegistrationSettings(),
+        elements,
+    )
     wall = (registered["class"] == ETRIMS.index("building")) & (registered["feature"] == 0)
     distance = true_distance(outdir, np.column_stack([registered[k][wall] for k in "xyz"]), origin.offset)
     assert record["raised_points"] > 100 and record["converged"]
@@ -164,8 +201,20 @@ def test_a_control_point_10_m_off_is_named(oracle_front):
     outdir, row, grid, depth, features, _ = oracle_front
     gcps = read_gcp_list(row["gcp"])
     wrong = gcps.controls("front.jpg")[1]
-    points = tuple(GroundControlPoint(p.name, (p.geo[0] + 10.0, p.geo[1], p.geo[2]), p.pixel, p.image, p.role) if p == wrong else p for p in gcps.points)
-    _, record, _ = register_facade(features, grid, depth, GcpList(gcps.crs, points), read_survey(row["survey"]), [row["image"]], parse_crs("EPSG:2100"), RegistrationSettings())
+    points = tuple(
+        GroundControlPoint(p.name, (p.geo[0] + 10.0, p.geo[1], p.geo[2]), p.pixel, p.image, p.role) if p == wrong else p
+        for p in gcps.points
+    )
+    _, record, _ = register_facade(
+        features,
+        grid,
+        depth,
+        GcpList(gcps.crs, points),
+        read_survey(row["survey"]),
+        [row["image"]],
+        parse_crs("EPSG:2100"),
+        RegistrationSettings(),
+    )
     assert record["rejected_control_points"] == [wrong.name]
 
 
@@ -175,7 +224,10 @@ def test_the_papers_distorted_oblique_case_ends_not_converged(small_campaign):
     outdir, _ = small_campaign
     row = pd.read_csv(outdir / "samples.tsv", sep="\t", dtype=str, keep_default_na=False).set_index("facade").loc["modern_front"]
     camera = PinholeCamera.from_dict(json.loads((outdir / "modern" / "oblique_camera.json").read_text())["camera"])
-    front, side = parse_corners(row["corners"]), parse_corners(pd.read_csv(outdir / "samples.tsv", sep="\t", dtype=str).set_index("facade").loc["modern_side", "corners"])
+    front, side = (
+        parse_corners(row["corners"]),
+        parse_corners(pd.read_csv(outdir / "samples.tsv", sep="\t", dtype=str).set_index("facade").loc["modern_side", "corners"]),
+    )
     rect = rectify_from_corners(np.array([front[0], side[1], side[2], front[3]]), None, 1024, sources={"oblique.jpg": np.eye(3)})
     grid = FacadeGrid.of(rect, 256, 256, camera.intrinsics, "oblique.jpg")
     depth = grid.resample_depth(np.load(oracle_depth_path(row["image"])))
@@ -186,17 +238,43 @@ def test_the_papers_distorted_oblique_case_ends_not_converged(small_campaign):
     flat = np.where(np.isfinite(depth), (centre @ axes[2]) / (rays @ axes[2]), np.nan)
     cloud = labelled_cloud(grid.back_project(flat), labels, np.zeros(labels.shape, np.int32), ETRIMS)
     features, _ = identify_features(cloud, ETRIMS, (0.05, 0.05), FeatureSettings())
-    _, record, _ = register_facade(features, grid, flat, read_gcp_list(row["gcp"]), read_survey(row["survey"]), [row["image"]], parse_crs("EPSG:2100"), RegistrationSettings())
+    _, record, _ = register_facade(
+        features,
+        grid,
+        flat,
+        read_gcp_list(row["gcp"]),
+        read_survey(row["survey"]),
+        [row["image"]],
+        parse_crs("EPSG:2100"),
+        RegistrationSettings(),
+    )
     assert record["converged"] is False and "covers only" in record["refinement"]["reason"] and record["survey_coverage"] < 0.5
     with pytest.raises(RuntimeError, match="did not converge"):
-        register_facade(features, grid, flat, read_gcp_list(row["gcp"]), read_survey(row["survey"]), [row["image"]], parse_crs("EPSG:2100"),
-                        RegistrationSettings(on_no_convergence="fail"))
+        register_facade(
+            features,
+            grid,
+            flat,
+            read_gcp_list(row["gcp"]),
+            read_survey(row["survey"]),
+            [row["image"]],
+            parse_crs("EPSG:2100"),
+            RegistrationSettings(on_no_convergence="fail"),
+        )
 
 
 def test_registration_figure(oracle_front, tmp_path):
     from facade3d.report import plot_registration
 
     outdir, row, grid, depth, features, _ = oracle_front
-    _, record, _ = register_facade(features, grid, depth, read_gcp_list(row["gcp"]), read_survey(row["survey"]), [row["image"]], parse_crs("EPSG:2100"), RegistrationSettings())
+    _, record, _ = register_facade(
+        features,
+        grid,
+        depth,
+        read_gcp_list(row["gcp"]),
+        read_survey(row["survey"]),
+        [row["image"]],
+        parse_crs("EPSG:2100"),
+        RegistrationSettings(),
+    )
     plot_registration(record, tmp_path / "r.png", "historic_front")
     assert Image.open(tmp_path / "r.png").size == (1000, 400)

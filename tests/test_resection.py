@@ -5,6 +5,7 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
+from test_register import oracle_view, true_distance
 
 from facade3d.camera import PinholeCamera
 from facade3d.classes import ETRIMS
@@ -24,7 +25,6 @@ from facade3d.resection import (
     resection_record,
 )
 from facade3d.survey import read_survey
-from test_register import oracle_view, true_distance
 
 CAMERA = PinholeCamera.look_at([3.0, -12.0, 1.6], [4.0, 0.0, 3.0], 2048, 1536, 1700.0)
 
@@ -45,7 +45,9 @@ def observe(points, camera=CAMERA, sigma=0.3, seed=1):
 
 def test_resection_recovers_the_pose_from_coplanar_points():
     world = wall_points()
-    result = resect_photo("p.jpg", world, observe(world), [f"G{i}" for i in range(8)], (2048, 1536), CAMERA.intrinsics, "sheet", True, ResectionSettings())
+    result = resect_photo(
+        "p.jpg", world, observe(world), [f"G{i}" for i in range(8)], (2048, 1536), CAMERA.intrinsics, "sheet", True, ResectionSettings()
+    )
     assert np.linalg.norm(result.camera.center - CAMERA.center) < 0.03
     assert np.abs(result.camera.rotation - CAMERA.rotation).max() < 2e-3 and np.linalg.det(result.camera.rotation) > 0.999
     assert result.used.all() and result.rms_px < 0.6 and result.converged
@@ -55,7 +57,9 @@ def test_a_blunder_is_rejected_and_named():
     world = wall_points(10)
     pixels = observe(world)
     pixels[3] += [25.0, -10.0]
-    result = resect_photo("p.jpg", world, pixels, [f"G{i}" for i in range(10)], (2048, 1536), CAMERA.intrinsics, "sheet", True, ResectionSettings())
+    result = resect_photo(
+        "p.jpg", world, pixels, [f"G{i}" for i in range(10)], (2048, 1536), CAMERA.intrinsics, "sheet", True, ResectionSettings()
+    )
     assert [n for n, u in zip(result.names, result.used) if not u] == ["G3"]
     assert np.linalg.norm(result.camera.center - CAMERA.center) < 0.05
 
@@ -64,7 +68,9 @@ def test_an_unknown_focal_is_estimated_from_points_on_two_walls():
     world = wall_points(6, corner=True)
     guess = CAMERA.intrinsics.copy()
     guess[0, 0] = guess[1, 1] = 1.2 * 2048
-    result = resect_photo("p.jpg", world, observe(world), [f"G{i}" for i in range(12)], (2048, 1536), guess, "default", False, ResectionSettings())
+    result = resect_photo(
+        "p.jpg", world, observe(world), [f"G{i}" for i in range(12)], (2048, 1536), guess, "default", False, ResectionSettings()
+    )
     assert abs(result.camera.focal_px - 1700.0) < 17.0 and result.focal_source.startswith("estimated")
     assert result.focal_sigma_px is not None and result.focal_sigma_px < 20.0
 
@@ -75,7 +81,9 @@ def test_collinear_and_too_few_points_are_refused_with_their_names():
         resect_photo("p.jpg", line, observe(line), list("ABCDE"), (2048, 1536), CAMERA.intrinsics, "sheet", True, ResectionSettings())
     three = wall_points(3)
     with pytest.raises(ResectionError, match=r"3 usable control point\(s\) \(G0, G1, G2\).*at least 4"):
-        resect_photo("p.jpg", three, observe(three), ["G0", "G1", "G2"], (2048, 1536), CAMERA.intrinsics, "sheet", True, ResectionSettings())
+        resect_photo(
+            "p.jpg", three, observe(three), ["G0", "G1", "G2"], (2048, 1536), CAMERA.intrinsics, "sheet", True, ResectionSettings()
+        )
 
 
 def test_a_wrong_focal_length_is_refused_not_fitted():
@@ -90,8 +98,17 @@ def test_a_wall_seen_edge_on_is_refused():
     edge_on = PinholeCamera.look_at([-12.0, 0.0, 3.0], [5.0, 0.0, 3.0], 2048, 1536, 1700.0)
     world = np.column_stack([np.linspace(0, 10, 8), np.zeros(8), np.tile([1.0, 5.0], 4)])
     with pytest.raises(ResectionError):
-        resect_photo("p.jpg", world, observe(world, edge_on, 0.0), [f"G{i}" for i in range(8)], (2048, 1536), edge_on.intrinsics, "sheet", True,
-                     ResectionSettings())
+        resect_photo(
+            "p.jpg",
+            world,
+            observe(world, edge_on, 0.0),
+            [f"G{i}" for i in range(8)],
+            (2048, 1536),
+            edge_on.intrinsics,
+            "sheet",
+            True,
+            ResectionSettings(),
+        )
 
 
 def test_wall_planes_prefer_the_plane_of_the_control_points_and_drop_walls_seen_edge_on():
@@ -137,8 +154,18 @@ def demo_front(small_campaign):
 
 def resect_demo(demo_front, gcps=None):
     (outdir, row, grid, *_), survey, demo_gcps, size, origin = demo_front
-    facade = resect_facade(gcps or demo_gcps, row["gcp"], [row["image"]], {"front.jpg": size}, {"front.jpg": (grid.intrinsics, "sheet", True)},
-                           parse_crs("EPSG:2100"), origin, survey, grid.rectification.corners, ResectionSettings())
+    facade = resect_facade(
+        gcps or demo_gcps,
+        row["gcp"],
+        [row["image"]],
+        {"front.jpg": size},
+        {"front.jpg": (grid.intrinsics, "sheet", True)},
+        parse_crs("EPSG:2100"),
+        origin,
+        survey,
+        grid.rectification.corners,
+        ResectionSettings(),
+    )
     return resection_record(facade, "EPSG:2100", origin)
 
 
@@ -196,15 +223,37 @@ def test_a_survey_far_from_the_control_points_is_refused(demo_front):
     """A survey 5 km off (another CRS, or another site): a clear error, not a wrong model."""
     (outdir, row, grid, *_), survey, gcps, size, origin = demo_front
     with pytest.raises(ResectionError, match="km apart: are the survey and the control points in different CRS"):
-        resect_facade(gcps, row["gcp"], [row["image"]], {"front.jpg": size}, {"front.jpg": (grid.intrinsics, "sheet", True)},
-                      parse_crs("EPSG:2100"), origin, survey.assign(E=survey["E"] + 5000.0), grid.rectification.corners, ResectionSettings())
+        resect_facade(
+            gcps,
+            row["gcp"],
+            [row["image"]],
+            {"front.jpg": size},
+            {"front.jpg": (grid.intrinsics, "sheet", True)},
+            parse_crs("EPSG:2100"),
+            origin,
+            survey.assign(E=survey["E"] + 5000.0),
+            grid.rectification.corners,
+            ResectionSettings(),
+        )
 
 
 def test_without_wall_points_the_control_points_give_the_plane(demo_front):
     (outdir, row, grid, *_), survey, gcps, size, origin = demo_front
-    facade = resect_facade(gcps, row["gcp"], [row["image"]], {"front.jpg": size}, {"front.jpg": (grid.intrinsics, "sheet", True)},
-                           parse_crs("EPSG:2100"), origin, survey.assign(code="opening"), grid.rectification.corners, ResectionSettings())
-    assert len(facade.planes) == 1 and all(i.startswith("gcp:") for i in facade.planes[0].point_ids) and len(facade.planes[0].point_ids) >= 4
+    facade = resect_facade(
+        gcps,
+        row["gcp"],
+        [row["image"]],
+        {"front.jpg": size},
+        {"front.jpg": (grid.intrinsics, "sheet", True)},
+        parse_crs("EPSG:2100"),
+        origin,
+        survey.assign(code="opening"),
+        grid.rectification.corners,
+        ResectionSettings(),
+    )
+    assert (
+        len(facade.planes) == 1 and all(i.startswith("gcp:") for i in facade.planes[0].point_ids) and len(facade.planes[0].point_ids) >= 4
+    )
 
 
 def unseen_resection(unseen_campaign, facade, corners):
@@ -213,8 +262,18 @@ def unseen_resection(unseen_campaign, facade, corners):
     camera = PinholeCamera.from_dict(json.loads((outdir / facade.split("_")[0] / "photo_camera.json").read_text())["camera"])
     survey = read_survey(row["survey"])
     origin = LocalOrigin.around(survey[["E", "N", "H"]].to_numpy())
-    facade_record = resect_facade(read_gcp_list(row["gcp"]), row["gcp"], [row["image"]], {"photo.jpg": (640, 480)},
-                                  {"photo.jpg": (camera.intrinsics, "sheet", True)}, parse_crs("EPSG:2100"), origin, survey, corners, ResectionSettings())
+    facade_record = resect_facade(
+        read_gcp_list(row["gcp"]),
+        row["gcp"],
+        [row["image"]],
+        {"photo.jpg": (640, 480)},
+        {"photo.jpg": (camera.intrinsics, "sheet", True)},
+        parse_crs("EPSG:2100"),
+        origin,
+        survey,
+        corners,
+        ResectionSettings(),
+    )
     true_corners = np.array([[float(v) for v in p.split(",")] for p in row["corners"].split(";")])
     return facade_record, true_corners
 
@@ -242,10 +301,24 @@ def test_ledges_stand_proud_of_the_survey_wall(small_campaign):
     survey, gcps = read_survey(row["survey"]), read_gcp_list(row["gcp"])
     origin = LocalOrigin.around(survey[["E", "N", "H"]].to_numpy())
     size = (2 * int(grid.intrinsics[0, 2] + 0.5), 2 * int(grid.intrinsics[1, 2] + 0.5))
-    facade = resect_facade(gcps, row["gcp"], [row["image"]], {"side.jpg": size}, {"side.jpg": (grid.intrinsics, "sheet", True)},
-                           parse_crs("EPSG:2100"), origin, survey, grid.rectification.corners, ResectionSettings())
-    registered, record, origin = register_on_walls(features, grid, resection_record(facade, "EPSG:2100", origin), survey, elements, RegistrationSettings())
-    assert [round(f["proud_m"], 2) for f in record["raised_features"]] == [0.07, 0.07] and all(f["wall_points"] > 50 for f in record["raised_features"])
+    facade = resect_facade(
+        gcps,
+        row["gcp"],
+        [row["image"]],
+        {"side.jpg": size},
+        {"side.jpg": (grid.intrinsics, "sheet", True)},
+        parse_crs("EPSG:2100"),
+        origin,
+        survey,
+        grid.rectification.corners,
+        ResectionSettings(),
+    )
+    registered, record, origin = register_on_walls(
+        features, grid, resection_record(facade, "EPSG:2100", origin), survey, elements, RegistrationSettings()
+    )
+    assert [round(f["proud_m"], 2) for f in record["raised_features"]] == [0.07, 0.07] and all(
+        f["wall_points"] > 50 for f in record["raised_features"]
+    )
     wall = (registered["class"] == ETRIMS.index("building")) & (registered["instance"] == 0)
     distance = true_distance(outdir, np.column_stack([registered[k][wall] for k in "xyz"]), origin.offset)
     assert np.percentile(distance, 95) < 0.01 and np.percentile(distance, 99) < 0.03
@@ -258,14 +331,30 @@ def test_a_wall_the_segmentation_took_for_a_window_stays_on_the_survey_wall(demo
     blob["instance"] = 1
     blob["class"] = ETRIMS.index("window")
     blob["feature"] = 1  # the features stage keeps an element's points as one feature region
-    whole = pd.DataFrame([{"instance": 1, "element": "window_1", "area_px": grid.shape[0] * grid.shape[1], "hollow": False,
-                           "protrusion_source": "depth", "protrusion_m": 0.4, "depth_protrusion_m": 0.4}])
+    whole = pd.DataFrame(
+        [
+            {
+                "instance": 1,
+                "element": "window_1",
+                "area_px": grid.shape[0] * grid.shape[1],
+                "hollow": False,
+                "protrusion_source": "depth",
+                "protrusion_m": 0.4,
+                "depth_protrusion_m": 0.4,
+            }
+        ]
+    )
     bent = blob.copy()
     bent["z"] = bent["z"] * (1 + 0.05 * np.sin(bent["u"] / 20.0))  # a network's wavy depth
-    registered, record, origin = register_on_walls(bent, grid, resect_demo(demo_front), survey.assign(code=survey["code"].replace("opening", "x")),
-                                                   whole, RegistrationSettings())
+    registered, record, origin = register_on_walls(
+        bent, grid, resect_demo(demo_front), survey.assign(code=survey["code"].replace("opening", "x")), whole, RegistrationSettings()
+    )
     assert "not an opening, on the wall" in record["protrusions"][0]["treatment"]
-    truly_wall = {(u, v) for u, v, c, i in zip(features["u"], features["v"], features["class"], features["instance"]) if c == ETRIMS.index("building") and i == 0}
+    truly_wall = {
+        (u, v)
+        for u, v, c, i in zip(features["u"], features["v"], features["class"], features["instance"])
+        if c == ETRIMS.index("building") and i == 0
+    }
     on_wall = np.array([(u, v) in truly_wall for u, v in zip(registered["u"], registered["v"])])
     distance = true_distance(outdir, np.column_stack([registered[k][on_wall] for k in "xyz"]), origin.offset)
     assert on_wall.sum() > 1000 and np.percentile(distance, 95) < 0.01

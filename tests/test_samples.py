@@ -8,7 +8,16 @@ import pytest
 from PIL import Image
 
 from facade3d.errors import InputErrors
-from facade3d.samples import RESERVED_IDS, check_campaign, facade_id_regex, parse_corners, photo_memory_mb, read_sample_sheet, row_files, sheet_files
+from facade3d.samples import (
+    RESERVED_IDS,
+    check_campaign,
+    facade_id_regex,
+    parse_corners,
+    photo_memory_mb,
+    read_sample_sheet,
+    row_files,
+    sheet_files,
+)
 
 HEADER = "facade\timage\tcorners\twidth_m\theight_m\tsurvey\tgcp\tfocal_px\n"
 CORNERS = "10,10;190,12;188,90;12,88"
@@ -130,7 +139,9 @@ def test_too_few_gcps_for_image(campaign):
 
 def test_control_points_on_one_line_are_refused_before_the_run(campaign):
     tmp, sheet = campaign
-    (tmp / "line.txt").write_text("EPSG:2100\n" + "".join(f"50200{i} 3931000 4.2 {20 * i} {80 + 2 * i} photo.jpg G{i}\n" for i in range(1, 6)))
+    (tmp / "line.txt").write_text(
+        "EPSG:2100\n" + "".join(f"50200{i} 3931000 4.2 {20 * i} {80 + 2 * i} photo.jpg G{i}\n" for i in range(1, 6))
+    )
     message = problems(sheet(row(tmp, gcp="line.txt")))
     assert "line.txt, row 1 (facade 'f1'): image photo.jpg: the control points G1, G2, G3, G4, G5 lie on one line" in message
     assert "add points above or below that line" in message
@@ -138,18 +149,23 @@ def test_control_points_on_one_line_are_refused_before_the_run(campaign):
 
 def test_a_resection_needs_four_control_points(campaign):
     tmp, sheet = campaign
-    (tmp / "three.txt").write_text("EPSG:2100\n" + "".join(f"50200{i} 3931000 {4 + i * i} {20 * i} {50 - 10 * i * i} photo.jpg G{i}\n" for i in range(1, 4)))
+    (tmp / "three.txt").write_text(
+        "EPSG:2100\n" + "".join(f"50200{i} 3931000 {4 + i * i} {20 * i} {50 - 10 * i * i} photo.jpg G{i}\n" for i in range(1, 4))
+    )
     path = sheet(row(tmp, gcp="three.txt"))
     check_campaign(read_sample_sheet(path), path, "EPSG:2100")  # the similarity's 3 are enough for it
     assert "3 usable control point(s) (G1, G2, G3); at least 4 are needed" in problems(path, min_control_points=4)
 
 
-@pytest.mark.parametrize("header, shift, expected", [("EPSG:2100", 6000.0, "6.0 km apart: different CRS?"),
-                                                      ("EPSG:4326", 0.0, "not in one place")])
+@pytest.mark.parametrize(
+    "header, shift, expected", [("EPSG:2100", 6000.0, "6.0 km apart: different CRS?"), ("EPSG:4326", 0.0, "not in one place")]
+)
 def test_a_survey_and_control_points_in_different_crs_are_refused(campaign, header, shift, expected):
     tmp, sheet = campaign
-    (tmp / "far.txt").write_text(f"{header}\n" + "".join(f"{502000 + i + shift} 3931000 {4 + 3 * (i % 2)} {20 * i} {50 - 30 * (i % 2)} photo.jpg G{i}\n"
-                                                         for i in range(1, 5)))
+    (tmp / "far.txt").write_text(
+        f"{header}\n"
+        + "".join(f"{502000 + i + shift} 3931000 {4 + 3 * (i % 2)} {20 * i} {50 - 30 * (i % 2)} photo.jpg G{i}\n" for i in range(1, 5))
+    )
     assert expected in problems(sheet(row(tmp, gcp="far.txt")))
 
 
@@ -204,8 +220,12 @@ def test_facade_wildcard_pattern_takes_valid_ids_and_no_reserved_folder():
 
 
 def test_row_files_and_sheet_files_agree():
-    sheet = pd.DataFrame([{"facade": "a", "image": "p1.jpg; p2.jpg", "survey": "s.csv", "gcp": "g.txt", "stereo_image": "", "reference_mesh": "m.ply"},
-                          {"facade": "b", "image": "q.jpg", "survey": "t.csv", "gcp": "h.txt", "stereo_image": "q_r.jpg", "reference_mesh": ""}])
+    sheet = pd.DataFrame(
+        [
+            {"facade": "a", "image": "p1.jpg; p2.jpg", "survey": "s.csv", "gcp": "g.txt", "stereo_image": "", "reference_mesh": "m.ply"},
+            {"facade": "b", "image": "q.jpg", "survey": "t.csv", "gcp": "h.txt", "stereo_image": "q_r.jpg", "reference_mesh": ""},
+        ]
+    )
     assert row_files(sheet.iloc[0]) == {"images": ["p1.jpg", "p2.jpg"], "survey": "s.csv", "gcp": "g.txt", "reference_mesh": "m.ply"}
     assert sheet_files(sheet) == ["p1.jpg", "p2.jpg", "s.csv", "g.txt", "m.ply", "q.jpg", "t.csv", "h.txt", "q_r.jpg"]
 

@@ -22,8 +22,14 @@ def test_palette_round_trip_and_unknown_colours():
 
 def test_mapping_onto_the_3d_classes():
     assert to_facade_classes(np.array([CMP.index("molding"), CMP.index("blind"), CMP.index("balcony")]), CMP).tolist() == [
-        FACADE.index("wall"), FACADE.index("window"), FACADE.index("other")]
-    assert to_facade_classes(np.array([ETRIMS.index("pavement"), ETRIMS.index("car")]), ETRIMS).tolist() == [FACADE.index("ground"), FACADE.index("other")]
+        FACADE.index("wall"),
+        FACADE.index("window"),
+        FACADE.index("other"),
+    ]
+    assert to_facade_classes(np.array([ETRIMS.index("pavement"), ETRIMS.index("car")]), ETRIMS).tolist() == [
+        FACADE.index("ground"),
+        FACADE.index("other"),
+    ]
     assert to_facade_classes(np.array([RUEMONGE.index("roof")]), RUEMONGE).tolist() == [FACADE.index("wall")]
 
 

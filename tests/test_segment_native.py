@@ -5,16 +5,24 @@ import json
 import numpy as np
 import pytest
 import torch
+from test_segment_training import records  # noqa: F401  (fixture)
 
 from facade3d.checkpoint import load_checkpoint, ship_checkpoint
 from facade3d.classes import CMP, ETRIMS, RUEMONGE, target_codes
 from facade3d.errors import InputError, InputErrors
 from facade3d.models import check_brought_weights
-from facade3d.segment.network import (KIND, SegmentationSettings, Segmenter, load_segmenter, partial_label_loss, predict,
-                                      tile_starts, train_segmentation)
+from facade3d.segment.network import (
+    KIND,
+    SegmentationSettings,
+    Segmenter,
+    load_segmenter,
+    partial_label_loss,
+    predict,
+    tile_starts,
+    train_segmentation,
+)
 from facade3d.segment.pix2pix import to_unit_range
 from facade3d.segment.train_data import CropAugment, SegmentationTensors
-from test_segment_training import records  # noqa: F401  (fixture)
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 
@@ -37,7 +45,9 @@ def test_partial_label_loss_is_cross_entropy_on_single_classes_and_free_on_a_ful
     logits = torch.randn(2, 9, 5, 7)
     sets = torch.from_numpy(target_codes(CMP)[1])
     codes = torch.randint(0, 9, (2, 5, 7))
-    assert partial_label_loss(logits, codes, sets).item() == pytest.approx(torch.nn.functional.cross_entropy(logits, codes).item(), rel=1e-6)
+    assert partial_label_loss(logits, codes, sets).item() == pytest.approx(
+        torch.nn.functional.cross_entropy(logits, codes).item(), rel=1e-6
+    )
     weights = torch.rand(len(sets)) + 0.5
     expected = torch.nn.functional.cross_entropy(logits, codes, weight=weights[:9]).item()
     assert partial_label_loss(logits, codes, sets, weights).item() == pytest.approx(expected, rel=1e-5)
@@ -108,8 +118,9 @@ def test_learning_rate_falls_linearly_over_the_decay_share():
 @pytest.fixture(scope="module")
 def native_checkpoint(records, tmp_path_factory):  # noqa: F811
     path = tmp_path_factory.mktemp("native") / "seg.pt"
-    settings = SegmentationSettings(model="unet_ce", ngf=4, epochs=2, batch_size=2, threads=1, short_side=256,
-                                    class_weighting="median_frequency", decay_share=0.5)
+    settings = SegmentationSettings(
+        model="unet_ce", ngf=4, epochs=2, batch_size=2, threads=1, short_side=256, class_weighting="median_frequency", decay_share=0.5
+    )
     train = SegmentationTensors(records[:4], ETRIMS, CropAugment(), seed=3, short_side=256)
     validation = SegmentationTensors(records[4:], ETRIMS, short_side=256)
     result = train_segmentation(train, validation, path, settings, {"test": True})

@@ -37,7 +37,8 @@ REFERENCE_UNET_256 = (
     "model.model.1.model.3.model.5.weight:512x128x4x4;model.model.1.model.3.model.6.weight:128;model.model.1.model.3.model.6.bias:128;model.model.1.model.3.model.6.running_mean:128;"
     "model.model.1.model.3.model.6.running_var:128;model.model.1.model.3.model.6.num_batches_tracked:;model.model.1.model.5.weight:256x64x4x4;model.model.1.model.6.weight:64;"
     "model.model.1.model.6.bias:64;model.model.1.model.6.running_mean:64;model.model.1.model.6.running_var:64;model.model.1.model.6.num_batches_tracked:;"
-    "model.model.3.weight:128x3x4x4;model.model.3.bias:3;")
+    "model.model.3.weight:128x3x4x4;model.model.3.bias:3;"
+)
 REFERENCE_PARAMETERS = 54_413_955  # learnable parameters of unet_256, ngf 64, 3 -> 3 channels
 
 
@@ -66,7 +67,10 @@ def test_generator_has_the_reference_key_layout_and_parameter_count():
     dropouts = [name for name, m in generator.named_modules() if isinstance(m, torch.nn.Dropout)]
     deepest = "model.model.1.model.3.model.3.model.3.model.3.model.3"  # the block around the innermost one
     assert set(dropouts) == {deepest[:-16] + ".model.7", deepest[:-8] + ".model.7", deepest + ".model.7"}  # and its two outer neighbours
-    assert isinstance(generator.get_submodule(deepest + ".model.3"), type(generator.model)) and generator.get_submodule(deepest + ".model.3").model[0].inplace
+    assert (
+        isinstance(generator.get_submodule(deepest + ".model.3"), type(generator.model))
+        and generator.get_submodule(deepest + ".model.3").model[0].inplace
+    )
     assert all(m.p == 0.5 for m in generator.modules() if isinstance(m, torch.nn.Dropout))
 
 
@@ -74,8 +78,11 @@ def test_generator_has_the_reference_key_layout_and_parameter_count():
 def test_a_reference_latest_net_G_file_loads(tmp_path, drop_counters):
     """A raw state dict with the reference's keys (ngf 4 here; files before torch 0.4 lack num_batches_tracked)."""
     torch.manual_seed(0)
-    state = {k: (torch.tensor(7) if k.endswith("num_batches_tracked") else torch.randn(s)) for k, s in reference_layout(4)
-             if not (drop_counters and k.endswith("num_batches_tracked"))}
+    state = {
+        k: (torch.tensor(7) if k.endswith("num_batches_tracked") else torch.randn(s))
+        for k, s in reference_layout(4)
+        if not (drop_counters and k.endswith("num_batches_tracked"))
+    }
     state = {k: (v.abs() + 0.5 if k.endswith("running_var") else v) for k, v in state.items()}
     torch.save(state, tmp_path / "latest_net_G.pth")
     model, payload = load_segmenter(tmp_path / "latest_net_G.pth", device=torch.device("cpu"), reference=True)
@@ -124,7 +131,11 @@ def test_gan_losses():
 def test_nearest_palette_colour():
     labels = torch.arange(len(ETRIMS.names)).reshape(1, 3, 3)
     targets = palette_targets(labels, ETRIMS)
-    assert targets.shape == (1, 3, 3, 3) and targets.min() == -1 and torch.allclose(targets[0, :, 0, 1], to_unit_range(torch.tensor([128, 0, 0])))
+    assert (
+        targets.shape == (1, 3, 3, 3)
+        and targets.min() == -1
+        and torch.allclose(targets[0, :, 0, 1], to_unit_range(torch.tensor([128, 0, 0])))
+    )
     assert torch.equal(nearest_palette(targets, ETRIMS), labels)
     noisy = (targets + 0.12 * torch.sign(torch.randn(targets.shape, generator=torch.Generator().manual_seed(1)))).clamp(-1, 1)
     assert torch.equal(nearest_palette(noisy, ETRIMS), labels)  # palette colours are >= 0.5 apart in [-1, 1] (road - building)
@@ -133,7 +144,9 @@ def test_nearest_palette_colour():
 
 
 def test_cmp_and_ruemonge_onto_etrims():
-    cmp = to_scheme(np.array([[CMP.index(n) for n in ("facade", "molding", "window", "blind", "door", "balcony", "shop", "background")]]), CMP, ETRIMS)
+    cmp = to_scheme(
+        np.array([[CMP.index(n) for n in ("facade", "molding", "window", "blind", "door", "balcony", "shop", "background")]]), CMP, ETRIMS
+    )
     assert [ETRIMS.names[i] for i in cmp[0]] == ["building", "building", "window", "window", "door", "various", "various", "various"]
     rue = to_scheme(np.array([RUEMONGE.index(n) for n in ("roof", "sky", "window", "shop")]), RUEMONGE, ETRIMS)
     assert [ETRIMS.names[i] for i in rue] == ["building", "sky", "window", "various"]

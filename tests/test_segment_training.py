@@ -13,8 +13,16 @@ from facade3d.cli import main
 from facade3d.errors import InputError
 from facade3d.segment.datasets import SegmentationRecord, load_split
 from facade3d.segment.evaluation import evaluate
-from facade3d.segment.network import (KIND, SegmentationSettings, Segmenter, pix2pix_step, load_segmenter, predict_labels,
-                                      train_segmentation, upsample_labels)
+from facade3d.segment.network import (
+    KIND,
+    SegmentationSettings,
+    Segmenter,
+    load_segmenter,
+    pix2pix_step,
+    predict_labels,
+    train_segmentation,
+    upsample_labels,
+)
 from facade3d.segment.pix2pix import GANLoss, NLayerDiscriminator, init_weights, palette_targets, to_unit_range
 from facade3d.segment.train_data import Augment, SegmentationTensors
 
@@ -52,8 +60,7 @@ def records(tmp_path_factory):
 
 
 def tensors(records, augment=True):
-    return (SegmentationTensors(records[:4], ETRIMS, Augment() if augment else None, seed=3),
-            SegmentationTensors(records[4:], ETRIMS))
+    return (SegmentationTensors(records[:4], ETRIMS, Augment() if augment else None, seed=3), SegmentationTensors(records[4:], ETRIMS))
 
 
 def test_augmentation_keeps_classes_and_is_seeded(records):
@@ -141,9 +148,17 @@ def test_resumed_training_gives_the_uninterrupted_weights(records, tmp_path, mon
     assert all(torch.equal(x, y) for x, y in zip(a.state_dict().values(), b.state_dict().values()))
     best = max(straight["history"], key=lambda h: h["validation_mean_iou"])["epoch"]
     assert payload["training"]["selected_epoch"] == straight["selected_epoch"] == best
-    assert payload["architecture"] == {"model": "pix2pix", "ngf": 4, "generator": "unet_256", "num_downs": 8, "norm": "batch",
-                                       "input_size": 256, "scheme": "etrims", "classes": list(ETRIMS.names),
-                                           "inference": {"mode": "square"}}
+    assert payload["architecture"] == {
+        "model": "pix2pix",
+        "ngf": 4,
+        "generator": "unet_256",
+        "num_downs": 8,
+        "norm": "batch",
+        "input_size": 256,
+        "scheme": "etrims",
+        "classes": list(ETRIMS.names),
+        "inference": {"mode": "square"},
+    }
     assert payload["training"]["data"] == {"toy": 4} and payload["training"]["settings"]["lambda_l1"] == 100.0
 
 
@@ -209,8 +224,31 @@ def write_labelmefacade(root: Path, rng: np.random.Generator) -> None:
 def test_cli_train_segment_and_evaluate(tmp_path, capsys):
     write_labelmefacade(tmp_path / "lmf", np.random.default_rng(2))
     weights = tmp_path / "w.pt"
-    assert main(["train-segmentation", "--data", "labelmefacade", str(tmp_path / "lmf"), "--weights", str(weights), "--model", "unet_ce",
-                 "--ngf", "4", "--epochs", "1", "--batch-size", "2", "--threads", "1", "--device", "cpu"]) == 0
+    assert (
+        main(
+            [
+                "train-segmentation",
+                "--data",
+                "labelmefacade",
+                str(tmp_path / "lmf"),
+                "--weights",
+                str(weights),
+                "--model",
+                "unet_ce",
+                "--ngf",
+                "4",
+                "--epochs",
+                "1",
+                "--batch-size",
+                "2",
+                "--threads",
+                "1",
+                "--device",
+                "cpu",
+            ]
+        )
+        == 0
+    )
     assert weights.is_file() and Path(str(weights) + ".json").is_file()
     assert main(["segment", str(tmp_path / "lmf" / "images" / "img3.jpg"), "--weights", str(weights), "--out", str(tmp_path / "out")]) == 0
     labels = np.array(Image.open(tmp_path / "out" / "img3_labels.png"))
@@ -218,8 +256,22 @@ def test_cli_train_segment_and_evaluate(tmp_path, capsys):
     assert labels.shape == (256, 256) and full.shape == (48, 64) and labels.max() < 9
     assert np.array(Image.open(tmp_path / "out" / "img3_labels_rgb.png")).shape == (256, 256, 3)
     capsys.readouterr()
-    assert main(["eval-segmentation", "--dataset", str(tmp_path / "lmf"), "--layout", "labelmefacade", "--weights", str(weights),
-                 "--json", str(tmp_path / "scores.json")]) == 0
+    assert (
+        main(
+            [
+                "eval-segmentation",
+                "--dataset",
+                str(tmp_path / "lmf"),
+                "--layout",
+                "labelmefacade",
+                "--weights",
+                str(weights),
+                "--json",
+                str(tmp_path / "scores.json"),
+            ]
+        )
+        == 0
+    )
     printed = capsys.readouterr().out
     assert "window" in printed and "labelmefacade test (2 images): pixel accuracy" in printed
     assert (tmp_path / "scores.json").is_file()

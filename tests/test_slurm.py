@@ -16,7 +16,6 @@ import time
 
 import numpy as np
 import pytest
-
 from conftest import REPO
 from test_workflow import small_config
 
@@ -112,7 +111,9 @@ def assert_same_output(a, b, name):
 
         first, second = (load_checkpoint(p, kind="fcrn-depth") for p in (a, b))
         assert first["sha256"] == second["sha256"], f"{name}: the weights differ"
-        assert without_durations({k: v for k, v in first.items() if k != "state_dict"}) == without_durations({k: v for k, v in second.items() if k != "state_dict"}), name
+        assert without_durations({k: v for k, v in first.items() if k != "state_dict"}) == without_durations(
+            {k: v for k, v in second.items() if k != "state_dict"}
+        ), name
     else:
         assert digest(a) == digest(b), f"{name} differs between the local and the SLURM run"
 
@@ -135,7 +136,12 @@ def test_slurm_run_equals_local_run(slurm_cluster, tmp_path, recipe):
     jobids = re.findall(r"submitted with SLURM jobid (\d+)", slurm_run.stderr)
     local_jobs = int(re.search(r"(\d+) of \1 steps \(100%\) done", local_run.stderr).group(1))
     assert jobids and local_jobs > len(jobids), "the groups merge the facade stages into fewer SLURM jobs"
-    states = subprocess.run(["sacct", "-n", "-X", "-P", "-o", "JobID,State,Elapsed", "-j", ",".join(jobids)], capture_output=True, text=True, env=without_slurm_env())
+    states = subprocess.run(
+        ["sacct", "-n", "-X", "-P", "-o", "JobID,State,Elapsed", "-j", ",".join(jobids)],
+        capture_output=True,
+        text=True,
+        env=without_slurm_env(),
+    )
     assert states.returncode == 0, states.stderr
     rows = [line.split("|") for line in states.stdout.split()]
     assert sorted(r[0] for r in rows) == sorted(jobids) and {r[1] for r in rows} == {"COMPLETED"}, states.stdout
@@ -149,4 +155,8 @@ def test_slurm_run_equals_local_run(slurm_cluster, tmp_path, recipe):
         assert_same_output(local / "results" / name, on_slurm / "results" / name, name)
     for facade in FACADES:
         registration = json.loads((on_slurm / "results" / facade / "registration.json").read_text())
-        assert registration["crs"] == "EPSG:2100" and registration["method"] == "resection" and np.all(np.isfinite(registration["camera_centre_local"]))
+        assert (
+            registration["crs"] == "EPSG:2100"
+            and registration["method"] == "resection"
+            and np.all(np.isfinite(registration["camera_centre_local"]))
+        )

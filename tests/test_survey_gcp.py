@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
+from facade3d.crs import parse_crs
 from facade3d.errors import InputError
 from facade3d.gcp import GcpList, GroundControlPoint, read_gcp_list, write_gcp_list
-from facade3d.crs import parse_crs
 from facade3d.survey import read_survey
 
 GOOD_SURVEY = "id,E,N,H,code\nP1,502000.1234,3931000.5,4.2,wall\nP2,502001.0,3931001.0,5.0,opening\n"
@@ -62,7 +62,13 @@ def test_gcp_list_roles_and_images(tmp_path):
 
 
 def test_gcp_list_round_trip(tmp_path):
-    original = GcpList(parse_crs("EPSG:2100"), tuple(GroundControlPoint(f"G{i}", (502000.0 + i, 3931000.0, 4.0), (i * 10.0, 5.0), "a.jpg", "check" if i == 3 else "control") for i in range(4)))
+    original = GcpList(
+        parse_crs("EPSG:2100"),
+        tuple(
+            GroundControlPoint(f"G{i}", (502000.0 + i, 3931000.0, 4.0), (i * 10.0, 5.0), "a.jpg", "check" if i == 3 else "control")
+            for i in range(4)
+        ),
+    )
     path = tmp_path / "gcp_list.txt"
     write_gcp_list(path, original)
     assert read_gcp_list(path) == original
@@ -103,6 +109,8 @@ def test_gcp_bad_input(tmp_path, text, message):
 
 
 def test_gcp_roles_are_read_whatever_their_case(tmp_path):
-    text = "EPSG:2100\n" + "".join(f"{i} {i * i} 3 {i} 5 a.jpg G{i} {role}\n" for i, role in enumerate(["CONTROL", "Control", "control", "Check"]))
+    text = "EPSG:2100\n" + "".join(
+        f"{i} {i * i} 3 {i} 5 a.jpg G{i} {role}\n" for i, role in enumerate(["CONTROL", "Control", "control", "Check"])
+    )
     gcps = read_gcp_list(write(tmp_path, "gcp_list.txt", text))
     assert [p.role for p in gcps.points] == ["control", "control", "control", "check"]

@@ -5,6 +5,7 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import RECIPE, REPO, SMALL
 from PIL import Image
 
 from facade3d.camera import PinholeCamera
@@ -15,8 +16,6 @@ from facade3d.survey import read_survey
 from facade3d.synth.campaign import CampaignSettings, campaign_files, check_sheet_matches, generate_campaign, sample_sheet
 from facade3d.synth.geometry import Opening
 from facade3d.synth.scene import build_scene
-
-from conftest import RECIPE, REPO, SMALL
 
 
 def view_data(outdir, scene, view):

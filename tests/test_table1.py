@@ -9,18 +9,19 @@ from PIL import Image
 
 from facade3d.camera import PinholeCamera
 from facade3d.classes import ETRIMS
-from facade3d.samples import oracle_depth_path, oracle_labels_path
 from facade3d.elements import elements_table, find_elements, with_protrusions
 from facade3d.grid import FacadeGrid
 from facade3d.rectify import rectify_from_corners
-from facade3d.samples import parse_corners
+from facade3d.samples import oracle_depth_path, oracle_labels_path, parse_corners
 from facade3d.table1 import match_elements, table1_markdown, unmatched_estimates
 
 
 def oracle_elements(outdir, row, method):
     photo = row["image"]
     camera = PinholeCamera.from_dict(json.loads((outdir / row["scene"] / f"{row['view']}_camera.json").read_text())["camera"])
-    rect = rectify_from_corners(parse_corners(row["corners"]), (float(row["width_m"]), float(row["height_m"])), 1024, sources={f"{row['view']}.jpg": np.eye(3)})
+    rect = rectify_from_corners(
+        parse_corners(row["corners"]), (float(row["width_m"]), float(row["height_m"])), 1024, sources={f"{row['view']}.jpg": np.eye(3)}
+    )
     grid = FacadeGrid.of(rect, 256, 256, camera.intrinsics, f"{row['view']}.jpg")
     depth = grid.resample_depth(np.load(oracle_depth_path(photo)))
     labels = grid.resample(np.array(Image.open(oracle_labels_path(photo))), fill=0).astype(np.uint8)
@@ -65,10 +66,36 @@ def test_the_papers_mean_is_pulled_short_by_the_reveals(oracle):
 
 
 def test_errors_are_absolute_and_weak_overlaps_do_not_match():
-    truth = pd.DataFrame([{"facade": "f", "element": "w", "class": "window", "description": "", "protrusion_m": 0.5, "hollow": False,
-                           "s_min_m": 1.0, "s_max_m": 2.0, "t_min_m": 1.0, "t_max_m": 3.0}])
-    short = pd.DataFrame([{"facade": "f", "element": "window_1", "class": "window", "protrusion_m": 0.3,
-                           "s_min_m": 1.0, "s_max_m": 2.0, "t_min_m": 1.0, "t_max_m": 3.0}])
+    truth = pd.DataFrame(
+        [
+            {
+                "facade": "f",
+                "element": "w",
+                "class": "window",
+                "description": "",
+                "protrusion_m": 0.5,
+                "hollow": False,
+                "s_min_m": 1.0,
+                "s_max_m": 2.0,
+                "t_min_m": 1.0,
+                "t_max_m": 3.0,
+            }
+        ]
+    )
+    short = pd.DataFrame(
+        [
+            {
+                "facade": "f",
+                "element": "window_1",
+                "class": "window",
+                "protrusion_m": 0.3,
+                "s_min_m": 1.0,
+                "s_max_m": 2.0,
+                "t_min_m": 1.0,
+                "t_max_m": 3.0,
+            }
+        ]
+    )
     matched = match_elements(short, truth, "network")
     assert matched.loc[0, "abs_error_m"] == pytest.approx(0.2) and matched.loc[0, "status"] == "matched"
     shifted = short.assign(s_min_m=1.8, s_max_m=2.8)  # IoU 0.2 / 1.8 = 0.11 < MIN_IOU

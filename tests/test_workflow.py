@@ -10,17 +10,18 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
+from conftest import REPO
 from PIL import Image
 
 from facade3d.synth.campaign import CampaignSettings, sample_sheet
-
-from conftest import REPO
 
 pytestmark = pytest.mark.workflow
 
 
 def snakemake(workdir, *args):
-    return subprocess.run([sys.executable, "-m", "snakemake", "--cores", "2", *args], cwd=workdir, capture_output=True, text=True, timeout=900)
+    return subprocess.run(
+        [sys.executable, "-m", "snakemake", "--cores", "2", *args], cwd=workdir, capture_output=True, text=True, timeout=900
+    )
 
 
 @pytest.fixture
@@ -111,11 +112,33 @@ def test_small_real_run(workdir, recipe):
     assert report.returncode == 0, report.stderr[-2000:]
     html = (workdir / "report.html").read_text(errors="replace")
     assert "Demo campaign" in html
-    check_report_images(html, {"rectified.png", "depth.png", "labels_rgb.png", "registration.png", "deviation_hist.png", "deviation_map.png",
-                               "orthophoto_preview.png"})
+    check_report_images(
+        html,
+        {
+            "rectified.png",
+            "depth.png",
+            "labels_rgb.png",
+            "registration.png",
+            "deviation_hist.png",
+            "deviation_map.png",
+            "orthophoto_preview.png",
+        },
+    )
     if shutil.which("chromium"):
-        dom = subprocess.run(["chromium", "--headless", "--no-sandbox", "--disable-gpu", "--virtual-time-budget=15000", "--dump-dom",
-                              (workdir / "report.html").as_uri()], capture_output=True, text=True, timeout=180)
+        dom = subprocess.run(
+            [
+                "chromium",
+                "--headless",
+                "--no-sandbox",
+                "--disable-gpu",
+                "--virtual-time-budget=15000",
+                "--dump-dom",
+                (workdir / "report.html").as_uri(),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=180,
+        )
         assert dom.returncode == 0 and all(c in dom.stdout for c in ("Facades", "Registration", "Deviation", "Heritage outputs", "Table 1"))
 
 
@@ -126,7 +149,7 @@ def check_report_images(html, expected):
     import re
 
     found = set()
-    for kind, name, data in re.findall(r"data:image/(png|jpeg);charset=utf8;filename=([^;]+);base64,([A-Za-z0-9+/=]+)", html):
+    for _kind, name, data in re.findall(r"data:image/(png|jpeg);charset=utf8;filename=([^;]+);base64,([A-Za-z0-9+/=]+)", html):
         Image.open(io.BytesIO(base64.b64decode(data))).verify()
         found.add(name)
     assert expected <= found, expected - found
@@ -134,8 +157,15 @@ def check_report_images(html, expected):
 
 def test_segmentation_network_trains_and_labels(workdir, recipe):
     """train_segmentation and segment with the network (a tiny one: its labels are not good)."""
-    config = small_config(workdir, recipe, segmentation={"source": "network", "weights": "results/models/segmentation_unet_ce_ngf8.pt",
-                                                         "train": {"epochs": 1, "ngf": 4, "ndf": 4, "model": "pix2pix"}})
+    config = small_config(
+        workdir,
+        recipe,
+        segmentation={
+            "source": "network",
+            "weights": "results/models/segmentation_unet_ce_ngf8.pt",
+            "train": {"epochs": 1, "ngf": 4, "ndf": 4, "model": "pix2pix"},
+        },
+    )
     result = snakemake(workdir, "results/historic_front/labels.png", "--configfile", str(config))
     assert result.returncode == 0, result.stderr[-3000:]
     checkpoint = json.loads((workdir / "results" / "models" / "segmentation_unet_ce_ngf8.pt.json").read_text())
@@ -182,11 +212,20 @@ def test_rows_with_several_photos_get_a_mosaic(workdir, tmp_path):
         Image.new("RGB", (100, 80)).save(tmp_path / name)
     (tmp_path / "survey.csv").write_text("id,E,N,H,code\nP1,502000,3931000,4,wall\n")
     corners = [(0, 0, 0, 10, 10), (8, 0, 0, 90, 12), (8, 0, 6, 88, 70), (0, 0, 6, 12, 68)]  # E, N, H offsets and pixels: a wall's corners
-    (tmp_path / "gcp_list.txt").write_text("EPSG:2100\n" + "".join(f"{502000 + e} {3931000 + n} {4 + h} {x} {y} {photo} G{photo[0]}{i}\n"
-                                                                   for photo in ("a.jpg", "b.jpg", "c.jpg") for i, (e, n, h, x, y) in enumerate(corners)))
+    (tmp_path / "gcp_list.txt").write_text(
+        "EPSG:2100\n"
+        + "".join(
+            f"{502000 + e} {3931000 + n} {4 + h} {x} {y} {photo} G{photo[0]}{i}\n"
+            for photo in ("a.jpg", "b.jpg", "c.jpg")
+            for i, (e, n, h, x, y) in enumerate(corners)
+        )
+    )
     sheet = tmp_path / "sheet.tsv"
     rows = [("long", f"{tmp_path / 'a.jpg'};{tmp_path / 'b.jpg'}", "1,1;150,1;150,79;1,79"), ("single", str(tmp_path / "c.jpg"), "")]
-    sheet.write_text("facade\timage\tcorners\tsurvey\tgcp\n" + "".join(f"{f}\t{i}\t{c}\t{tmp_path / 'survey.csv'}\t{tmp_path / 'gcp_list.txt'}\n" for f, i, c in rows))
+    sheet.write_text(
+        "facade\timage\tcorners\tsurvey\tgcp\n"
+        + "".join(f"{f}\t{i}\t{c}\t{tmp_path / 'survey.csv'}\t{tmp_path / 'gcp_list.txt'}\n" for f, i, c in rows)
+    )
     config = tmp_path / "mine.yaml"
     config.write_text(yaml.safe_dump({"samples": str(sheet), "synthetic_campaign": {"enabled": False}, "training_set": {"enabled": False}}))
     result = snakemake(workdir, "-n", "--configfile", str(config))
@@ -235,8 +274,16 @@ def test_a_row_without_corners_is_rectified_on_the_surveyed_wall(workdir, unseen
     sheet.loc[0, "corners"] = ""
     sheet.to_csv(workdir / "config" / "unseen.tsv", sep="\t", index=False)
     config = workdir / "config" / "unseen.yaml"
-    config.write_text(yaml.safe_dump({"samples": "config/unseen.tsv", "synthetic_campaign": {"enabled": False}, "training_set": {"enabled": False},
-                                      "ground_truth": ""}))
+    config.write_text(
+        yaml.safe_dump(
+            {
+                "samples": "config/unseen.tsv",
+                "synthetic_campaign": {"enabled": False},
+                "training_set": {"enabled": False},
+                "ground_truth": "",
+            }
+        )
+    )
     target = f"results/{sheet.loc[0, 'facade']}/rectify.json"
     result = snakemake(workdir, target, "--configfile", str(config))
     assert result.returncode == 0, (result.stdout + result.stderr)[-3000:]
@@ -260,6 +307,10 @@ def test_snakefmt_and_lint():
     assert formatted.returncode == 0, formatted.stderr
     lint = subprocess.run([sys.executable, "-m", "snakemake", "--lint"], cwd=REPO, capture_output=True, text=True)
     assert lint.returncode == 0, lint.stdout + lint.stderr
+    ruff = Path(sys.executable).parent / "ruff"
+    for command in (["check", "."], ["format", "--check", "."]):
+        result = subprocess.run([str(ruff), *command], cwd=REPO, capture_output=True, text=True)
+        assert result.returncode == 0, result.stdout + result.stderr
 
 
 def two_facades(tmp_path, bad_survey):
@@ -272,14 +323,23 @@ def two_facades(tmp_path, bad_survey):
         corrupt = name == "bad" and bad_survey
         (folder / "survey.csv").write_text("id,E,N,H,code\n" + ("P1,502000,#garbage\n" if corrupt else "P1,502000,3931000,4,wall\n"))
         corners = [(0, 0, 10, 10), (8, 0, 90, 12), (8, 6, 88, 70), (0, 6, 12, 68)]  # E and H offsets, pixels: the wall's corners
-        (folder / "gcp_list.txt").write_text("EPSG:2100\n" + "".join(f"{502000 + e} 3931000 {4 + h} {x} {y} photo.jpg G{i}\n"
-                                                                     for i, (e, h, x, y) in enumerate(corners)))
+        (folder / "gcp_list.txt").write_text(
+            "EPSG:2100\n" + "".join(f"{502000 + e} 3931000 {4 + h} {x} {y} photo.jpg G{i}\n" for i, (e, h, x, y) in enumerate(corners))
+        )
         rows.append(f"{name}\t{folder / 'photo.jpg'}\t1,1;99,1;99,79;1,79\t10\t8\t{folder / 'survey.csv'}\t{folder / 'gcp_list.txt'}\n")
     sheet = tmp_path / "sheet.tsv"
     sheet.write_text("facade\timage\tcorners\twidth_m\theight_m\tsurvey\tgcp\n" + "".join(rows))
     config = tmp_path / "two.yaml"
-    config.write_text(yaml.safe_dump({"samples": str(sheet), "synthetic_campaign": {"enabled": False}, "training_set": {"enabled": False},
-                                      "input_checks": "per_facade"}))
+    config.write_text(
+        yaml.safe_dump(
+            {
+                "samples": str(sheet),
+                "synthetic_campaign": {"enabled": False},
+                "training_set": {"enabled": False},
+                "input_checks": "per_facade",
+            }
+        )
+    )
     return config
 
 
@@ -303,8 +363,11 @@ def test_an_interrupted_run_resumes_to_the_same_outputs(workdir, tmp_path, recip
     targets = [f"results/{f}/cloud_labelled.ply" for f in ("historic_front", "historic_side", "modern_front", "modern_side")]
 
     def digest(root):
-        return {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted((root / "results").rglob("*"))
-                if p.is_file() and p.suffix != ".json"}
+        return {
+            str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted((root / "results").rglob("*"))
+            if p.is_file() and p.suffix != ".json"
+        }
 
     reference = tmp_path / "reference"
     shutil.copytree(workdir, reference)

@@ -54,7 +54,7 @@ class PinholeCamera:
         height: int,
         focal_px: float,
         up: np.ndarray = (0.0, 0.0, 1.0),
-    ) -> "PinholeCamera":
+    ) -> PinholeCamera:
         """Camera at ``eye`` looking at ``target`` with world ``up`` appearing upwards."""
         eye = np.asarray(eye, dtype=np.float64)
         forward = np.asarray(target, dtype=np.float64) - eye
@@ -72,7 +72,7 @@ class PinholeCamera:
         """(3, 3) calibration matrix K."""
         return np.array([[self.focal_px, 0.0, self.cx], [0.0, self.focal_px, self.cy], [0.0, 0.0, 1.0]])
 
-    def shifted(self, right_m: float) -> "PinholeCamera":
+    def shifted(self, right_m: float) -> PinholeCamera:
         """The same camera moved ``right_m`` metres along its own x axis (a stereo partner)."""
         return PinholeCamera(
             self.width, self.height, self.focal_px, self.cx, self.cy, self.rotation, self.center + right_m * self.rotation[0]
@@ -110,9 +110,7 @@ class PinholeCamera:
         """Pixels (n, 2) with depth along the axis (n,) -> world points (n, 3)."""
         pixels = np.asarray(pixels, dtype=np.float64)
         depth = np.asarray(depth, dtype=np.float64)
-        cam = np.column_stack(
-            [(pixels[:, 0] - self.cx) / self.focal_px * depth, (pixels[:, 1] - self.cy) / self.focal_px * depth, depth]
-        )
+        cam = np.column_stack([(pixels[:, 0] - self.cx) / self.focal_px * depth, (pixels[:, 1] - self.cy) / self.focal_px * depth, depth])
         return cam @ self.rotation + self.center
 
     def as_dict(self) -> dict:
@@ -128,7 +126,7 @@ class PinholeCamera:
         }
 
     @classmethod
-    def from_dict(cls, data: dict) -> "PinholeCamera":
+    def from_dict(cls, data: dict) -> PinholeCamera:
         return cls(
             int(data["width"]),
             int(data["height"]),

@@ -48,8 +48,11 @@ def training_output(configured: str, default_name: str, key: str) -> str:
     if is_own_model(configured):
         return os.path.normpath(configured)
     if not Path(configured).is_file():
-        raise InputError("config", f"{key}: the brought checkpoint {configured} does not exist (weights under {MODELS_DIR}/ are trained "
-                                   "by the workflow; any other path must be a file you bring)")
+        raise InputError(
+            "config",
+            f"{key}: the brought checkpoint {configured} does not exist (weights under {MODELS_DIR}/ are trained "
+            "by the workflow; any other path must be a file you bring)",
+        )
     return f"{MODELS_DIR}/{default_name}"
 
 
@@ -72,7 +75,15 @@ def save_checkpoint(path: str | PathLike[str], kind: str, architecture: dict, st
     import torch
 
     checksum = weights_sha256(state_dict)
-    payload = {"format": FORMAT, "kind": kind, "architecture": architecture, "training": training, "state_dict": state_dict, "sha256": checksum, **extra}
+    payload = {
+        "format": FORMAT,
+        "kind": kind,
+        "architecture": architecture,
+        "training": training,
+        "state_dict": state_dict,
+        "sha256": checksum,
+        **extra,
+    }
     with atomic_path(path) as tmp:
         torch.save(payload, tmp)
     summary = {k: v for k, v in payload.items() if k not in ("state_dict", "optimizer")}
@@ -99,7 +110,9 @@ def load_checkpoint(path: str | PathLike[str], kind: str, architecture: dict | N
         raise InputError(path, f"holds a {payload['kind']!r} model, expected {kind!r}")
     checksum = weights_sha256(payload["state_dict"])
     if checksum != payload["sha256"]:
-        raise InputError(path, f"checksum mismatch: weights hash to {checksum[:12]}..., the file records {payload['sha256'][:12]}... (damaged file)")
+        raise InputError(
+            path, f"checksum mismatch: weights hash to {checksum[:12]}..., the file records {payload['sha256'][:12]}... (damaged file)"
+        )
     sidecar = Path(str(path) + ".json")
     if sidecar.is_file():
         try:
@@ -108,8 +121,11 @@ def load_checkpoint(path: str | PathLike[str], kind: str, architecture: dict | N
         except (ValueError, AttributeError):
             raise InputError(sidecar, "the checkpoint's provenance is not a JSON object") from None
         if recorded is not None and recorded != checksum:
-            raise InputError(path, f"the weights (sha256 {checksum[:12]}...) are not those its provenance {sidecar.name} describes "
-                                   f"({str(recorded)[:12]}...): a file replaced or damaged")
+            raise InputError(
+                path,
+                f"the weights (sha256 {checksum[:12]}...) are not those its provenance {sidecar.name} describes "
+                f"({str(recorded)[:12]}...): a file replaced or damaged",
+            )
         if recorded_file is not None and recorded_file != sha256_file(path):
             raise InputError(path, f"the file's sha256 is not the {str(recorded_file)[:12]}... its provenance {sidecar.name} records")
     for key, value in (architecture or {}).items():
@@ -126,7 +142,6 @@ def ship_checkpoint(source: str | PathLike[str], kind: str, target: str | PathLi
     Writes ``target`` and its JSON sidecar atomically; returns the sidecar's content, which also
     holds ``file_sha256`` (of ``target``'s bytes) and ``file_bytes``.
     """
-    import torch
 
     payload = load_checkpoint(source, kind)
     state = {name: tensor.half() if tensor.is_floating_point() else tensor for name, tensor in payload["state_dict"].items()}

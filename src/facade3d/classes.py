@@ -65,10 +65,35 @@ ETRIMS = ClassScheme(
 #: CMP Facade Database, 12 classes (label PNG values 1-12, 0 never occurs), colours of its PNG palette.
 CMP = ClassScheme(
     name="cmp",
-    names=("unlabelled", "background", "facade", "window", "door", "cornice", "sill", "balcony", "blind", "deco", "molding", "pillar", "shop"),
+    names=(
+        "unlabelled",
+        "background",
+        "facade",
+        "window",
+        "door",
+        "cornice",
+        "sill",
+        "balcony",
+        "blind",
+        "deco",
+        "molding",
+        "pillar",
+        "shop",
+    ),
     colors=(
-        (0, 0, 0), (0, 0, 170), (0, 0, 255), (0, 85, 255), (0, 170, 255), (0, 255, 255), (85, 255, 170),
-        (170, 255, 85), (255, 255, 0), (255, 170, 0), (255, 85, 0), (255, 0, 0), (170, 0, 0),
+        (0, 0, 0),
+        (0, 0, 170),
+        (0, 0, 255),
+        (0, 85, 255),
+        (0, 170, 255),
+        (0, 255, 255),
+        (85, 255, 170),
+        (170, 255, 85),
+        (255, 255, 0),
+        (255, 170, 0),
+        (255, 85, 0),
+        (255, 0, 0),
+        (170, 0, 0),
     ),
 )
 
@@ -87,8 +112,17 @@ FACADE = ClassScheme(
 )
 TO_FACADE = {
     "etrims": {"building": "wall", "window": "window", "door": "door", "sky": "sky", "road": "ground", "pavement": "ground"},
-    "cmp": {"facade": "wall", "molding": "wall", "cornice": "wall", "pillar": "wall", "sill": "wall", "deco": "wall",
-            "window": "window", "blind": "window", "door": "door"},
+    "cmp": {
+        "facade": "wall",
+        "molding": "wall",
+        "cornice": "wall",
+        "pillar": "wall",
+        "sill": "wall",
+        "deco": "wall",
+        "window": "window",
+        "blind": "window",
+        "door": "door",
+    },
     "ruemonge": {"wall": "wall", "roof": "wall", "window": "window", "door": "door", "sky": "sky"},
 }
 
@@ -134,8 +168,17 @@ def labels_from_colours(image: np.ndarray, scheme: ClassScheme) -> np.ndarray:
 #: blinds are window; balconies and shops, which stand off the wall plane (as in
 #: :data:`TO_FACADE`), and CMP's catch-all background are "various" (index 0).
 TO_ETRIMS = {
-    "cmp": {"facade": "building", "molding": "building", "cornice": "building", "pillar": "building", "sill": "building",
-            "deco": "building", "window": "window", "blind": "window", "door": "door"},
+    "cmp": {
+        "facade": "building",
+        "molding": "building",
+        "cornice": "building",
+        "pillar": "building",
+        "sill": "building",
+        "deco": "building",
+        "window": "window",
+        "blind": "window",
+        "door": "door",
+    },
     "ruemonge": {"wall": "building", "roof": "building", "window": "window", "door": "door", "sky": "sky"},
 }
 

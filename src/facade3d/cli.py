@@ -1,12 +1,12 @@
 """The ``facade3d`` command: the library's steps outside a campaign.
 
-    facade3d depth IMAGE... --weights W [--out DIR] [--size H W]
-    facade3d check-inputs [--samples config/samples.tsv] [--crs EPSG:2100]
-    facade3d segment IMAGE... [--weights W] [--out DIR] [--reference]
-    facade3d train-segmentation --data LAYOUT DIR [--data ...] --weights W [--model pix2pix|unet_ce] [--ngf N] [--epochs N]
-    facade3d eval-segmentation [--weights W] [--data-root DIR] [--synthetic LAYOUT=DIR] | [--dataset DIR --layout L] [--json F]
-    facade3d fetch-data [--data-root DIR] [--dataset cmp labelmefacade] [--url NAME=URL]
-    facade3d ship-segmentation --weights W --out resources/models/segmentation-vN.pt [--data-root DIR] [--synthetic LAYOUT=DIR]
+facade3d depth IMAGE... --weights W [--out DIR] [--size H W]
+facade3d check-inputs [--samples config/samples.tsv] [--crs EPSG:2100]
+facade3d segment IMAGE... [--weights W] [--out DIR] [--reference]
+facade3d train-segmentation --data LAYOUT DIR [--data ...] --weights W [--model pix2pix|unet_ce] [--ngf N] [--epochs N]
+facade3d eval-segmentation [--weights W] [--data-root DIR] [--synthetic LAYOUT=DIR] | [--dataset DIR --layout L] [--json F]
+facade3d fetch-data [--data-root DIR] [--dataset cmp labelmefacade] [--url NAME=URL]
+facade3d ship-segmentation --weights W --out resources/models/segmentation-vN.pt [--data-root DIR] [--synthetic LAYOUT=DIR]
 """
 
 from __future__ import annotations
@@ -22,8 +22,8 @@ from .segment.datasets import LAYOUTS
 
 
 def _depth(args: argparse.Namespace) -> int:
-    from .depth.facade import preview
     from .checkpoint import pick_device
+    from .depth.facade import preview
     from .depth.network import NETWORK_SIZES, load_fcrn, predict_depth
     from .exchange import read_rgb, write_json, write_npy, write_png
 
@@ -35,11 +35,21 @@ def _depth(args: argparse.Namespace) -> int:
         out = Path(args.out) / Path(image_path).stem
         write_npy(out / "depth.npy", depth)
         write_png(out / "depth.png", preview(depth))
-        write_json(out / "depth.json", {
-            "source": "network", "image": str(image_path), "size": list(size), "network": NETWORK_SIZES,
-            "weights": str(args.weights), "weights_sha256": checkpoint["sha256"], "architecture": checkpoint["architecture"],
-            "units": "relative (depth / its median): no control points to fit a scale" if checkpoint.get("target") == "relative" else "metres",
-        })
+        write_json(
+            out / "depth.json",
+            {
+                "source": "network",
+                "image": str(image_path),
+                "size": list(size),
+                "network": NETWORK_SIZES,
+                "weights": str(args.weights),
+                "weights_sha256": checkpoint["sha256"],
+                "architecture": checkpoint["architecture"],
+                "units": "relative (depth / its median): no control points to fit a scale"
+                if checkpoint.get("target") == "relative"
+                else "metres",
+            },
+        )
         print(f"{image_path}: {out / 'depth.npy'}")
     return 0
 
@@ -54,8 +64,8 @@ def _check_inputs(args: argparse.Namespace) -> int:
 
 
 def _segment(args: argparse.Namespace) -> int:
-    from .exchange import read_rgb, write_png
     from .checkpoint import pick_device
+    from .exchange import read_rgb, write_png
     from .segment.network import load_segmenter, predict_labels, upsample_labels
 
     model, _ = load_segmenter(args.weights, device=pick_device(args.device), reference=args.reference, scheme=args.scheme)
@@ -69,20 +79,31 @@ def _segment(args: argparse.Namespace) -> int:
         write_png(out / f"{stem}_labels_rgb.png", model.scheme.colorize(labels))
         write_png(out / f"{stem}_labels_full.png", full)
         write_png(out / f"{stem}_labels_full_rgb.png", model.scheme.colorize(full))
-        print(f"{image_path}: {out / f'{stem}_labels.png'} ({model.scheme.name} indices, 256x256; _full: {image.shape[1]}x{image.shape[0]})")
+        print(
+            f"{image_path}: {out / f'{stem}_labels.png'} ({model.scheme.name} indices, 256x256; _full: {image.shape[1]}x{image.shape[0]})"
+        )
     return 0
 
 
 def _train_segmentation(args: argparse.Namespace) -> int:
+    from .checkpoint import pick_device
     from .classes import SCHEMES
     from .segment.datasets import load_split
-    from .checkpoint import pick_device
     from .segment.network import SegmentationSettings, train_segmentation
     from .segment.train_data import Augment, SegmentationTensors
 
     logging.getLogger("facade3d").setLevel(logging.INFO)  # per-epoch progress
-    settings = SegmentationSettings(model=args.model, ngf=args.ngf, ndf=args.ndf or args.ngf, gan_mode=args.gan_mode, epochs=args.epochs,
-                                    batch_size=args.batch_size, scheme=args.scheme, seed=args.seed, threads=args.threads)
+    settings = SegmentationSettings(
+        model=args.model,
+        ngf=args.ngf,
+        ndf=args.ndf or args.ngf,
+        gan_mode=args.gan_mode,
+        epochs=args.epochs,
+        batch_size=args.batch_size,
+        scheme=args.scheme,
+        seed=args.seed,
+        threads=args.threads,
+    )
     parts: dict[str, list] = {"train": [], "val": []}
     described = []
     for layout, root in args.data:
@@ -94,8 +115,14 @@ def _train_segmentation(args: argparse.Namespace) -> int:
     augment = Augment()
     train = SegmentationTensors(parts["train"], scheme, augment, seed=args.seed)
     validation = SegmentationTensors(parts["val"], scheme)
-    result = train_segmentation(train, validation, args.weights, settings,
-                                {"datasets": described, "augment": repr(augment), "train": train.describe()}, pick_device(args.device))
+    result = train_segmentation(
+        train,
+        validation,
+        args.weights,
+        settings,
+        {"datasets": described, "augment": repr(augment), "train": train.describe()},
+        pick_device(args.device),
+    )
     print(f"{args.weights}: epoch {result['selected_epoch']} of {settings.epochs} kept ({result['history'][-1]})")
     return 0
 
@@ -112,14 +139,18 @@ def _split_records(args: argparse.Namespace) -> dict:
     synthetic = dict(item.split("=", 1) for item in args.synthetic or [])
     found = test_splits(args.data_root, synthetic, args.seed)
     if not found:
-        raise InputError(args.data_root or "--data-root", "no dataset found (give --data-root with the layout of docs/data.md, or --dataset)")
+        raise InputError(
+            args.data_root or "--data-root", "no dataset found (give --data-root with the layout of docs/data.md, or --dataset)"
+        )
     return found
 
 
 def _score_table(results: dict, scheme) -> str:
     from tabulate import tabulate
 
-    rows = [[name, r["images"], r["pixel_accuracy"], r["mean_iou"], *(r["iou"].get(c) for c in scheme.names)] for name, r in results.items()]
+    rows = [
+        [name, r["images"], r["pixel_accuracy"], r["mean_iou"], *(r["iou"].get(c) for c in scheme.names)] for name, r in results.items()
+    ]
     return tabulate(rows, headers=["test split", "images", "pixel acc.", "mean IoU", *scheme.names], floatfmt=".3f", missingval="-")
 
 
@@ -172,7 +203,9 @@ def _ship_segmentation(args: argparse.Namespace) -> int:
         "split": {"seed": args.seed, "rule": "facade3d.segment.datasets.load_split"},
         "epochs": payload["training"]["settings"]["epochs"],
         "selected_epoch": payload["training"]["selected_epoch"],
-        "test_scores": {name: {k: r[k] for k in ("images", "pixel_accuracy", "mean_iou", "iou", "ignored_pixels")} for name, r in results.items()},
+        "test_scores": {
+            name: {k: r[k] for k in ("images", "pixel_accuracy", "mean_iou", "iou", "ignored_pixels")} for name, r in results.items()
+        },
     }
     summary = ship_checkpoint(args.weights, KIND, args.out, provenance)
     print(f"{args.out}: {summary['file_bytes'] / 1e6:.1f} MB, weights sha256 {summary['sha256'][:12]}..., provenance {args.out}.json")
@@ -194,8 +227,9 @@ def _compare_runs(args: argparse.Namespace) -> int:
         if not records:
             raise InputError(folder, "no */deviation.json in it (a results folder after the evaluate rule)")
         results[name] = {p.parent.name: json.loads(p.read_text())["model"][args.measure] for p in records}
-    text = (f"# Configurations side by side: model deviation {args.measure} (metres)\n\n"
-            + comparison_markdown(results, tuple(args.statistics)))
+    text = f"# Configurations side by side: model deviation {args.measure} (metres)\n\n" + comparison_markdown(
+        results, tuple(args.statistics)
+    )
     print(text)
     if args.out:
         write_text(args.out, text)
@@ -218,16 +252,28 @@ def main(argv: list[str] | None = None) -> int:
     check.set_defaults(run=_check_inputs)
     segment = commands.add_parser("segment", help="facade segmentation (Pix2Pix / U-Net) of photos")
     segment.add_argument("images", nargs="+", help="photos (ideally rectified facades)")
-    segment.add_argument("--weights", default=str(SHIPPED_SEGMENTATION), help=f"segmentation checkpoint (default: the shipped {SHIPPED_SEGMENTATION.name})")
-    segment.add_argument("--out", default="segment", help="output folder (default: segment): <stem>_labels.png (256x256 class indices), "
-                         "<stem>_labels_rgb.png (palette), <stem>_labels_full[_rgb].png (the photo's size)")
+    segment.add_argument(
+        "--weights", default=str(SHIPPED_SEGMENTATION), help=f"segmentation checkpoint (default: the shipped {SHIPPED_SEGMENTATION.name})"
+    )
+    segment.add_argument(
+        "--out",
+        default="segment",
+        help="output folder (default: segment): <stem>_labels.png (256x256 class indices), "
+        "<stem>_labels_rgb.png (palette), <stem>_labels_full[_rgb].png (the photo's size)",
+    )
     segment.add_argument("--reference", action="store_true", help="also accept a reference pix2pix latest_net_G.pth (unet_256, batch norm)")
     segment.add_argument("--scheme", default="etrims", help="palette a --reference generator paints (default: etrims)")
     segment.add_argument("--device", default="auto", help="torch device (default: the GPU when torch sees one)")
     segment.set_defaults(run=_segment)
     train = commands.add_parser("train-segmentation", help="train a segmentation network on labelled facades")
-    train.add_argument("--data", nargs=2, action="append", required=True, metavar=("LAYOUT", "DIR"),
-                       help="a dataset: layout cmp, labelmefacade, ruemonge or synthetic, and its folder (repeatable); train and val parts are used")
+    train.add_argument(
+        "--data",
+        nargs=2,
+        action="append",
+        required=True,
+        metavar=("LAYOUT", "DIR"),
+        help="a dataset: layout cmp, labelmefacade, ruemonge or synthetic, and its folder (repeatable); train and val parts are used",
+    )
     train.add_argument("--weights", required=True, help="checkpoint to write (resumes from <weights>.partial)")
     train.add_argument("--model", default="pix2pix", choices=["pix2pix", "unet_ce"])
     train.add_argument("--ngf", type=int, default=64, help="generator width (default 64, the reference's)")
@@ -240,14 +286,26 @@ def main(argv: list[str] | None = None) -> int:
     train.add_argument("--threads", type=int, default=2)
     train.add_argument("--device", default="auto")
     train.set_defaults(run=_train_segmentation)
-    evaluate = commands.add_parser("eval-segmentation", help="per-class IoU of a segmentation network on a dataset's split, or on every test split")
-    evaluate.add_argument("--weights", default=str(SHIPPED_SEGMENTATION), help=f"checkpoint (default: the shipped {SHIPPED_SEGMENTATION.name})")
+    evaluate = commands.add_parser(
+        "eval-segmentation", help="per-class IoU of a segmentation network on a dataset's split, or on every test split"
+    )
+    evaluate.add_argument(
+        "--weights", default=str(SHIPPED_SEGMENTATION), help=f"checkpoint (default: the shipped {SHIPPED_SEGMENTATION.name})"
+    )
     evaluate.add_argument("--dataset", help="one dataset folder (with --layout); without it every test split under --data-root")
     evaluate.add_argument("--layout", choices=list(LAYOUTS))
-    evaluate.add_argument("--data-root", default="../shared/data", help="folder of the real datasets (docs/data.md; default ../shared/data)")
-    evaluate.add_argument("--synthetic", action="append", metavar="LAYOUT=DIR",
-                          help="also a synthetic training set's test part, e.g. synthetic=results/training/synthetic (repeatable)")
-    evaluate.add_argument("--split", default="test", choices=["train", "val", "test"], help="part of the fixed split of --dataset (default: test)")
+    evaluate.add_argument(
+        "--data-root", default="../shared/data", help="folder of the real datasets (docs/data.md; default ../shared/data)"
+    )
+    evaluate.add_argument(
+        "--synthetic",
+        action="append",
+        metavar="LAYOUT=DIR",
+        help="also a synthetic training set's test part, e.g. synthetic=results/training/synthetic (repeatable)",
+    )
+    evaluate.add_argument(
+        "--split", default="test", choices=["train", "val", "test"], help="part of the fixed split of --dataset (default: test)"
+    )
     evaluate.add_argument("--seed", type=int, default=2100, help="split seed (as in training)")
     evaluate.add_argument("--max-images", type=int, help="first N images of each split only")
     evaluate.add_argument("--json", help="also write the scores (per-class IoU, confusion matrix) here")
@@ -258,19 +316,28 @@ def main(argv: list[str] | None = None) -> int:
     fetch = commands.add_parser("fetch-data", help="download the public labelled facade datasets into data_root, verified file by file")
     fetch.add_argument("--data-root", default="../shared/data", help="destination (config data_root; default ../shared/data)")
     fetch.add_argument("--dataset", nargs="+", help="which (default: all of the sources file)")
-    fetch.add_argument("--url", action="append", metavar="NAME=URL", help="another place to fetch a dataset's archive from (a mirror, file://...)")
+    fetch.add_argument(
+        "--url", action="append", metavar="NAME=URL", help="another place to fetch a dataset's archive from (a mirror, file://...)"
+    )
     fetch.add_argument("--sources", help="another sources file (default: resources/data/sources.yaml)")
     fetch.set_defaults(run=_fetch_data)
-    ship = commands.add_parser("ship-segmentation", help="score a trained segmentation checkpoint on every test split and write it as a shipped model")
+    ship = commands.add_parser(
+        "ship-segmentation", help="score a trained segmentation checkpoint on every test split and write it as a shipped model"
+    )
     ship.add_argument("--weights", required=True, help="the trained checkpoint (e.g. results/models/segmentation-real.pt)")
     ship.add_argument("--out", required=True, help="the shipped file (resources/models/segmentation-vN.pt) and its provenance (.json)")
     ship.add_argument("--data-root", default="../shared/data")
     ship.add_argument("--synthetic", action="append", metavar="LAYOUT=DIR", help="synthetic sets whose test parts are scored too")
     ship.add_argument("--seed", type=int, default=2100, help="split seed (as in training)")
-    ship.add_argument("--reproduce", default="snakemake train_segmentation --configfile config/train-real.yaml --cores 2",
-                      help="the command that trained it (recorded in the provenance)")
+    ship.add_argument(
+        "--reproduce",
+        default="snakemake train_segmentation --configfile config/train-real.yaml --cores 2",
+        help="the command that trained it (recorded in the provenance)",
+    )
     ship.set_defaults(run=_ship_segmentation)
-    compare = commands.add_parser("compare-runs", help="deviation of several runs side by side (e.g. oracle vs network, Delaunay vs Poisson)")
+    compare = commands.add_parser(
+        "compare-runs", help="deviation of several runs side by side (e.g. oracle vs network, Delaunay vs Poisson)"
+    )
     compare.add_argument("runs", nargs="+", metavar="NAME=RESULTS_DIR", help="a run's name and its results folder")
     compare.add_argument("--measure", default="to_truth", choices=["to_survey", "to_truth", "wall_to_survey", "wall_to_truth"])
     compare.add_argument("--statistics", nargs="+", default=["mean_m", "rms_m", "p95_m", "max_m"])

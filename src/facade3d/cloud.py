@@ -15,8 +15,18 @@ import numpy as np
 from .classes import ClassScheme
 from .exchange import atomic_path, read_ply, with_ply_names
 
-VERTEX = [("x", "f4"), ("y", "f4"), ("z", "f4"), ("red", "u1"), ("green", "u1"), ("blue", "u1"),
-          ("class", "u1"), ("instance", "i4"), ("u", "u2"), ("v", "u2")]
+VERTEX = [
+    ("x", "f4"),
+    ("y", "f4"),
+    ("z", "f4"),
+    ("red", "u1"),
+    ("green", "u1"),
+    ("blue", "u1"),
+    ("class", "u1"),
+    ("instance", "i4"),
+    ("u", "u2"),
+    ("v", "u2"),
+]
 
 
 def labelled_cloud(points: np.ndarray, labels: np.ndarray, instances: np.ndarray, scheme: ClassScheme) -> np.ndarray:
@@ -111,8 +121,12 @@ def write_cloud_las(path: str | PathLike[str], cloud: np.ndarray, scheme: ClassS
     header.vlrs.append(laspy.vlrs.known.WktCoordinateSystemVlr(wkt))
     header.global_encoding.wkt = True
     extra = {name: LAS_EXTRA_DIMENSIONS[name] for name in LAS_EXTRA_DIMENSIONS if name in cloud.dtype.names}
-    header.add_extra_dims([laspy.ExtraBytesParams(name=las_name, type=cloud.dtype[name].str, description=description)
-                           for name, (las_name, description) in extra.items()])
+    header.add_extra_dims(
+        [
+            laspy.ExtraBytesParams(name=las_name, type=cloud.dtype[name].str, description=description)
+            for name, (las_name, description) in extra.items()
+        ]
+    )
     las = laspy.LasData(header)
     absolute = origin.to_campaign(np.column_stack([cloud["x"], cloud["y"], cloud["z"]]))
     las.x, las.y, las.z = absolute.T

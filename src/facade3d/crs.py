@@ -74,7 +74,7 @@ class LocalOrigin:
     offset: tuple[float, float, float]
 
     @classmethod
-    def around(cls, points: np.ndarray, step: float = 100.0) -> "LocalOrigin":
+    def around(cls, points: np.ndarray, step: float = 100.0) -> LocalOrigin:
         """Origin at the points' minimum rounded down to ``step`` metres (readable offsets)."""
         points = np.asarray(points, dtype=np.float64)
         if points.ndim != 2 or points.shape[1] != 3 or len(points) == 0:

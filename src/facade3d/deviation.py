@@ -121,8 +121,14 @@ def _points(points, name: str) -> np.ndarray:
 # --- distances -------------------------------------------------------------------------------
 
 
-def facade_survey_mask(vertices: np.ndarray, survey: np.ndarray, origin: LocalOrigin, plane_distance_m: float = 1.0,
-                       margin_m: float = 0.5, wall: np.ndarray | None = None) -> np.ndarray:
+def facade_survey_mask(
+    vertices: np.ndarray,
+    survey: np.ndarray,
+    origin: LocalOrigin,
+    plane_distance_m: float = 1.0,
+    margin_m: float = 0.5,
+    wall: np.ndarray | None = None,
+) -> np.ndarray:
     """Which survey points (m,) bool belong to the facade the model shows (see the module notes).
 
     vertices : (n, 3) float, local metres; survey : (m, 3) float, campaign metres;
@@ -152,8 +158,7 @@ def distance_to_survey(vertices: np.ndarray, survey: np.ndarray, origin: LocalOr
     return cKDTree(local).query(vertices)[0]
 
 
-def signed_distance_to_mesh(vertices: np.ndarray, mesh_vertices: np.ndarray, triangles: np.ndarray,
-                            origin: LocalOrigin) -> np.ndarray:
+def signed_distance_to_mesh(vertices: np.ndarray, mesh_vertices: np.ndarray, triangles: np.ndarray, origin: LocalOrigin) -> np.ndarray:
     """Signed distance (n,) float64, metres, of each vertex to a triangle mesh (sign: module notes).
 
     vertices : (n, 3) float, local metres; mesh_vertices : (k, 3) float, campaign metres;
@@ -209,8 +214,10 @@ def _faces_within(points: np.ndarray, faces: np.ndarray, radius: np.ndarray) -> 
     centres, half = (low + high) / 2, np.linalg.norm(high - low, axis=1) / 2
     face_class = np.ceil(np.log(np.maximum(half, 1e-2)) / np.log(4.0)).astype(np.int64)
     point_class = np.ceil(np.log(np.maximum(radius, 1e-2)) / np.log(4.0)).astype(np.int64)
-    face_groups = [(members, cKDTree(centres[members]), half[members].max())
-                   for members in (np.flatnonzero(face_class == c) for c in np.unique(face_class))]
+    face_groups = [
+        (members, cKDTree(centres[members]), half[members].max())
+        for members in (np.flatnonzero(face_class == c) for c in np.unique(face_class))
+    ]
     point_ids, face_ids = [], []
     for c in np.unique(point_class):
         members = np.flatnonzero(point_class == c)
@@ -225,8 +232,7 @@ def _faces_within(points: np.ndarray, faces: np.ndarray, radius: np.ndarray) -> 
     return point_id[near], face_id[near]
 
 
-def baseline_vertices(vertices: np.ndarray, survey: np.ndarray, origin: LocalOrigin,
-                      wall: np.ndarray | None = None) -> np.ndarray:
+def baseline_vertices(vertices: np.ndarray, survey: np.ndarray, origin: LocalOrigin, wall: np.ndarray | None = None) -> np.ndarray:
     """The survey-only surface (the paper's previous workflow) at the model's grid, (n, 3) local metres.
 
     vertices : (n, 3) float, local metres (their plane coordinates are kept); survey : (m, 3) float,
@@ -315,10 +321,16 @@ class FacadeDeviation:
     record: dict
 
 
-def evaluate_facade(vertices: np.ndarray, origin: LocalOrigin, survey: pd.DataFrame,
-                    settings: DeviationSettings = DeviationSettings(),
-                    truth: tuple[np.ndarray, np.ndarray] | None = None, uv: np.ndarray | None = None,
-                    wall: np.ndarray | None = None, crs: str | None = None) -> FacadeDeviation:
+def evaluate_facade(
+    vertices: np.ndarray,
+    origin: LocalOrigin,
+    survey: pd.DataFrame,
+    settings: DeviationSettings = DeviationSettings(),
+    truth: tuple[np.ndarray, np.ndarray] | None = None,
+    uv: np.ndarray | None = None,
+    wall: np.ndarray | None = None,
+    crs: str | None = None,
+) -> FacadeDeviation:
     """Measure a facade model (and the baseline) against the survey and, when given, the true mesh.
 
     vertices : (n, 3) float, local metres around ``origin``; survey : DataFrame with E, N, H, code
@@ -342,12 +354,13 @@ def evaluate_facade(vertices: np.ndarray, origin: LocalOrigin, survey: pd.DataFr
     codes = survey["code"].astype(str)
     chosen = codes.isin(settings.survey_codes).to_numpy() if settings.survey_codes else np.ones(len(survey), dtype=bool)
     points = survey[["E", "N", "H"]].to_numpy(dtype=np.float64)
-    on_facade = chosen & facade_survey_mask(vertices, points, origin, settings.survey_plane_distance_m,
-                                            settings.survey_margin_m, wall)
+    on_facade = chosen & facade_survey_mask(vertices, points, origin, settings.survey_plane_distance_m, settings.survey_margin_m, wall)
     used = points[on_facade]
     if not len(used):
-        raise ValueError(f"no survey point{' with code ' + '/'.join(settings.survey_codes) if settings.survey_codes else ''} "
-                         f"lies within {settings.survey_plane_distance_m} m of the model's plane and its extent")
+        raise ValueError(
+            f"no survey point{' with code ' + '/'.join(settings.survey_codes) if settings.survey_codes else ''} "
+            f"lies within {settings.survey_plane_distance_m} m of the model's plane and its extent"
+        )
 
     def measured(points_local: np.ndarray) -> Evaluation:
         to_truth = None if truth is None else signed_distance_to_mesh(points_local, truth[0], truth[1], origin)
@@ -359,8 +372,9 @@ def evaluate_facade(vertices: np.ndarray, origin: LocalOrigin, survey: pd.DataFr
     scale_max = settings.scale_max_m if settings.scale_max_m is not None else max(float(np.percentile(coloured, 95)), 1e-6)
     measures = {"distance_to_survey_m": "distance of each vertex to its nearest survey point of the facade (unsigned)"}
     if truth is not None:
-        measures["signed_distance_to_truth_m"] = ("distance to the closest point of the true mesh, positive in front "
-                                                  "of its closest face (outside the building)")
+        measures["signed_distance_to_truth_m"] = (
+            "distance to the closest point of the true mesh, positive in front of its closest face (outside the building)"
+        )
     record = {
         "measures": measures,
         "crs": crs,
@@ -368,18 +382,31 @@ def evaluate_facade(vertices: np.ndarray, origin: LocalOrigin, survey: pd.DataFr
         "coordinates": "x, y, z are campaign CRS minus local_origin, metres",
         "vertices": int(len(vertices)),
         "wall_vertices": None if wall is None else int(wall.sum()),
-        "survey": {"points": int(len(survey)), "used": int(len(used)),
-                   "used_by_code": {str(k): int(v) for k, v in codes[on_facade].value_counts().sort_index().items()}},
+        "survey": {
+            "points": int(len(survey)),
+            "used": int(len(used)),
+            "used_by_code": {str(k): int(v) for k, v in codes[on_facade].value_counts().sort_index().items()},
+        },
         "true_mesh": truth is not None,
         "model": model.record(wall),
         "baseline": None if baseline is None else baseline.record(wall),
-        "colour_scale": {"measure": MEASURES[settings.colour_by], "of": "absolute value", "colours": list(SCALE_NAMES),
-                         "min_m": 0.0, "max_m": float(scale_max),
-                         "source": "setting scale_max_m" if settings.scale_max_m is not None else "95th percentile"},
+        "colour_scale": {
+            "measure": MEASURES[settings.colour_by],
+            "of": "absolute value",
+            "colours": list(SCALE_NAMES),
+            "min_m": 0.0,
+            "max_m": float(scale_max),
+            "source": "setting scale_max_m" if settings.scale_max_m is not None else "95th percentile",
+        },
         "settings": {**asdict(settings), "survey_codes": list(settings.survey_codes)},
     }
-    log.info("%d vertices against %d survey points: mean %.3f m, RMS %.3f m to the survey", len(vertices), len(used),
-             record["model"]["to_survey"]["mean_m"], record["model"]["to_survey"]["rms_m"])
+    log.info(
+        "%d vertices against %d survey points: mean %.3f m, RMS %.3f m to the survey",
+        len(vertices),
+        len(used),
+        record["model"]["to_survey"]["mean_m"],
+        record["model"]["to_survey"]["rms_m"],
+    )
     return FacadeDeviation(model, baseline, uv, origin, float(scale_max), record)
 
 
@@ -432,8 +459,13 @@ def _stats_text(stats: dict) -> str:
     if stats["count"]:
         if "signed_mean_m" in stats:
             lines.append(f"signed mean = {stats['signed_mean_m']:.4f} m")
-        lines += [f"mean |d| = {stats['mean_m']:.4f} m", f"RMS = {stats['rms_m']:.4f} m",
-                  f"median = {stats['median_m']:.4f} m", f"95% = {stats['p95_m']:.4f} m", f"max = {stats['max_m']:.4f} m"]
+        lines += [
+            f"mean |d| = {stats['mean_m']:.4f} m",
+            f"RMS = {stats['rms_m']:.4f} m",
+            f"median = {stats['median_m']:.4f} m",
+            f"95% = {stats['p95_m']:.4f} m",
+            f"max = {stats['max_m']:.4f} m",
+        ]
     return "\n".join(lines)
 
 
@@ -446,8 +478,14 @@ class HistogramRow:
     signed: bool = False
 
 
-def write_histogram_png(path: str | PathLike[str], rows: list[HistogramRow], scale_max_m: float, bins: int = 40,
-                        title: str = "", panel_px: tuple[int, int] = (600, 400)) -> None:
+def write_histogram_png(
+    path: str | PathLike[str],
+    rows: list[HistogramRow],
+    scale_max_m: float,
+    bins: int = 40,
+    title: str = "",
+    panel_px: tuple[int, int] = (600, 400),
+) -> None:
     """Histograms (matplotlib, Agg) one row per measure, its series side by side on shared bins,
     each annotated with its statistics, bars coloured on the colour scale. Image size:
     (panel_px[0] x the most series in a row, panel_px[1] x rows) pixels."""
@@ -476,17 +514,32 @@ def write_histogram_png(path: str | PathLike[str], rows: list[HistogramRow], sca
             ax.set_title(name, fontsize=10)
             ax.set_xlabel(row.label)
             ax.set_ylabel("vertices")
-            ax.text(0.97, 0.95, _stats_text(deviation_stats(values, row.signed)), transform=ax.transAxes, ha="right",
-                    va="top", fontsize=8, family="monospace", bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "0.7"})
+            ax.text(
+                0.97,
+                0.95,
+                _stats_text(deviation_stats(values, row.signed)),
+                transform=ax.transAxes,
+                ha="right",
+                va="top",
+                fontsize=8,
+                family="monospace",
+                bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "0.7"},
+            )
     if title:
         figure.suptitle(title)
     figure.tight_layout()
     _save(figure, path)
 
 
-def write_map_png(path: str | PathLike[str], maps: dict[str, np.ndarray], scale_max_m: float, label: str,
-                  extent_m: tuple[float, float] | None = None, title: str = "",
-                  panel_px: tuple[int, int] = (600, 480)) -> None:
+def write_map_png(
+    path: str | PathLike[str],
+    maps: dict[str, np.ndarray],
+    scale_max_m: float,
+    label: str,
+    extent_m: tuple[float, float] | None = None,
+    title: str = "",
+    panel_px: tuple[int, int] = (600, 480),
+) -> None:
     """Deviation maps of the facade grid side by side, |value| on the colour scale (0 .. scale_max_m,
     larger values red), no value white, with one colour bar. maps : name -> (h, w) float (row 0 at
     the top of the facade); extent_m : the facade's (width, height) in metres for the axes (else
@@ -503,8 +556,9 @@ def write_map_png(path: str | PathLike[str], maps: dict[str, np.ndarray], scale_
         grid = np.abs(np.asarray(grid, dtype=np.float64))
         h, w = grid.shape
         extent = (0.0, extent_m[0], 0.0, extent_m[1]) if extent_m else (-0.5, w - 0.5, h - 0.5, -0.5)
-        image = ax.imshow(np.ma.masked_invalid(grid), cmap=cmap, vmin=0.0, vmax=scale_max_m, extent=extent,
-                          origin="upper", interpolation="nearest")
+        image = ax.imshow(
+            np.ma.masked_invalid(grid), cmap=cmap, vmin=0.0, vmax=scale_max_m, extent=extent, origin="upper", interpolation="nearest"
+        )
         ax.set_title(name, fontsize=10)
         ax.set_xlabel("s (m)" if extent_m else "u (grid pixel)")
         ax.set_ylabel("t (m)" if extent_m else "v (grid pixel)")
@@ -530,9 +584,16 @@ def write_deviation_csv(path: str | PathLike[str], evaluation: Evaluation, uv: n
         table.to_csv(tmp, index=False, float_format="%.6f", lineterminator="\n")
 
 
-def write_deviation_ply(path: str | PathLike[str], evaluation: Evaluation, origin: LocalOrigin, scale_max_m: float,
-                        colour_by: str = "to_survey", triangles: np.ndarray | None = None, uv: np.ndarray | None = None,
-                        comments: list[str] = ()) -> None:
+def write_deviation_ply(
+    path: str | PathLike[str],
+    evaluation: Evaluation,
+    origin: LocalOrigin,
+    scale_max_m: float,
+    colour_by: str = "to_survey",
+    triangles: np.ndarray | None = None,
+    uv: np.ndarray | None = None,
+    comments: list[str] = (),
+) -> None:
     """Binary PLY: float x, y, z (local metres), red, green, blue (|colour_by| on the colour scale),
     the grid pixel ``scalar_u``, ``scalar_v`` (with ``uv``), float ``scalar_distance_to_survey_m`` and, when known,
     ``scalar_signed_distance_to_truth_m`` (CloudCompare shows ``scalar_*`` properties as scalar
@@ -562,18 +623,28 @@ def write_deviation_ply(path: str | PathLike[str], evaluation: Evaluation, origi
         face["vertex_indices"] = triangles
         elements.append(PlyElement.describe(face, "face"))
     offset = origin.offset
-    header = [*comments, f"local_origin {offset[0]:.3f} {offset[1]:.3f} {offset[2]:.3f}",
-              "x, y, z: campaign coordinates minus local_origin, metres (float32)",
-              f"colour: |{MEASURES[colour_by]}| blue < green < yellow < red from 0 to {scale_max_m:.4f} m (red beyond)"]
+    header = [
+        *comments,
+        f"local_origin {offset[0]:.3f} {offset[1]:.3f} {offset[2]:.3f}",
+        "x, y, z: campaign coordinates minus local_origin, metres (float32)",
+        f"colour: |{MEASURES[colour_by]}| blue < green < yellow < red from 0 to {scale_max_m:.4f} m (red beyond)",
+    ]
     data = PlyData(elements, text=False, byte_order="<", comments=header)
     with atomic_path(path) as tmp:
         data.write(str(tmp))
 
 
-def write_facade_outputs(deviation: FacadeDeviation, csv: str | PathLike[str], ply: str | PathLike[str],
-                         histogram: str | PathLike[str], deviation_map: str | PathLike[str] | None = None,
-                         facade: str = "", triangles: np.ndarray | None = None,
-                         extent_m: tuple[float, float] | None = None, grid_shape: tuple[int, int] = (256, 256)) -> None:
+def write_facade_outputs(
+    deviation: FacadeDeviation,
+    csv: str | PathLike[str],
+    ply: str | PathLike[str],
+    histogram: str | PathLike[str],
+    deviation_map: str | PathLike[str] | None = None,
+    facade: str = "",
+    triangles: np.ndarray | None = None,
+    extent_m: tuple[float, float] | None = None,
+    grid_shape: tuple[int, int] = (256, 256),
+) -> None:
     """deviation.csv, deviation.ply, deviation_hist.png and (with the vertices' grid pixels) the map.
 
     The histogram has a row per measure (to the survey; to the truth when known), the model and the
@@ -586,15 +657,15 @@ def write_facade_outputs(deviation: FacadeDeviation, csv: str | PathLike[str], p
     crs = deviation.record["crs"]
     comments = [f"facade {facade}"] * bool(facade) + [f"crs {crs}"] * bool(crs)
     write_deviation_csv(csv, deviation.model, deviation.uv)
-    write_deviation_ply(ply, deviation.model, deviation.origin, deviation.scale_max_m, colour_by, triangles,
-                        deviation.uv, comments)
+    write_deviation_ply(ply, deviation.model, deviation.origin, deviation.scale_max_m, colour_by, triangles, deviation.uv, comments)
     evaluations = {"model": deviation.model}
     if deviation.baseline is not None:
         evaluations["baseline (survey only)"] = deviation.baseline
     rows = [HistogramRow("distance to the nearest survey point (m)", {k: e.to_survey for k, e in evaluations.items()})]
     if deviation.model.to_truth is not None:
-        rows.append(HistogramRow("signed distance to the true mesh (m, + outside)",
-                                 {k: e.to_truth for k, e in evaluations.items()}, signed=True))
+        rows.append(
+            HistogramRow("signed distance to the true mesh (m, + outside)", {k: e.to_truth for k, e in evaluations.items()}, signed=True)
+        )
     write_histogram_png(histogram, rows, deviation.scale_max_m, settings["histogram_bins"], title=facade)
     if deviation_map is not None:
         if deviation.uv is None:
@@ -618,15 +689,22 @@ def campaign_summary(deviations: dict[str, dict], registrations: dict[str, dict]
         raise ValueError("no facade to summarise")
     facades = {}
     for facade, record in sorted(deviations.items()):
-        entry = {"vertices": record["vertices"], "survey_points": record["survey"]["used"],
-                 "model": record["model"], "baseline": record["baseline"], "colour_scale_max_m": record["colour_scale"]["max_m"]}
+        entry = {
+            "vertices": record["vertices"],
+            "survey_points": record["survey"]["used"],
+            "model": record["model"],
+            "baseline": record["baseline"],
+            "colour_scale_max_m": record["colour_scale"]["max_m"],
+        }
         if registrations is not None:
             registration = registrations.get(facade)
             if registration is None:
                 raise ValueError(f"no registration record for facade {facade}")
-            entry["registration"] = {"converged": bool(registration["converged"]),
-                                     "reason": registration.get("refinement", {}).get("reason"),
-                                     "check_rms_3d_m": registration.get("check_accuracy", {}).get("rms_3d_m")}
+            entry["registration"] = {
+                "converged": bool(registration["converged"]),
+                "reason": registration.get("refinement", {}).get("reason"),
+                "check_rms_3d_m": registration.get("check_accuracy", {}).get("rms_3d_m"),
+            }
         facades[facade] = entry
     summary = {"facades": facades, "count": len(facades)}
     if registrations is not None:
@@ -649,10 +727,16 @@ def summary_markdown(summary: dict) -> str:
     rows = []
     for facade, entry in summary["facades"].items():
         model, baseline = entry["model"], entry["baseline"] or {}
-        row = {"facade": facade, "vertices": entry["vertices"], "survey points": entry["survey_points"],
-               "to survey mean": _number(model["to_survey"]["mean_m"]), "RMS": _number(model["to_survey"]["rms_m"]),
-               "p95": _number(model["to_survey"]["p95_m"]), "max": _number(model["to_survey"]["max_m"]),
-               "baseline RMS": _number(baseline.get("to_survey", {}).get("rms_m"))}
+        row = {
+            "facade": facade,
+            "vertices": entry["vertices"],
+            "survey points": entry["survey_points"],
+            "to survey mean": _number(model["to_survey"]["mean_m"]),
+            "RMS": _number(model["to_survey"]["rms_m"]),
+            "p95": _number(model["to_survey"]["p95_m"]),
+            "max": _number(model["to_survey"]["max_m"]),
+            "baseline RMS": _number(baseline.get("to_survey", {}).get("rms_m")),
+        }
         if "to_truth" in model:
             row["to truth RMS"] = _number(model["to_truth"]["rms_m"])
             row["signed mean"] = _number(model["to_truth"]["signed_mean_m"])
@@ -660,11 +744,13 @@ def summary_markdown(summary: dict) -> str:
         if "registration" in entry:
             row["converged"] = "yes" if entry["registration"]["converged"] else "**no**"
         rows.append(row)
-    lines = ["# Deviation of the facade models (metres)\n",
-             "Distance of every model vertex to its nearest survey point of the facade (the paper's measure); "
-             "signed distance to the true mesh where it is known (positive outside). Baseline: the surface "
-             "interpolated from the survey points alone (the paper's previous workflow).\n",
-             _markdown(pd.DataFrame(rows))]
+    lines = [
+        "# Deviation of the facade models (metres)\n",
+        "Distance of every model vertex to its nearest survey point of the facade (the paper's measure); "
+        "signed distance to the true mesh where it is known (positive outside). Baseline: the surface "
+        "interpolated from the survey points alone (the paper's previous workflow).\n",
+        _markdown(pd.DataFrame(rows)),
+    ]
     if summary.get("not_converged"):
         lines.append(f"\nRegistration did not converge for: {', '.join(summary['not_converged'])}.")
     return "\n".join(lines) + "\n"

@@ -72,7 +72,9 @@ class Element:
         return f"{self.cls}_{self.instance}"
 
 
-def find_elements(labels: np.ndarray, scheme: ClassScheme, classes=("window", "door"), min_area_px: int = 30) -> tuple[list[Element], np.ndarray]:
+def find_elements(
+    labels: np.ndarray, scheme: ClassScheme, classes=("window", "door"), min_area_px: int = 30
+) -> tuple[list[Element], np.ndarray]:
     """Element instances of ``classes`` in a label grid (h, w) and the instance map (h, w) int32."""
     labels = np.asarray(labels)
     if labels.ndim != 2:
@@ -95,7 +97,9 @@ def find_elements(labels: np.ndarray, scheme: ClassScheme, classes=("window", "d
                 polygon = cv2.boxPoints(((cx, cy), (w, h), angle)).astype(np.float64)
             instance = len(elements) + 1
             instances[mask] = instance
-            elements.append(Element(instance, cls, (float(cx), float(cy), float(w), float(h), float(angle)), polygon, area, bool(rectangular)))
+            elements.append(
+                Element(instance, cls, (float(cx), float(cy), float(w), float(h), float(angle)), polygon, area, bool(rectangular))
+            )
     return elements, instances
 
 
@@ -111,8 +115,15 @@ def back_face_depth(distance: np.ndarray) -> tuple[float, float]:
     return value, float(1.4826 * np.median(np.abs(near - value)))
 
 
-def with_protrusions(elements: list[Element], instances: np.ndarray, points: np.ndarray, wall: np.ndarray, band_px: int = 6,
-                     method: str = "back_face", hollow_depth_m: float = 2.0) -> list[Element]:
+def with_protrusions(
+    elements: list[Element],
+    instances: np.ndarray,
+    points: np.ndarray,
+    wall: np.ndarray,
+    band_px: int = 6,
+    method: str = "back_face",
+    hollow_depth_m: float = 2.0,
+) -> list[Element]:
     """Elements with their protrusion from the 3D points (h, w, 3) of the grid; ``wall`` (h, w) bool; ``method``
     one of PROTRUSION_METHODS. Openings whose median point lies beyond ``hollow_depth_m`` (a room seen through
     them) have no back face: their median is kept, and marks them hollow."""
@@ -138,8 +149,19 @@ def with_protrusions(elements: list[Element], instances: np.ndarray, points: np.
     return out
 
 
-def survey_protrusions(elements: list[Element], instances: np.ndarray, grid, camera, planes, survey_local: np.ndarray, codes: np.ndarray,
-                       outline_codes=("opening",), min_depth_m: float = 0.05, max_depth_m: float = 3.0, band_px: int = 2) -> list[Element]:
+def survey_protrusions(
+    elements: list[Element],
+    instances: np.ndarray,
+    grid,
+    camera,
+    planes,
+    survey_local: np.ndarray,
+    codes: np.ndarray,
+    outline_codes=("opening",),
+    min_depth_m: float = 0.05,
+    max_depth_m: float = 3.0,
+    band_px: int = 2,
+) -> list[Element]:
     """Elements whose back face the survey measured: outline-coded survey points (k, 3) local metres at least
     ``min_depth_m`` (and at most ``max_depth_m``) behind the nearest wall plane that project (through ``camera``, the resected reference photo)
     into the element's blob grown by ``band_px``. Their median depth becomes the protrusion (source ``survey``)."""
@@ -152,7 +174,15 @@ def survey_protrusions(elements: list[Element], instances: np.ndarray, grid, cam
     pixels, z = camera.project(chosen)
     on_grid = np.rint(grid.from_photo(grid.reference, pixels)).astype(int)
     height, width = instances.shape
-    visible = (z > 0) & (on_grid[:, 0] >= 0) & (on_grid[:, 0] < width) & (on_grid[:, 1] >= 0) & (on_grid[:, 1] < height) & (depth >= min_depth_m) & (depth <= max_depth_m)
+    visible = (
+        (z > 0)
+        & (on_grid[:, 0] >= 0)
+        & (on_grid[:, 0] < width)
+        & (on_grid[:, 1] >= 0)
+        & (on_grid[:, 1] < height)
+        & (depth >= min_depth_m)
+        & (depth <= max_depth_m)
+    )
     out = []
     for element in elements:
         blob = ndimage.binary_dilation(instances == element.instance, iterations=band_px)
@@ -161,7 +191,13 @@ def survey_protrusions(elements: list[Element], instances: np.ndarray, grid, cam
         if hits.sum() >= 1:
             value = float(np.median(depth[hits]))
             spread = float(1.4826 * np.median(np.abs(depth[hits] - value)))
-            log.info("%s: back face from %d survey point(s): %.3f m (depth source: %.3f m)", element.name, hits.sum(), value, element.protrusion_m)
+            log.info(
+                "%s: back face from %d survey point(s): %.3f m (depth source: %.3f m)",
+                element.name,
+                hits.sum(),
+                value,
+                element.protrusion_m,
+            )
             element = replace(element, protrusion_m=value, spread_m=spread, source="survey")
         out.append(element)
     return out
@@ -174,22 +210,60 @@ def _plane(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return centre, normal if normal @ centre > 0 else -normal
 
 
-COLUMNS = ["facade", "element", "class", "instance", "cx_px", "cy_px", "width_px", "height_px", "angle_deg", "rectangular", "polygon_px",
-           "area_px", "area_m2", "s_min_m", "s_max_m", "t_min_m", "t_max_m", "protrusion_m", "protrusion_method", "protrusion_source", "protrusion_spread_m", "depth_protrusion_m", "wall_points", "hollow"]
+COLUMNS = [
+    "facade",
+    "element",
+    "class",
+    "instance",
+    "cx_px",
+    "cy_px",
+    "width_px",
+    "height_px",
+    "angle_deg",
+    "rectangular",
+    "polygon_px",
+    "area_px",
+    "area_m2",
+    "s_min_m",
+    "s_max_m",
+    "t_min_m",
+    "t_max_m",
+    "protrusion_m",
+    "protrusion_method",
+    "protrusion_source",
+    "protrusion_spread_m",
+    "depth_protrusion_m",
+    "wall_points",
+    "hollow",
+]
 
 
-def elements_table(facade: str, elements: list[Element], metres_per_pixel: tuple[float, float] | None, grid_shape: tuple[int, int], method: str,
-                   hollow_depth_m: float = 2.0) -> pd.DataFrame:
+def elements_table(
+    facade: str,
+    elements: list[Element],
+    metres_per_pixel: tuple[float, float] | None,
+    grid_shape: tuple[int, int],
+    method: str,
+    hollow_depth_m: float = 2.0,
+) -> pd.DataFrame:
     """``elements.csv`` rows: class, id, rectangle and polygon in grid pixels, area, extent on the facade (metres), protrusion,
     and whether the opening is hollow (protrusion beyond ``hollow_depth_m``)."""
     rows = []
     height = grid_shape[0]
     for e in elements:
         row = {
-            "facade": facade, "element": e.name, "class": e.cls, "instance": e.instance,
-            "cx_px": round(e.rect[0], 2), "cy_px": round(e.rect[1], 2), "width_px": round(e.rect[2], 2), "height_px": round(e.rect[3], 2),
-            "angle_deg": round(e.rect[4], 2), "rectangular": e.rectangular,
-            "polygon_px": ";".join(f"{x:.0f},{y:.0f}" for x, y in e.polygon), "area_px": e.area_px,
+            "facade": facade,
+            "element": e.name,
+            "class": e.cls,
+            "instance": e.instance,
+            "cx_px": round(e.rect[0], 2),
+            "cy_px": round(e.rect[1], 2),
+            "width_px": round(e.rect[2], 2),
+            "height_px": round(e.rect[3], 2),
+            "angle_deg": round(e.rect[4], 2),
+            "rectangular": e.rectangular,
+            "polygon_px": ";".join(f"{x:.0f},{y:.0f}" for x, y in e.polygon),
+            "area_px": e.area_px,
         }
         if metres_per_pixel is not None:
             mx, my = metres_per_pixel
@@ -201,8 +275,14 @@ def elements_table(facade: str, elements: list[Element], metres_per_pixel: tuple
                 t_min_m=round((height - 1 - ys.max()) * my, 4),
                 t_max_m=round((height - ys.min()) * my, 4),
             )
-        row.update(protrusion_m=round(e.protrusion_m, 4), protrusion_method=method, protrusion_source=e.source,
-                   protrusion_spread_m=round(e.spread_m, 4), depth_protrusion_m=round(e.depth_protrusion_m, 4), wall_points=e.wall_points,
-                   hollow=bool(e.protrusion_m > hollow_depth_m))
+        row.update(
+            protrusion_m=round(e.protrusion_m, 4),
+            protrusion_method=method,
+            protrusion_source=e.source,
+            protrusion_spread_m=round(e.spread_m, 4),
+            depth_protrusion_m=round(e.depth_protrusion_m, 4),
+            wall_points=e.wall_points,
+            hollow=bool(e.protrusion_m > hollow_depth_m),
+        )
         rows.append(row)
     return pd.DataFrame(rows, columns=COLUMNS)

@@ -81,7 +81,9 @@ def alpha_regions(points_2d: np.ndarray, radius: float) -> tuple[np.ndarray, np.
     return region, areas[order]
 
 
-def identify_features(cloud: np.ndarray, scheme: ClassScheme, metres_per_pixel: tuple[float, float], settings: FeatureSettings) -> tuple[np.ndarray, dict]:
+def identify_features(
+    cloud: np.ndarray, scheme: ClassScheme, metres_per_pixel: tuple[float, float], settings: FeatureSettings
+) -> tuple[np.ndarray, dict]:
     """The cleared cloud (building and feature points) with a ``feature`` property (0 = none,
     1.. = feature region by decreasing area), feature points coloured blue; and a summary."""
     import open3d as o3d
@@ -105,16 +107,23 @@ def identify_features(cloud: np.ndarray, scheme: ClassScheme, metres_per_pixel: 
     mx, my = metres_per_pixel
     plane_2d = np.column_stack([kept["u"][index] * mx, kept["v"][index] * my])
     region, areas = alpha_regions(plane_2d, settings.alpha_radius_m)
-    keep_regions = [k for k, a in enumerate(areas[: settings.max_regions]) if a >= settings.min_area_fraction * areas[0]] if len(areas) else []
+    keep_regions = (
+        [k for k, a in enumerate(areas[: settings.max_regions]) if a >= settings.min_area_fraction * areas[0]] if len(areas) else []
+    )
     feature = np.zeros(len(kept), dtype=np.int32)
     chosen = np.isin(region, keep_regions)
     feature[index[chosen]] = region[chosen] + 1
     out = recfunctions.append_fields(kept, "feature", feature, usemask=False)
     out["red"][feature > 0], out["green"][feature > 0], out["blue"][feature > 0] = FEATURE_COLOUR
     summary = {
-        "points_in": int(len(cloud)), "dropped_classes": int(dropped.sum()), "candidates": int(candidate.sum()),
-        "behind_wall": int(behind.sum()), "after_outliers": int(len(index)), "regions": int(len(areas)),
-        "features": len(keep_regions), "feature_areas_m2": [round(float(a), 4) for a in areas[: len(keep_regions)]],
+        "points_in": int(len(cloud)),
+        "dropped_classes": int(dropped.sum()),
+        "candidates": int(candidate.sum()),
+        "behind_wall": int(behind.sum()),
+        "after_outliers": int(len(index)),
+        "regions": int(len(areas)),
+        "features": len(keep_regions),
+        "feature_areas_m2": [round(float(a), 4) for a in areas[: len(keep_regions)]],
         "cleared_points": int(candidate.sum() - (feature > 0).sum()),
     }
     log.info("features: %s", summary)

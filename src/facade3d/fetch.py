@@ -79,7 +79,7 @@ def _archive_root(names: list[str], expected: dict[str, str]) -> str:
         prefixes.update("/".join(parts[:k]) + "/" for k in range(1, min(3, len(parts)) + 1))
 
     def hits(prefix: str) -> int:
-        return sum(1 for n in names if n.startswith(prefix) and n[len(prefix):] in expected)
+        return sum(1 for n in names if n.startswith(prefix) and n[len(prefix) :] in expected)
 
     return max(sorted(prefixes), key=hits)
 
@@ -97,8 +97,11 @@ def fetch(source: DataSource, data_root: str | PathLike[str], url: str | None = 
     if target.exists():
         problems = verify_folder(target, expected)
         if problems:
-            raise InputError(target, f"exists but does not match {source.manifest.name} ({len(problems)} problems, e.g. {problems[0]}); "
-                                     "it is left as it is: move it away to fetch afresh")
+            raise InputError(
+                target,
+                f"exists but does not match {source.manifest.name} ({len(problems)} problems, e.g. {problems[0]}); "
+                "it is left as it is: move it away to fetch afresh",
+            )
         return {"dataset": source.name, "folder": str(target), "status": "present", "files": len(expected), "unlisted": None}
     data_root.mkdir(parents=True, exist_ok=True)
     url = url or source.url
@@ -118,7 +121,7 @@ def fetch(source: DataSource, data_root: str | PathLike[str], url: str | None = 
                 for name in names:
                     if not name.startswith(prefix):
                         continue
-                    relative = PurePosixPath(name[len(prefix):])
+                    relative = PurePosixPath(name[len(prefix) :])
                     if relative.is_absolute() or ".." in relative.parts:
                         raise InputError(url, f"archive member {name!r} points outside the dataset folder")
                     destination = unpacked / relative

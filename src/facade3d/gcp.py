@@ -85,9 +85,11 @@ def read_gcp_list(path: str | PathLike[str]) -> GcpList:
         try:
             fields = shlex.split(line)
         except ValueError as exc:
-            raise InputError(path, f"unbalanced quotes ({exc}); quote a name with spaces as \"my photo.jpg\"", row=where) from None
+            raise InputError(path, f'unbalanced quotes ({exc}); quote a name with spaces as "my photo.jpg"', row=where) from None
         if len(fields) < 6:
-            raise InputError(path, f"expected 'geo_x geo_y geo_z im_x im_y image_name [gcp_name] [role]', got {len(fields)} field(s)", row=where)
+            raise InputError(
+                path, f"expected 'geo_x geo_y geo_z im_x im_y image_name [gcp_name] [role]', got {len(fields)} field(s)", row=where
+            )
         try:
             values = [float(v) for v in fields[:5]]
         except ValueError:
@@ -113,7 +115,15 @@ def write_gcp_list(path: str | PathLike[str], gcps: GcpList) -> None:
     """Write ``gcps`` in the ODM convention (millimetres for geo, 1/100 px for pixels)."""
     lines = [crs_label(gcps.crs)]
     for p in gcps.points:
-        fields = [f"{p.geo[0]:.4f}", f"{p.geo[1]:.4f}", f"{p.geo[2]:.4f}", f"{p.pixel[0]:.2f}", f"{p.pixel[1]:.2f}", shlex.quote(p.image), shlex.quote(p.name)]
+        fields = [
+            f"{p.geo[0]:.4f}",
+            f"{p.geo[1]:.4f}",
+            f"{p.geo[2]:.4f}",
+            f"{p.pixel[0]:.2f}",
+            f"{p.pixel[1]:.2f}",
+            shlex.quote(p.image),
+            shlex.quote(p.name),
+        ]
         if p.role != "control":
             fields.append(p.role)
         lines.append(" ".join(fields))
@@ -126,14 +136,20 @@ def control_geometry_problem(world: np.ndarray, pixels: np.ndarray, names: list[
     on one line, or seen on one line (the wall edge-on). Each reason says what to add."""
     world, pixels = np.asarray(world, dtype=np.float64).reshape(-1, 3), np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
     if len(world) < minimum:
-        return (f"{len(world)} usable control point(s) ({', '.join(names) or 'none'}); at least {minimum} are needed, "
-                "spread over the facade (add points near its corners)")
+        return (
+            f"{len(world)} usable control point(s) ({', '.join(names) or 'none'}); at least {minimum} are needed, "
+            "spread over the facade (add points near its corners)"
+        )
     spread = np.linalg.svd(world - world.mean(axis=0), compute_uv=False)
     if spread[1] < 0.02 * spread[0]:
-        return (f"the control points {', '.join(names)} lie on one line ({spread[0] / np.sqrt(len(world)):.2f} m long, "
-                f"{spread[1] / np.sqrt(len(world)) * 100:.1f} cm off it): add points above or below that line")
+        return (
+            f"the control points {', '.join(names)} lie on one line ({spread[0] / np.sqrt(len(world)):.2f} m long, "
+            f"{spread[1] / np.sqrt(len(world)) * 100:.1f} cm off it): add points above or below that line"
+        )
     seen = np.linalg.svd(pixels - pixels.mean(axis=0), compute_uv=False)
     if seen[1] < 0.01 * seen[0]:
-        return (f"the control points {', '.join(names)} appear on one line in the photo (the wall is seen edge-on, or the points "
-                "lie in one plane with the camera): use a photo taken from in front of the wall")
+        return (
+            f"the control points {', '.join(names)} appear on one line in the photo (the wall is seen edge-on, or the points "
+            "lie in one plane with the camera): use a photo taken from in front of the wall"
+        )
     return None

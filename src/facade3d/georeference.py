@@ -69,8 +69,9 @@ def _inside_extent(points: np.ndarray, plane: WallPlane, outline: np.ndarray, ma
     return np.ones(len(points), dtype=bool) if inside is None else inside
 
 
-def register_on_walls(cloud: np.ndarray, grid, resection: dict, survey: pd.DataFrame, elements: pd.DataFrame | None, settings,
-                      hollow_depth_m: float = 2.0) -> tuple[np.ndarray, dict, LocalOrigin]:
+def register_on_walls(
+    cloud: np.ndarray, grid, resection: dict, survey: pd.DataFrame, elements: pd.DataFrame | None, settings, hollow_depth_m: float = 2.0
+) -> tuple[np.ndarray, dict, LocalOrigin]:
     """Registered cloud (x/y/z local float32 around the returned origin, plus ``hollow``) and its record.
 
     cloud : the facade's feature cloud (camera frame of the depth stage, fields u, v); grid : its FacadeGrid;
@@ -100,11 +101,16 @@ def register_on_walls(cloud: np.ndarray, grid, resection: dict, survey: pd.DataF
     wall_z[~np.isfinite(on_wall).all(axis=1)] = np.nan
     usable = wall & np.isfinite(wall_z) & np.isfinite(depth_z) & (depth_z > 0)
     if usable.sum() < max(3, 0.05 * len(cloud)):
-        log.warning("only %d wall point(s) in the cloud (see labels_rgb.png): the depth's scale and wall plane are fitted to every point", usable.sum())
+        log.warning(
+            "only %d wall point(s) in the cloud (see labels_rgb.png): the depth's scale and wall plane are fitted to every point",
+            usable.sum(),
+        )
         usable = np.isfinite(wall_z) & np.isfinite(depth_z) & (depth_z > 0)
     if usable.sum() < 3:
-        raise ValueError(f"only {int(usable.sum())} wall point(s) (class building, no feature) meet a wall plane: the segmentation found no "
-                         "wall (see labels_rgb.png), or the wall planes are not in view")
+        raise ValueError(
+            f"only {int(usable.sum())} wall point(s) (class building, no feature) meet a wall plane: the segmentation found no "
+            "wall (see labels_rgb.png), or the wall planes are not in view"
+        )
     scale = float(np.median(wall_z[usable] / depth_z[usable]))
     scaled = scale * depth_z[:, None] * rays  # the depth source's points, scaled to the survey wall (camera frame)
     relief = np.zeros(len(cloud))
@@ -131,8 +137,9 @@ def register_on_walls(cloud: np.ndarray, grid, resection: dict, survey: pd.DataF
     openings, surveyed_planes = [], set()
     for k, plane in enumerate(planes):
         mine = owner == k
-        found = surveyed_openings(survey_local, codes, plane.centre, plane.normal, settings.outline_codes, 2 * settings.relief_inlier_m,
-                                  settings.outline_link_m)
+        found = surveyed_openings(
+            survey_local, codes, plane.centre, plane.normal, settings.outline_codes, 2 * settings.relief_inlier_m, settings.outline_link_m
+        )
         if not found:
             continue
         surveyed_planes.add(k)
@@ -151,7 +158,9 @@ def register_on_walls(cloud: np.ndarray, grid, resection: dict, survey: pd.DataF
                 hollow |= inside
                 entry["treatment"] = f"hollow: {settings.hollow_offset_m} m in, cut from the mesh"
             elif np.isfinite(depth) and depth > 0:
-                relief[inside] = prism_relief(on_wall[inside], directions[inside], plane.normal, plane.centre, replace(opening, depth_m=float(depth)))
+                relief[inside] = prism_relief(
+                    on_wall[inside], directions[inside], plane.normal, plane.centre, replace(opening, depth_m=float(depth))
+                )
                 entry["treatment"] = "recess from the surveyed outline: each ray meets the back face or a reveal"
             else:
                 relief[inside] = 0.0
@@ -163,8 +172,15 @@ def register_on_walls(cloud: np.ndarray, grid, resection: dict, survey: pd.DataF
         for feature in surveyed_raised(survey_local, codes, plane.centre, plane.normal, settings.raised_codes):
             on_it = mine & (relief == 0.0) & feature.contains(flats[k])  # on the wall plane, not in an opening
             relief[on_it] = -feature.proud_m
-            raised_records.append({"plane": k, "box_m": [round(v, 3) for v in feature.box], "proud_m": round(feature.proud_m, 4),
-                                   "survey_points": feature.points, "wall_points": int(on_it.sum())})
+            raised_records.append(
+                {
+                    "plane": k,
+                    "box_m": [round(v, 3) for v in feature.box],
+                    "proud_m": round(feature.proud_m, 4),
+                    "survey_points": feature.points,
+                    "wall_points": int(on_it.sum()),
+                }
+            )
     if elements is not None and len(elements) and settings.protrude:
         for _, element in elements.iterrows():
             inside = (cloud["instance"] == int(element["instance"])) & ~np.isin(owner, list(surveyed_planes))
@@ -176,13 +192,21 @@ def register_on_walls(cloud: np.ndarray, grid, resection: dict, survey: pd.DataF
             share = float(element["area_px"]) / (grid.shape[0] * grid.shape[1])
             if share > settings.max_opening_share:  # no opening covers that much of a wall: the segmentation took wall for it
                 relief[inside] = 0.0
-                entry["treatment"] = f"covers {share:.0%} of the facade (over {settings.max_opening_share:.0%}): not an opening, on the wall"
-                log.warning("%s covers %.0f%% of the facade: taken for wall, not an opening (see labels_rgb.png)", element["element"], 100 * share)
+                entry["treatment"] = (
+                    f"covers {share:.0%} of the facade (over {settings.max_opening_share:.0%}): not an opening, on the wall"
+                )
+                log.warning(
+                    "%s covers %.0f%% of the facade: taken for wall, not an opening (see labels_rgb.png)", element["element"], 100 * share
+                )
             elif bool(element["hollow"]):
                 relief[inside] = settings.hollow_offset_m
                 hollow |= inside
                 entry["treatment"] = f"hollow: {settings.hollow_offset_m} m in, cut from the mesh"
-            elif entry["source"] == "survey" and np.isfinite(element.get("depth_protrusion_m", np.nan)) and element["depth_protrusion_m"] > 0.01:
+            elif (
+                entry["source"] == "survey"
+                and np.isfinite(element.get("depth_protrusion_m", np.nan))
+                and element["depth_protrusion_m"] > 0.01
+            ):
                 factor = float(element["protrusion_m"]) / float(element["depth_protrusion_m"])
                 relief[inside] *= factor
                 entry["treatment"] = f"relief scaled by {factor:.3f} to the surveyed back face"
@@ -205,14 +229,18 @@ def register_on_walls(cloud: np.ndarray, grid, resection: dict, survey: pd.DataF
     if not pose["converged"]:
         reasons.append(f"the resection did not converge ({pose['reason']})")
     if coverage < settings.min_coverage:
-        reasons.append(f"only {coverage:.0%} of the wall points lie within the survey's extent of the wall (minimum {settings.min_coverage:.0%}): "
-                       "the photo's wall and the survey disagree (wrong corners or segmentation?)")
+        reasons.append(
+            f"only {coverage:.0%} of the wall points lie within the survey's extent of the wall (minimum {settings.min_coverage:.0%}): "
+            "the photo's wall and the survey disagree (wrong corners or segmentation?)"
+        )
     check_rms = resection["check_accuracy"].get("rms_3d_m")
     if check_rms is not None and check_rms > settings.check_tolerance_m:
         reasons.append(f"check points RMS {check_rms:.3f} m exceeds {settings.check_tolerance_m} m")
     converged = not reasons
-    reason = "; ".join(reasons) or (f"resected from {pose['points_used']} control points ({pose['rms_px']:.2f} px RMS); "
-                                    f"{coverage:.0%} of the wall within the survey's extent")
+    reason = "; ".join(reasons) or (
+        f"resected from {pose['points_used']} control points ({pose['rms_px']:.2f} px RMS); "
+        f"{coverage:.0%} of the wall within the survey's extent"
+    )
     if not converged:
         log.warning("registration not converged: %s", reason)
         if settings.on_no_convergence == "fail":
@@ -240,8 +268,12 @@ def register_on_walls(cloud: np.ndarray, grid, resection: dict, survey: pd.DataF
         "check_accuracy": resection["check_accuracy"],
         "wall_planes": [{k: v for k, v in p.items() if k != "point_ids"} for p in resection["wall_planes"]],
         "relief": {"depth_scale": scale, "planes": relief_planes, "inlier_m": settings.relief_inlier_m},
-        "points": {"in": int(len(cloud)), "kept": int(keep.sum()), "beyond_survey_extent": int((~extent).sum()),
-                   "no_intersection": int((~np.isfinite(points).all(axis=1)).sum())},
+        "points": {
+            "in": int(len(cloud)),
+            "kept": int(keep.sum()),
+            "beyond_survey_extent": int((~extent).sum()),
+            "no_intersection": int((~np.isfinite(points).all(axis=1)).sum()),
+        },
         "survey_points_on_facade": int(sum(len(p) for p in plane_points)),
         "survey_coverage": round(coverage, 4),
         "refinement": {"converged": converged, "reason": reason, "iterations": []},

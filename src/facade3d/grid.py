@@ -27,11 +27,11 @@ class FacadeGrid:
     reference: str
 
     @classmethod
-    def of(cls, rectification: Rectification, width: int, height: int, intrinsics: np.ndarray, reference: str) -> "FacadeGrid":
+    def of(cls, rectification: Rectification, width: int, height: int, intrinsics: np.ndarray, reference: str) -> FacadeGrid:
         return cls(rectification.resized(width, height), np.asarray(intrinsics, dtype=np.float64), reference)
 
     @classmethod
-    def load(cls, rectify_json, depth_json) -> "FacadeGrid":
+    def load(cls, rectify_json, depth_json) -> FacadeGrid:
         """The grid a depth stage used (its ``depth.json``) over a rectification (``rectify.json``)."""
         import json
 
@@ -94,7 +94,11 @@ class FacadeGrid:
         height, width = photo_map.shape[:2]
         xy = np.rint(self._photo_positions()).astype(int)
         inside = (xy[:, 0] >= 0) & (xy[:, 0] < width) & (xy[:, 1] >= 0) & (xy[:, 1] < height)
-        out = np.full((len(xy),) + photo_map.shape[2:], fill, dtype=np.result_type(photo_map.dtype, np.min_scalar_type(fill) if np.isfinite(fill) else np.float32))
+        out = np.full(
+            (len(xy),) + photo_map.shape[2:],
+            fill,
+            dtype=np.result_type(photo_map.dtype, np.min_scalar_type(fill) if np.isfinite(fill) else np.float32),
+        )
         out[inside] = photo_map[xy[inside, 1], xy[inside, 0]]
         return out.reshape(self.shape + photo_map.shape[2:])
 

@@ -13,8 +13,9 @@ from os import PathLike
 from .errors import InputError, InputErrors
 
 
-def check_brought_weights(segmentation: str | PathLike[str] | None = None, depth: str | PathLike[str] | None = None,
-                          reference_segmentation: bool = False) -> dict:
+def check_brought_weights(
+    segmentation: str | PathLike[str] | None = None, depth: str | PathLike[str] | None = None, reference_segmentation: bool = False
+) -> dict:
     """``{role: {"path", "kind", "sha256", "architecture"}}`` of each checkpoint given; InputErrors
     listing every one that cannot be used."""
     from .classes import ETRIMS

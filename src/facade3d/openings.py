@@ -42,8 +42,15 @@ class SurveyedOpening:
         return inside_hull(st, self.hull, margin_m)
 
 
-def surveyed_openings(points: np.ndarray, codes: np.ndarray, centre: np.ndarray, normal: np.ndarray, outline_codes=("opening",),
-                      on_plane_m: float = 0.05, link_m: float = 0.6) -> list[SurveyedOpening]:
+def surveyed_openings(
+    points: np.ndarray,
+    codes: np.ndarray,
+    centre: np.ndarray,
+    normal: np.ndarray,
+    outline_codes=("opening",),
+    on_plane_m: float = 0.05,
+    link_m: float = 0.6,
+) -> list[SurveyedOpening]:
     """The openings a survey outlines on the wall plane (``centre``, unit ``normal`` out of the wall).
 
     points : (n, 3) survey points in the survey file's order, local metres; codes : (n,) their codes.
@@ -82,8 +89,9 @@ def surveyed_openings(points: np.ndarray, codes: np.ndarray, centre: np.ndarray,
     return openings
 
 
-def prism_relief(start: np.ndarray, direction: np.ndarray, normal: np.ndarray, centre: np.ndarray, opening: SurveyedOpening,
-                 iterations: int = 30) -> np.ndarray:
+def prism_relief(
+    start: np.ndarray, direction: np.ndarray, normal: np.ndarray, centre: np.ndarray, opening: SurveyedOpening, iterations: int = 30
+) -> np.ndarray:
     """Relief (n,) of rays entering an opening's recess: the depth behind the wall at which each ray, starting at
     its cut ``start`` (n, 3) with the wall plane and going along ``direction`` (n, 3), meets the back face (the
     recess depth) or a reveal (where its footprint leaves the outline), by bisection."""
@@ -120,8 +128,16 @@ class RaisedFeature:
             return (st[:, 0] >= s0) & (st[:, 0] <= s1) & (st[:, 1] >= t0) & (st[:, 1] <= t1)
 
 
-def surveyed_raised(points: np.ndarray, codes: np.ndarray, centre: np.ndarray, normal: np.ndarray, raised_codes=("ledge",),
-                    reach_m: float = 0.5, rise_m: float = 1.0, same_m: float = 0.02) -> list[RaisedFeature]:
+def surveyed_raised(
+    points: np.ndarray,
+    codes: np.ndarray,
+    centre: np.ndarray,
+    normal: np.ndarray,
+    raised_codes=("ledge",),
+    reach_m: float = 0.5,
+    rise_m: float = 1.0,
+    same_m: float = 0.02,
+) -> list[RaisedFeature]:
     """The raised features a survey measured on a wall: points with a raised code standing ``MIN_PROUD_M`` to
     ``reach_m`` proud of the plane, in the file's order; the next feature starts where the survey steps up or
     down more than ``rise_m`` or to another offset (more than ``same_m``). A string course surveyed at both ends
@@ -137,5 +153,9 @@ def surveyed_raised(points: np.ndarray, codes: np.ndarray, centre: np.ndarray, n
     for run in np.split(np.arange(len(chosen)), steps):
         if len(run) >= 3:
             s, t = flat[run, 0], flat[run, 1]
-            features.append(RaisedFeature((float(s.min()), float(t.min()), float(s.max()), float(t.max())), float(np.median(offset[chosen][run])), len(run)))
+            features.append(
+                RaisedFeature(
+                    (float(s.min()), float(t.min()), float(s.max()), float(t.max())), float(np.median(offset[chosen][run])), len(run)
+                )
+            )
     return features

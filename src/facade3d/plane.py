@@ -15,7 +15,9 @@ def fit_plane(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return centre, np.linalg.svd(points - centre, full_matrices=False)[2]
 
 
-def ransac_plane(points: np.ndarray, threshold: float, iterations: int = 500, seed: int = 0, sample: int = 4096) -> tuple[np.ndarray, float, np.ndarray]:
+def ransac_plane(
+    points: np.ndarray, threshold: float, iterations: int = 500, seed: int = 0, sample: int = 4096
+) -> tuple[np.ndarray, float, np.ndarray]:
     """The plane ``normal . x + offset = 0`` that most points (n, 3) lie within ``threshold`` of.
 
     RANSAC over ``iterations`` random point triples drawn from ``seed`` (numpy, so one seed

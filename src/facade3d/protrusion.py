@@ -93,13 +93,27 @@ def protrude_features(
         keep &= ~(discard | outside)
         hollow |= target & record["hollow"]
         record.update(protruded_points=int(target.sum()), dropped_outside=int(outside.sum()), dropped_inside=int(discard.sum()))
-        log.info("feature %d (%s): %s, %d points protruded by %.3f m, %d dropped", feature, record["element"], record["status"],
-                 target.sum(), depth, discard.sum() + outside.sum())
+        log.info(
+            "feature %d (%s): %s, %d points protruded by %.3f m, %d dropped",
+            feature,
+            record["element"],
+            record["status"],
+            target.sum(),
+            depth,
+            discard.sum() + outside.sum(),
+        )
     return xyz, keep, hollow, records
 
 
-def _protrude_one(feature: int, region: np.ndarray, instances: np.ndarray, flat: np.ndarray, survey_flat: np.ndarray,
-                  elements: pd.DataFrame, settings: ProtrusionSettings) -> dict:
+def _protrude_one(
+    feature: int,
+    region: np.ndarray,
+    instances: np.ndarray,
+    flat: np.ndarray,
+    survey_flat: np.ndarray,
+    elements: pd.DataFrame,
+    settings: ProtrusionSettings,
+) -> dict:
     """The element, outline and membership of one feature region."""
     ids = instances[region]
     ids = ids[ids > 0]

@@ -158,7 +158,14 @@ class SurveySurface:
         return np.einsum("ij,ij->i", points - nearest, normals), normals
 
 
-def refine(points: np.ndarray, movable: np.ndarray, surface: SurveySurface, camera_centre: np.ndarray, tolerance: float = 0.005, max_iterations: int = 20) -> tuple[np.ndarray, Refinement]:
+def refine(
+    points: np.ndarray,
+    movable: np.ndarray,
+    surface: SurveySurface,
+    camera_centre: np.ndarray,
+    tolerance: float = 0.005,
+    max_iterations: int = 20,
+) -> tuple[np.ndarray, Refinement]:
     """Move ``movable`` points (n,) bool onto the survey surface, iterating as the paper does."""
     points = np.asarray(points, dtype=np.float64).copy()
     moving = movable & surface.covers(points)
@@ -167,9 +174,15 @@ def refine(points: np.ndarray, movable: np.ndarray, surface: SurveySurface, came
     for iteration in range(1, max_iterations + 1):
         distance, normals = surface.signed_distance(points[moving], camera_centre)
         largest = float(np.abs(distance).max()) if len(distance) else 0.0
-        outcome.iterations.append({"iteration": iteration, "points": int(moving.sum()), "max_abs_m": largest,
-                                   "mean_abs_m": float(np.abs(distance).mean()) if len(distance) else 0.0,
-                                   "rms_m": float(np.sqrt(np.mean(distance**2))) if len(distance) else 0.0})
+        outcome.iterations.append(
+            {
+                "iteration": iteration,
+                "points": int(moving.sum()),
+                "max_abs_m": largest,
+                "mean_abs_m": float(np.abs(distance).mean()) if len(distance) else 0.0,
+                "rms_m": float(np.sqrt(np.mean(distance**2))) if len(distance) else 0.0,
+            }
+        )
         if largest <= ON_SURFACE_M:
             outcome.converged, outcome.reason = True, f"every point within {ON_SURFACE_M * 1000:g} mm of the surface"
             break
@@ -212,8 +225,9 @@ class RegistrationSettings:
     seed: int = 0
 
 
-def register_facade(cloud: np.ndarray, grid, depth: np.ndarray, gcps, survey, photos: list[str], campaign_crs, settings: RegistrationSettings,
-                    elements=None):
+def register_facade(
+    cloud: np.ndarray, grid, depth: np.ndarray, gcps, survey, photos: list[str], campaign_crs, settings: RegistrationSettings, elements=None
+):
     """Registered cloud (structured, x/y/z local float32 around the returned origin, plus ``hollow``) and the record.
 
     cloud : the facade's feature cloud (camera frame); grid : its FacadeGrid; depth : (h, w) grid depth;
@@ -254,8 +268,10 @@ def register_facade(cloud: np.ndarray, grid, depth: np.ndarray, gcps, survey, ph
     survey_local = origin.to_local(survey[["E", "N", "H"]].to_numpy())
     wall = wall_mask(cloud)
     if wall.sum() < 3:
-        raise ValueError(f"only {int(wall.sum())} wall point(s) (class building, no feature) in the cloud: the segmentation found no wall "
-                         "(see labels_rgb.png); no plane to refine on")
+        raise ValueError(
+            f"only {int(wall.sum())} wall point(s) (class building, no feature) in the cloud: the segmentation found no wall "
+            "(see labels_rgb.png); no plane to refine on"
+        )
     centre, axes = fit_plane(xyz[wall])
     normal = axes[2]
     near = np.abs((survey_local - centre) @ normal) <= settings.survey_distance_m
@@ -271,25 +287,39 @@ def register_facade(cloud: np.ndarray, grid, depth: np.ndarray, gcps, survey, ph
         if raised.sum() >= 3:  # ledges: their own surface, so the wall beside them stays flat
             ledges = SurveySurface(survey_local[raised], max_edge_m=settings.raised_max_edge_m)
             on_ledge = wall & ledges.covers(refined)
-            refined[on_ledge], _ = refine(refined[on_ledge], np.ones(int(on_ledge.sum()), dtype=bool), ledges, camera_centre,
-                                          settings.tolerance, settings.max_iterations)
+            refined[on_ledge], _ = refine(
+                refined[on_ledge],
+                np.ones(int(on_ledge.sum()), dtype=bool),
+                ledges,
+                camera_centre,
+                settings.tolerance,
+                settings.max_iterations,
+            )
             raised_points = int(on_ledge.sum())
         coverage = float(surface.covers(xyz[wall]).mean()) if wall.any() else 0.0
         if coverage < settings.min_coverage:
-            outcome = Refinement(False, f"the survey surface covers only {coverage:.0%} of the wall points (minimum {settings.min_coverage:.0%}): "
-                                        "the cloud does not match the survey (a distorted or wrongly rectified photo?)", outcome.iterations)
+            outcome = Refinement(
+                False,
+                f"the survey surface covers only {coverage:.0%} of the wall points (minimum {settings.min_coverage:.0%}): "
+                "the cloud does not match the survey (a distorted or wrongly rectified photo?)",
+                outcome.iterations,
+            )
             log.warning("refinement not converged: %s", outcome.reason)
     else:
         refined = xyz
-        outcome = Refinement(False, f"only {int(near.sum())} survey point(s) lie within {settings.survey_distance_m} m of the registered facade: no surface to refine on")
+        outcome = Refinement(
+            False,
+            f"only {int(near.sum())} survey point(s) lie within {settings.survey_distance_m} m of the registered facade: no surface to refine on",
+        )
         log.warning("refinement skipped: %s", outcome.reason)
     if not outcome.converged and settings.on_no_convergence == "fail":
         raise RuntimeError(f"registration refinement did not converge: {outcome.reason}")
     keep, hollow, protrusions = np.ones(len(cloud), dtype=bool), np.zeros(len(cloud), dtype=bool), []
     if settings.protrude and elements is not None:
         protrusion = ProtrusionSettings(tuple(settings.outline_codes), settings.outline_reach_m, settings.hollow_offset_m)
-        refined, keep, hollow, protrusions = protrude_features(refined, cloud, wall, camera_centre, elements,
-                                                               survey_local[near], survey["code"].to_numpy()[near], protrusion)
+        refined, keep, hollow, protrusions = protrude_features(
+            refined, cloud, wall, camera_centre, elements, survey_local[near], survey["code"].to_numpy()[near], protrusion
+        )
     registered = np.empty(int(keep.sum()), dtype=cloud.dtype.descr + [("hollow", "u1")])
     for name in cloud.dtype.names:
         registered[name] = cloud[name][keep]
@@ -312,8 +342,13 @@ def register_facade(cloud: np.ndarray, grid, depth: np.ndarray, gcps, survey, ph
         "survey_points_on_facade": int(near.sum()),
         "survey_coverage": round(coverage, 4),
         "raised_points": raised_points,
-        "refinement": {"converged": outcome.converged, "reason": outcome.reason, "iterations": outcome.iterations,
-                       "tolerance": settings.tolerance, "max_iterations": settings.max_iterations},
+        "refinement": {
+            "converged": outcome.converged,
+            "reason": outcome.reason,
+            "iterations": outcome.iterations,
+            "tolerance": settings.tolerance,
+            "max_iterations": settings.max_iterations,
+        },
         "converged": outcome.converged,
         "protrusions": protrusions,
     }

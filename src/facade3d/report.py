@@ -26,7 +26,9 @@ def plot_registration(record: dict, path: str | PathLike[str], title: str = "") 
     points.bar(range(len(values)), values, color=colours)
     points.set_xticks(range(len(values)), names, rotation=90, fontsize=7)
     points.set_ylabel("3D error (mm)")
-    points.set_title(f"control (blue; grey = rejected) and check (orange) points\ncontrol RMS {record['control_rms_m'] * 1000:.1f} mm", fontsize=9)
+    points.set_title(
+        f"control (blue; grey = rejected) and check (orange) points\ncontrol RMS {record['control_rms_m'] * 1000:.1f} mm", fontsize=9
+    )
     steps = record["refinement"]["iterations"]
     if steps:
         x = [s["iteration"] for s in steps]

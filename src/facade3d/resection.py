@@ -124,16 +124,18 @@ def _project(rvec: np.ndarray, tvec: np.ndarray, focal: float, centre: tuple[flo
     return cv2.projectPoints(world, rvec, tvec, _intrinsics(focal, centre), None)[0].reshape(-1, 2)
 
 
-def _agreeing(world: np.ndarray, pixels: np.ndarray, rvec: np.ndarray, tvec: np.ndarray, focal: float, centre: tuple[float, float],
-              threshold: float) -> tuple[np.ndarray, np.ndarray]:
+def _agreeing(
+    world: np.ndarray, pixels: np.ndarray, rvec: np.ndarray, tvec: np.ndarray, focal: float, centre: tuple[float, float], threshold: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Reprojection errors (n,) of a pose and which points agree with it (within ``threshold``, in front of the camera)."""
     error = np.linalg.norm(_project(rvec, tvec, focal, centre, world) - pixels, axis=1)
     depth = (cv2.Rodrigues(np.asarray(rvec, dtype=np.float64))[0] @ world.T + np.reshape(tvec, (3, 1)))[2]
     return error, (error <= threshold) & (depth > 0)
 
 
-def _consensus(world: np.ndarray, pixels: np.ndarray, focal: float, centre: tuple[float, float], threshold: float,
-               rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+def _consensus(
+    world: np.ndarray, pixels: np.ndarray, focal: float, centre: tuple[float, float], threshold: float, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """The SQPnP pose of the 4-point subset most points agree with: rvec, tvec and the agreeing points."""
     K = _intrinsics(focal, centre)
     n = len(world)
@@ -157,8 +159,16 @@ def _consensus(world: np.ndarray, pixels: np.ndarray, focal: float, centre: tupl
     return best
 
 
-def _refine(world: np.ndarray, pixels: np.ndarray, rvec: np.ndarray, tvec: np.ndarray, focal: float, centre: tuple[float, float],
-            estimate_focal: bool, max_evaluations: int):
+def _refine(
+    world: np.ndarray,
+    pixels: np.ndarray,
+    rvec: np.ndarray,
+    tvec: np.ndarray,
+    focal: float,
+    centre: tuple[float, float],
+    estimate_focal: bool,
+    max_evaluations: int,
+):
     """Levenberg-Marquardt on the pose (and the focal length): parameters, sigma of the focal, success, message."""
     from scipy.optimize import least_squares
 
@@ -181,8 +191,17 @@ def _refine(world: np.ndarray, pixels: np.ndarray, rvec: np.ndarray, tvec: np.nd
     return result.x, sigma, bool(result.success), str(result.message)
 
 
-def resect_photo(photo: str, world: np.ndarray, pixels: np.ndarray, names: list[str], size: tuple[int, int],
-                 intrinsics: np.ndarray, focal_source: str, focal_known: bool, settings: ResectionSettings) -> PhotoResection:
+def resect_photo(
+    photo: str,
+    world: np.ndarray,
+    pixels: np.ndarray,
+    names: list[str],
+    size: tuple[int, int],
+    intrinsics: np.ndarray,
+    focal_source: str,
+    focal_known: bool,
+    settings: ResectionSettings,
+) -> PhotoResection:
     """Pose of one photo from its control points: world (n, 3) local metres, pixels (n, 2) in the photo.
 
     intrinsics : K; its focal length is estimated (and ``focal_source`` says so) when not
@@ -198,7 +217,13 @@ def resect_photo(photo: str, world: np.ndarray, pixels: np.ndarray, names: list[
     rng = np.random.default_rng(settings.seed)
     estimate = not focal_known and len(world) >= FOCAL_MIN_POINTS
     if not focal_known and not estimate:
-        log.warning("%s: focal length unknown and only %d control points (%d estimate it): using the %s", where, len(world), FOCAL_MIN_POINTS, focal_source)
+        log.warning(
+            "%s: focal length unknown and only %d control points (%d estimate it): using the %s",
+            where,
+            len(world),
+            FOCAL_MIN_POINTS,
+            focal_source,
+        )
     if estimate:
         longer = max(size)
         trials = []
@@ -230,8 +255,10 @@ def resect_photo(photo: str, world: np.ndarray, pixels: np.ndarray, names: list[
     for _ in range(3):  # refine on the agreeing points, then let rejected points back in if they now agree
         _, agree = _agreeing(world, pixels, rvec, tvec, focal, centre, settings.blunder_px)
         if agree.sum() < max(RESECTION_MIN_POINTS, np.ceil(2 * len(world) / 3)):  # a pose a third of the points reject is not one to trust
-            raise ResectionError(f"{where}: only {int(agree.sum())} of {len(world)} control point(s) agree within {settings.blunder_px} px "
-                                 f"with focal {focal:.1f} px ({focal_source}): check focal_px and the control points' pixels")
+            raise ResectionError(
+                f"{where}: only {int(agree.sum())} of {len(world)} control point(s) agree within {settings.blunder_px} px "
+                f"with focal {focal:.1f} px ({focal_source}): check focal_px and the control points' pixels"
+            )
         if np.array_equal(agree, used):
             break
         used = agree
@@ -247,10 +274,20 @@ def resect_photo(photo: str, world: np.ndarray, pixels: np.ndarray, names: list[
     error = np.linalg.norm(camera.project(world)[0] - pixels, axis=1)
     rejected = [n for n, u in zip(names, used) if not u]
     if rejected:
-        log.warning("%s: control point(s) rejected as blunders (> %g px from the pose of the others): %s", where, settings.blunder_px, ", ".join(rejected))
+        log.warning(
+            "%s: control point(s) rejected as blunders (> %g px from the pose of the others): %s",
+            where,
+            settings.blunder_px,
+            ", ".join(rejected),
+        )
     if estimate and sigma is not None and sigma > 0.05 * focal:
-        log.warning("%s: the focal length is poorly determined (%.0f +- %.0f px): the control points are nearly coplanar and seen frontally; "
-                    "give focal_px or add points off the wall plane", where, focal, sigma)
+        log.warning(
+            "%s: the focal length is poorly determined (%.0f +- %.0f px): the control points are nearly coplanar and seen frontally; "
+            "give focal_px or add points off the wall plane",
+            where,
+            focal,
+            sigma,
+        )
     return PhotoResection(photo, camera, focal_source, sigma, list(names), error, used, converged, reason)
 
 
@@ -261,8 +298,10 @@ def _check_not_degenerate(world: np.ndarray, camera: PinholeCamera, names: list[
     if spread[2] < 0.02 * spread[0]:
         distance = abs((camera.center - centre) @ axes[2])
         if distance < 0.05 * np.linalg.norm(camera.center - centre):
-            raise ResectionError(f"{where}: the control points {', '.join(names)} and the camera lie in one plane (the wall is seen edge-on): "
-                                 "no pose can be found; use a photo taken from in front of the wall")
+            raise ResectionError(
+                f"{where}: the control points {', '.join(names)} and the camera lie in one plane (the wall is seen edge-on): "
+                "no pose can be found; use a photo taken from in front of the wall"
+            )
 
 
 @dataclass(frozen=True)
@@ -280,12 +319,22 @@ class WallPlane:
         return (np.asarray(points, dtype=np.float64) - self.centre) @ self.normal
 
     def as_dict(self) -> dict:
-        return {"centre": self.centre.tolist(), "normal": self.normal.tolist(), "points": len(self.point_ids), "rms_m": round(self.rms_m, 5),
-                "point_ids": list(self.point_ids)}
+        return {
+            "centre": self.centre.tolist(),
+            "normal": self.normal.tolist(),
+            "points": len(self.point_ids),
+            "rms_m": round(self.rms_m, 5),
+            "point_ids": list(self.point_ids),
+        }
 
     @classmethod
-    def from_dict(cls, data: dict) -> "WallPlane":
-        return cls(np.array(data["centre"], dtype=np.float64), np.array(data["normal"], dtype=np.float64), tuple(data["point_ids"]), float(data["rms_m"]))
+    def from_dict(cls, data: dict) -> WallPlane:
+        return cls(
+            np.array(data["centre"], dtype=np.float64),
+            np.array(data["normal"], dtype=np.float64),
+            tuple(data["point_ids"]),
+            float(data["rms_m"]),
+        )
 
 
 def fit_wall_planes(points: np.ndarray, ids: list[str], camera_centre: np.ndarray, settings: ResectionSettings) -> list[WallPlane]:
@@ -330,9 +379,14 @@ def fit_wall_planes(points: np.ndarray, ids: list[str], camera_centre: np.ndarra
     def of(plane):
         return points[[index[i] for i in plane.point_ids]]
 
-    others = [p for p in found if p is not primary and np.median(np.abs(primary.signed_distance(of(p)))) <= settings.max_setback_m
-              and len(p.point_ids) >= max(settings.min_plane_points, 0.15 * len(primary.point_ids))
-              and _hidden_behind(of(p), primary, of(primary), camera_centre).mean() < 0.5]
+    others = [
+        p
+        for p in found
+        if p is not primary
+        and np.median(np.abs(primary.signed_distance(of(p)))) <= settings.max_setback_m
+        and len(p.point_ids) >= max(settings.min_plane_points, 0.15 * len(primary.point_ids))
+        and _hidden_behind(of(p), primary, of(primary), camera_centre).mean() < 0.5
+    ]
     return [primary] + others[: settings.max_planes - 1]
 
 
@@ -355,7 +409,9 @@ def ray_plane(camera: PinholeCamera, pixels: np.ndarray, plane: WallPlane, offse
     """Where the rays of photo pixels (n, 2) meet the plane moved ``offset_m`` into the wall (local metres, (n, 3));
     NaN where a ray runs parallel to it or meets it behind the camera."""
     pixels = np.asarray(pixels, dtype=np.float64)
-    rays = np.column_stack([(pixels[:, 0] - camera.cx) / camera.focal_px, (pixels[:, 1] - camera.cy) / camera.focal_px, np.ones(len(pixels))])
+    rays = np.column_stack(
+        [(pixels[:, 0] - camera.cx) / camera.focal_px, (pixels[:, 1] - camera.cy) / camera.focal_px, np.ones(len(pixels))]
+    )
     return rays_plane(camera, rays, plane, offset_m)
 
 
@@ -385,7 +441,9 @@ class FacadeResection:
         return self.photos[self.reference].camera
 
 
-def point_errors(camera: PinholeCamera, planes: list[WallPlane], world: np.ndarray, pixels: np.ndarray, on_wall_m: float) -> tuple[np.ndarray, list[str]]:
+def point_errors(
+    camera: PinholeCamera, planes: list[WallPlane], world: np.ndarray, pixels: np.ndarray, on_wall_m: float
+) -> tuple[np.ndarray, list[str]]:
     """3D error (n, 3) of each point seen at ``pixels``: its ray cut with the nearest wall plane (points within ``on_wall_m``
     of one), else the closest point of its ray, minus the surveyed position; and how each was measured."""
     errors, how = np.zeros((len(world), 3)), []
@@ -395,7 +453,9 @@ def point_errors(camera: PinholeCamera, planes: list[WallPlane], world: np.ndarr
             errors[k] = ray_plane(camera, pixel[None], planes[int(np.argmin(distances))])[0] - point
             how.append("ray cut with the wall plane")
         else:
-            direction = np.array([(pixel[0] - camera.cx) / camera.focal_px, (pixel[1] - camera.cy) / camera.focal_px, 1.0]) @ camera.rotation
+            direction = (
+                np.array([(pixel[0] - camera.cx) / camera.focal_px, (pixel[1] - camera.cy) / camera.focal_px, 1.0]) @ camera.rotation
+            )
             direction /= np.linalg.norm(direction)
             along = (point - camera.center) @ direction
             errors[k] = camera.center + along * direction - point
@@ -408,8 +468,18 @@ def photo_name(photo: str) -> str:
     return Path(photo).name
 
 
-def resect_facade(gcps, gcp_path: str, photos: list[str], sizes: dict[str, tuple[int, int]], intrinsics: dict[str, tuple[np.ndarray, str, bool]],
-                  campaign_crs, origin, survey, corners: np.ndarray | None, settings: ResectionSettings) -> FacadeResection:
+def resect_facade(
+    gcps,
+    gcp_path: str,
+    photos: list[str],
+    sizes: dict[str, tuple[int, int]],
+    intrinsics: dict[str, tuple[np.ndarray, str, bool]],
+    campaign_crs,
+    origin,
+    survey,
+    corners: np.ndarray | None,
+    settings: ResectionSettings,
+) -> FacadeResection:
     """Resect every photo of a facade row, fit its wall planes, and account for every control point.
 
     gcps : GcpList read from ``gcp_path``; photos : the row's photo paths (the first is the reference);
@@ -432,13 +502,36 @@ def resect_facade(gcps, gcp_path: str, photos: list[str], sizes: dict[str, tuple
     observed: dict[str, dict[str, list]] = {n: {"control": [], "check": []} for n in names}
     for point in gcps.points:
         if point.image not in names:
-            unused.append({"name": point.name, "photo": point.image, "role": point.role, "reason": f"photo {point.image} is not one of this facade's ({', '.join(names)})"})
+            unused.append(
+                {
+                    "name": point.name,
+                    "photo": point.image,
+                    "role": point.role,
+                    "reason": f"photo {point.image} is not one of this facade's ({', '.join(names)})",
+                }
+            )
             continue
         width, height = sizes[point.image]
         x, y = point.pixel
         if not (-0.5 <= x <= width - 0.5 and -0.5 <= y <= height - 0.5):
-            unused.append({"name": point.name, "photo": point.image, "role": point.role, "reason": f"pixel ({x:.1f}, {y:.1f}) outside the photo ({width}x{height})"})
-            log.warning("%s: control point %s in %s: pixel (%.1f, %.1f) outside the photo (%dx%d)", gcp_path, point.name, point.image, x, y, width, height)
+            unused.append(
+                {
+                    "name": point.name,
+                    "photo": point.image,
+                    "role": point.role,
+                    "reason": f"pixel ({x:.1f}, {y:.1f}) outside the photo ({width}x{height})",
+                }
+            )
+            log.warning(
+                "%s: control point %s in %s: pixel (%.1f, %.1f) outside the photo (%dx%d)",
+                gcp_path,
+                point.name,
+                point.image,
+                x,
+                y,
+                width,
+                height,
+            )
             continue
         observed[point.image][point.role].append(point)
     world_of = {name: {role: local(chosen) for role, chosen in roles.items()} for name, roles in observed.items()}
@@ -454,7 +547,9 @@ def resect_facade(gcps, gcp_path: str, photos: list[str], sizes: dict[str, tuple
             if name == reference:
                 raise ResectionError(f"{gcp_path}: {exc}") from None
             log.warning("%s: %s; the photo is left without a pose", gcp_path, exc)
-            unused += [{"name": p.name, "photo": name, "role": "control", "reason": f"the photo could not be resected: {exc}"} for p in controls]
+            unused += [
+                {"name": p.name, "photo": name, "role": "control", "reason": f"the photo could not be resected: {exc}"} for p in controls
+            ]
     camera = resections[reference].camera
     survey_local = origin.to_local(survey[["E", "N", "H"]].to_numpy())
     _check_survey_near(survey_local, camera, gcp_path)
@@ -467,23 +562,35 @@ def resect_facade(gcps, gcp_path: str, photos: list[str], sizes: dict[str, tuple
     points = np.vstack([survey_local[wall], control_world[control_on_facade]])
     ids = list(survey["id"].to_numpy()[wall].astype(str)) + [f"gcp:{p.name}" for p, keep in zip(used_controls, control_on_facade) if keep]
     if len(points) < 3:
-        raise ResectionError(f"{gcp_path}: no wall plane for the facade: {int(wall.sum())} survey point(s) coded {', '.join(settings.wall_codes)} "
-                             f"and {int(control_on_facade.sum())} control point(s) project into its rectangle; survey the wall or add control points on it")
+        raise ResectionError(
+            f"{gcp_path}: no wall plane for the facade: {int(wall.sum())} survey point(s) coded {', '.join(settings.wall_codes)} "
+            f"and {int(control_on_facade.sum())} control point(s) project into its rectangle; survey the wall or add control points on it"
+        )
     planes = fit_wall_planes(points, ids, camera.center, settings)
     on_plane = [ids.index(i) for i in planes[0].point_ids]
     outline, size = wall_outline(planes[0], points[on_plane])
     code_of = dict(zip(survey["id"].astype(str), survey["code"].astype(str)))
     outline_pixels = camera.project(outline)[0]
     record = FacadeResection(reference, resections, planes, unused=unused)
-    record.outline = {"corners_local": outline.tolist(), "corners_px": outline_pixels.tolist(), "size_m": list(size),
-                      "on_surveyed_corners": outline_on_corners(outline, points[on_plane], [ids[k] for k in on_plane], code_of)}
+    record.outline = {
+        "corners_local": outline.tolist(),
+        "corners_px": outline_pixels.tolist(),
+        "size_m": list(size),
+        "on_surveyed_corners": outline_on_corners(outline, points[on_plane], [ids[k] for k in on_plane], code_of),
+    }
     if corners is not None:
         apart = np.linalg.norm(np.asarray(corners, dtype=np.float64) - outline_pixels, axis=1)
         record.outline["given_corners_px"] = np.asarray(corners, dtype=np.float64).tolist()
         record.outline["given_corners_off_px"] = apart.round(2).tolist()
         if record.outline["on_surveyed_corners"] and apart.max() > settings.corner_tolerance_px:
-            log.warning("%s: the sample sheet's corners lie %s px from the surveyed wall corners projected into %s (tolerance %g px): "
-                        "a mis-clicked corner?", gcp_path, ", ".join(f"{a:.1f}" for a in apart), reference, settings.corner_tolerance_px)
+            log.warning(
+                "%s: the sample sheet's corners lie %s px from the surveyed wall corners projected into %s (tolerance %g px): "
+                "a mis-clicked corner?",
+                gcp_path,
+                ", ".join(f"{a:.1f}" for a in apart),
+                reference,
+                settings.corner_tolerance_px,
+            )
     for name in names:
         for role in ("control", "check"):
             chosen = observed[name][role]
@@ -495,15 +602,27 @@ def resect_facade(gcps, gcp_path: str, photos: list[str], sizes: dict[str, tuple
             errors, how = point_errors(pose.camera, planes, world, pixels, 2 * settings.wall_inlier_m)
             reprojection = np.linalg.norm(pose.camera.project(world)[0] - pixels, axis=1)
             for k, p in enumerate(chosen):
-                entry = {"name": p.name, "photo": name, "reprojection_px": round(float(reprojection[k]), 3), "error_m": errors[k].tolist(), "measured": how[k]}
+                entry = {
+                    "name": p.name,
+                    "photo": name,
+                    "reprojection_px": round(float(reprojection[k]), 3),
+                    "error_m": errors[k].tolist(),
+                    "measured": how[k],
+                }
                 if role == "check":
                     record.check_points.append(entry)
                     continue
                 used = bool(pose.used[pose.names.index(p.name)])
                 record.control_points.append({**entry, "used": used})
                 if not used:
-                    record.unused.append({"name": p.name, "photo": name, "role": "control",
-                                          "reason": f"rejected as a blunder: {reprojection[k]:.1f} px from the pose of the others (limit {settings.blunder_px:g} px)"})
+                    record.unused.append(
+                        {
+                            "name": p.name,
+                            "photo": name,
+                            "role": "control",
+                            "reason": f"rejected as a blunder: {reprojection[k]:.1f} px from the pose of the others (limit {settings.blunder_px:g} px)",
+                        }
+                    )
     return record
 
 
@@ -511,8 +630,10 @@ def _check_survey_near(survey_local: np.ndarray, camera: PinholeCamera, gcp_path
     """ResectionError when no survey point lies within ``reach_m`` of the resected camera (another CRS or place)."""
     nearest = float(np.min(np.linalg.norm(survey_local - camera.center, axis=1)))
     if nearest > reach_m:
-        raise ResectionError(f"{gcp_path}: the survey and the camera resected from these control points are {nearest / 1000:.2f} km apart: "
-                             "are the survey and the control points in different CRS (check the gcp header and the config's crs)?")
+        raise ResectionError(
+            f"{gcp_path}: the survey and the camera resected from these control points are {nearest / 1000:.2f} km apart: "
+            "are the survey and the control points in different CRS (check the gcp header and the config's crs)?"
+        )
 
 
 def facade_points(camera: PinholeCamera, corners: np.ndarray | None, points: np.ndarray, margin: float = 0.1) -> np.ndarray:
@@ -522,7 +643,9 @@ def facade_points(camera: PinholeCamera, corners: np.ndarray | None, points: np.
         return np.zeros(0, dtype=bool)
     pixels, depth = camera.project(points)
     if corners is None:
-        inside = (pixels[:, 0] >= -0.5) & (pixels[:, 0] <= camera.width - 0.5) & (pixels[:, 1] >= -0.5) & (pixels[:, 1] <= camera.height - 0.5)
+        inside = (
+            (pixels[:, 0] >= -0.5) & (pixels[:, 0] <= camera.width - 0.5) & (pixels[:, 1] >= -0.5) & (pixels[:, 1] <= camera.height - 0.5)
+        )
         return (depth > 0) & inside
     from matplotlib.path import Path as Polygon
 

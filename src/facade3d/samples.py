@@ -95,7 +95,9 @@ def read_sample_sheet(path: str | PathLike[str]) -> pd.DataFrame:
     if missing:
         problems.append(InputError(path, f"missing column(s): {', '.join(missing)}"))
     if unknown:
-        problems.append(InputError(path, f"unknown column(s): {', '.join(unknown)}; known: {', '.join(REQUIRED_COLUMNS + OPTIONAL_COLUMNS)}"))
+        problems.append(
+            InputError(path, f"unknown column(s): {', '.join(unknown)}; known: {', '.join(REQUIRED_COLUMNS + OPTIONAL_COLUMNS)}")
+        )
     if problems:
         raise InputErrors(problems)
     if sheet.empty:
@@ -195,9 +197,11 @@ def image_size(path: str | PathLike[str], decode: bool = False) -> tuple[int, in
     except (UnidentifiedImageError, OSError) as exc:
         raise ValueError(f"not a readable image ({exc})") from None
     if orientation != 1:
-        raise ValueError(f"EXIF orientation {orientation}: viewers show this photo turned or mirrored, facade3d reads the stored "
-                         "pixels; write the turn into the pixels (e.g. `exiftran -ai` or `mogrify -auto-orient`) and give corners "
-                         "and control points in that image")
+        raise ValueError(
+            f"EXIF orientation {orientation}: viewers show this photo turned or mirrored, facade3d reads the stored "
+            "pixels; write the turn into the pixels (e.g. `exiftran -ai` or `mogrify -auto-orient`) and give corners "
+            "and control points in that image"
+        )
     return size
 
 
@@ -279,7 +283,13 @@ def check_campaign(
             if corners is not None and len(photos) == 1:
                 outside = (corners[:, 0] < -0.5) | (corners[:, 0] > width - 0.5) | (corners[:, 1] < -0.5) | (corners[:, 1] > height - 0.5)
                 if outside.any():
-                    problems.append(InputError(sheet_path, f"corners: point(s) {', '.join(str(i + 1) for i in np.flatnonzero(outside))} outside the {width}x{height} image", row=where))
+                    problems.append(
+                        InputError(
+                            sheet_path,
+                            f"corners: point(s) {', '.join(str(i + 1) for i in np.flatnonzero(outside))} outside the {width}x{height} image",
+                            row=where,
+                        )
+                    )
         if row["stereo_image"]:
             existing(row["stereo_image"], where, "stereo_image")
         if row["reference_mesh"]:
@@ -293,19 +303,36 @@ def check_campaign(
                 names = [Path(p).name for p in photos]
                 controls = sum(len(gcps.controls(name)) for name in names)
                 if controls < MIN_CONTROL_POINTS:
-                    problems.append(InputError(row["gcp"], f"{controls} control point(s) for image {', '.join(names)}; at least {MIN_CONTROL_POINTS} are needed", row=where))
+                    problems.append(
+                        InputError(
+                            row["gcp"],
+                            f"{controls} control point(s) for image {', '.join(names)}; at least {MIN_CONTROL_POINTS} are needed",
+                            row=where,
+                        )
+                    )
                 else:
                     points = gcps.controls(names[0])
-                    problem = control_geometry_problem(np.array([p.geo for p in points]), np.array([p.pixel for p in points]), [p.name for p in points],
-                                                       min_control_points)
+                    problem = control_geometry_problem(
+                        np.array([p.geo for p in points]), np.array([p.pixel for p in points]), [p.name for p in points], min_control_points
+                    )
                     if problem:
                         problems.append(InputError(row["gcp"], f"image {names[0]}: {problem}", row=where))
                 if table is not None and gcps.points and campaign_crs is not None:
                     apart = survey_distance_km(table, gcps, campaign_crs)
                     if apart > SURVEY_REACH_KM:
-                        how_far = f"{apart:.1f} km apart" if np.isfinite(apart) else "not in one place (the control points do not transform into the campaign CRS)"
-                        problems.append(InputError(row["gcp"], f"the survey {row['survey']} and these control points are {how_far}: "
-                                                   "different CRS? (check the first line of the gcp file and the config's crs)", row=where))
+                        how_far = (
+                            f"{apart:.1f} km apart"
+                            if np.isfinite(apart)
+                            else "not in one place (the control points do not transform into the campaign CRS)"
+                        )
+                        problems.append(
+                            InputError(
+                                row["gcp"],
+                                f"the survey {row['survey']} and these control points are {how_far}: "
+                                "different CRS? (check the first line of the gcp file and the config's crs)",
+                                row=where,
+                            )
+                        )
     if problems:
         raise InputErrors(problems)
 

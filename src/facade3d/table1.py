@@ -30,7 +30,11 @@ def _iou(a: pd.Series, b: pd.Series) -> float:
     ds = min(a["s_max_m"], b["s_max_m"]) - max(a["s_min_m"], b["s_min_m"])
     dt = min(a["t_max_m"], b["t_max_m"]) - max(a["t_min_m"], b["t_min_m"])
     inter = max(ds, 0.0) * max(dt, 0.0)
-    union = (a["s_max_m"] - a["s_min_m"]) * (a["t_max_m"] - a["t_min_m"]) + (b["s_max_m"] - b["s_min_m"]) * (b["t_max_m"] - b["t_min_m"]) - inter
+    union = (
+        (a["s_max_m"] - a["s_min_m"]) * (a["t_max_m"] - a["t_min_m"])
+        + (b["s_max_m"] - b["s_min_m"]) * (b["t_max_m"] - b["t_min_m"])
+        - inter
+    )
     return inter / union if union > 0 else 0.0
 
 
@@ -53,12 +57,21 @@ def match_elements(estimates: pd.DataFrame, truth: pd.DataFrame, source: str) ->
             status = "hollow" if found else "hollow, not found"
         else:
             status = "matched" if found else "not found"
-        rows.append({
-            "facade": true["facade"], "element": true["element"], "class": true["class"], "description": true["description"],
-            "source": source, "estimate_element": best["element"] if found else "", "iou": round(score, 3) if found else np.nan,
-            "estimate_m": estimate, "truth_m": true["protrusion_m"] if known else np.nan,
-            "abs_error_m": abs(estimate - true["protrusion_m"]) if found and known else np.nan, "status": status,
-        })
+        rows.append(
+            {
+                "facade": true["facade"],
+                "element": true["element"],
+                "class": true["class"],
+                "description": true["description"],
+                "source": source,
+                "estimate_element": best["element"] if found else "",
+                "iou": round(score, 3) if found else np.nan,
+                "estimate_m": estimate,
+                "truth_m": true["protrusion_m"] if known else np.nan,
+                "abs_error_m": abs(estimate - true["protrusion_m"]) if found and known else np.nan,
+                "status": status,
+            }
+        )
     return pd.DataFrame(rows)
 
 

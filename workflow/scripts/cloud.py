@@ -20,6 +20,9 @@ cloud = labelled_cloud(
 write_cloud_ply(
     snakemake.output.cloud,
     cloud,
-    [f"facade {snakemake.wildcards.facade}", f"frame camera of {grid.reference}: x right, y down, z forward, metres",
-     "scalar_class: ETRIMS index (facade3d.classes.ETRIMS); scalar_instance: elements.csv instance, 0 = none; scalar_u, scalar_v: grid pixel"],
+    [
+        f"facade {snakemake.wildcards.facade}",
+        f"frame camera of {grid.reference}: x right, y down, z forward, metres",
+        "scalar_class: ETRIMS index (facade3d.classes.ETRIMS); scalar_instance: elements.csv instance, 0 = none; scalar_u, scalar_v: grid pixel",
+    ],
 )

@@ -6,18 +6,16 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from facade3d.camera import intrinsics_for
 from facade3d.depth.facade import fit_to_control_points, preview
-from facade3d.samples import oracle_depth_path
 from facade3d.exchange import read_exif_focal_px, read_rgb, write_json, write_npy, write_png
 from facade3d.gcp import read_gcp_list
 from facade3d.grid import FacadeGrid
 from facade3d.logs import log_to
 from facade3d.rectify import Rectification
 from facade3d.resection import rejected_control_points
-from facade3d.samples import image_size, row_images
+from facade3d.samples import image_size, oracle_depth_path, row_images
 
 log_to(snakemake.log[0])
 log = logging.getLogger("depth")
@@ -32,26 +30,40 @@ K, focal_source = intrinsics_for(
 )
 rectification = Rectification.load(snakemake.input.transform)
 grid = FacadeGrid.of(rectification, *snakemake.params.grid, K, Path(reference).name)
-info = {"source": source, "grid": list(snakemake.params.grid), "reference_photo": Path(reference).name, "intrinsics": K.tolist(), "focal_source": focal_source}
+info = {
+    "source": source,
+    "grid": list(snakemake.params.grid),
+    "reference_photo": Path(reference).name,
+    "intrinsics": K.tolist(),
+    "focal_source": focal_source,
+}
 began = time.perf_counter()
 if source == "network":
     from facade3d.depth.network import NETWORK_SIZES, load_fcrn, predict_depth
 
     model, checkpoint = load_fcrn(snakemake.input.weights)
     depth = predict_depth(model, read_rgb(snakemake.input.rectified), grid.shape)
-    info.update(network=NETWORK_SIZES, weights=snakemake.input.weights, weights_sha256=checkpoint["sha256"], architecture=checkpoint["architecture"])
+    info.update(
+        network=NETWORK_SIZES, weights=snakemake.input.weights, weights_sha256=checkpoint["sha256"], architecture=checkpoint["architecture"]
+    )
 elif source == "stereo":
     from facade3d.depth.stereo import stereo_depth
 
-    depth = grid.resample_depth(stereo_depth(read_rgb(reference), read_rgb(snakemake.input.stereo_image), K[0, 0], float(row["stereo_baseline_m"])))
+    depth = grid.resample_depth(
+        stereo_depth(read_rgb(reference), read_rgb(snakemake.input.stereo_image), K[0, 0], float(row["stereo_baseline_m"]))
+    )
     info.update(stereo_image=snakemake.input.stereo_image, baseline_m=float(row["stereo_baseline_m"]))
 else:
     depth = grid.resample_depth(np.load(oracle_depth_path(reference)))
     info.update(oracle=str(oracle_depth_path(reference)))
 info["seconds"] = time.perf_counter() - began
 if snakemake.params.scale_fit["enabled"] and source == "network":  # stereo is metric by its baseline
-    rejected = rejected_control_points(json.loads(Path(snakemake.input.resection).read_text())) if "resection" in snakemake.input.keys() else []
-    fit, names = fit_to_control_points(depth, grid, read_gcp_list(snakemake.input.gcp), photos, snakemake.params.scale_fit["with_shift"], rejected)
+    rejected = (
+        rejected_control_points(json.loads(Path(snakemake.input.resection).read_text())) if "resection" in snakemake.input.keys() else []
+    )
+    fit, names = fit_to_control_points(
+        depth, grid, read_gcp_list(snakemake.input.gcp), photos, snakemake.params.scale_fit["with_shift"], rejected
+    )
     depth = fit.apply(depth).astype(np.float32)
     info["scale_fit"] = {**fit.as_dict(), "control_points": names, "rejected_by_resection": rejected}
 write_npy(snakemake.output.depth, depth)

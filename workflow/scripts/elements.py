@@ -18,8 +18,9 @@ grid = FacadeGrid.load(snakemake.input.transform, snakemake.input.depth_info)
 labels = np.array(Image.open(snakemake.input.labels))
 points = grid.back_project(np.load(snakemake.input.depth))
 elements, instances = find_elements(labels, ETRIMS, options["classes"], options["min_area_px"])
-elements = with_protrusions(elements, instances, points, labels == ETRIMS.index("building"), options["band_px"],
-                            options["protrusion"], options["hollow_depth_m"])
+elements = with_protrusions(
+    elements, instances, points, labels == ETRIMS.index("building"), options["band_px"], options["protrusion"], options["hollow_depth_m"]
+)
 if "resection" in snakemake.input.keys():  # the survey's back-face points of openings take precedence
     from facade3d.crs import LocalOrigin
     from facade3d.resection import load_resection
@@ -29,10 +30,19 @@ if "resection" in snakemake.input.keys():  # the survey's back-face points of op
     camera, planes = load_resection(record)
     survey = read_survey(snakemake.input.survey)
     origin = LocalOrigin(tuple(float(record["local_origin"][k]) for k in "ENH"))
-    elements = survey_protrusions(elements, instances, grid, camera, planes, origin.to_local(survey[["E", "N", "H"]].to_numpy()),
-                                  survey["code"].to_numpy(), snakemake.params.outline_codes)
-table = elements_table(snakemake.wildcards.facade, elements, grid.rectification.metres_per_pixel, grid.shape, options["protrusion"],
-                       options["hollow_depth_m"])
+    elements = survey_protrusions(
+        elements,
+        instances,
+        grid,
+        camera,
+        planes,
+        origin.to_local(survey[["E", "N", "H"]].to_numpy()),
+        survey["code"].to_numpy(),
+        snakemake.params.outline_codes,
+    )
+table = elements_table(
+    snakemake.wildcards.facade, elements, grid.rectification.metres_per_pixel, grid.shape, options["protrusion"], options["hollow_depth_m"]
+)
 with atomic_path(snakemake.output.table) as tmp:
     table.to_csv(tmp, index=False, lineterminator="\n")
 write_png(snakemake.output.instances, instances.astype(np.uint16))

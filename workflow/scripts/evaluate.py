@@ -6,8 +6,7 @@ import numpy as np
 
 from facade3d.classes import ETRIMS
 from facade3d.deviation import DeviationSettings, evaluate_facade, write_facade_outputs
-from facade3d.exchange import read_ply
-from facade3d.exchange import write_json
+from facade3d.exchange import read_ply, write_json
 from facade3d.logs import log_to
 from facade3d.survey import read_survey
 
@@ -31,6 +30,15 @@ rectification = json.loads(open(snakemake.input.transform).read())
 mpp = rectification.get("metres_per_pixel")
 width, height = snakemake.params.grid
 out = snakemake.output
-write_facade_outputs(deviation, out.csv, out.ply, out.histogram, out.map, facade=snakemake.wildcards.facade, triangles=model.triangles,
-                     extent_m=None if not mpp else (rectification["width"] * mpp[0], rectification["height"] * mpp[1]), grid_shape=(height, width))
+write_facade_outputs(
+    deviation,
+    out.csv,
+    out.ply,
+    out.histogram,
+    out.map,
+    facade=snakemake.wildcards.facade,
+    triangles=model.triangles,
+    extent_m=None if not mpp else (rectification["width"] * mpp[0], rectification["height"] * mpp[1]),
+    grid_shape=(height, width),
+)
 write_json(out.record, deviation.record)

@@ -22,6 +22,10 @@ cloud, summary = identify_features(read_cloud_ply(snakemake.input.cloud), ETRIMS
 write_cloud_ply(
     snakemake.output.cloud,
     cloud,
-    [f"facade {snakemake.wildcards.facade}", "frame as cloud_labelled.ply", "scalar_feature: identified feature region (1 = largest), 0 = none; feature points blue"],
+    [
+        f"facade {snakemake.wildcards.facade}",
+        "frame as cloud_labelled.ply",
+        "scalar_feature: identified feature region (1 = largest), 0 = none; feature points blue",
+    ],
 )
 write_json(snakemake.output.summary, {**summary, "settings": settings.__dict__})

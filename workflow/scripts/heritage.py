@@ -3,8 +3,16 @@
 import numpy as np
 
 from facade3d.exchange import read_ply, read_rgb
-from facade3d.heritage import (facade_cityjson, load_frame, read_openings, render_orthophoto, write_cityjson, write_elevation_dxf,
-                               write_orthophoto, write_preview)
+from facade3d.heritage import (
+    facade_cityjson,
+    load_frame,
+    read_openings,
+    render_orthophoto,
+    write_cityjson,
+    write_elevation_dxf,
+    write_orthophoto,
+    write_preview,
+)
 from facade3d.logs import log_to
 from facade3d.survey import read_survey
 
@@ -21,6 +29,17 @@ write_orthophoto(snakemake.output.orthophoto, snakemake.output.orthophoto_sideca
 write_preview(snakemake.output.orthophoto_preview, ortho, title=facade, max_size=options["preview_max_px"])
 
 openings = read_openings(snakemake.input.elements, (height, width), size)
-write_elevation_dxf(snakemake.output.dxf, frame, openings, read_survey(snakemake.input.survey), facade,
-                    scale=options["dxf_scale"], survey_tolerance_m=options["survey_tolerance_m"], ledge_gap_m=options["ledge_gap_m"])
-write_cityjson(snakemake.output.cityjson, facade_cityjson(frame, openings, facade, scale_m=options["cityjson_scale_m"], recess=options["cityjson_recess"]))
+write_elevation_dxf(
+    snakemake.output.dxf,
+    frame,
+    openings,
+    read_survey(snakemake.input.survey),
+    facade,
+    scale=options["dxf_scale"],
+    survey_tolerance_m=options["survey_tolerance_m"],
+    ledge_gap_m=options["ledge_gap_m"],
+)
+write_cityjson(
+    snakemake.output.cityjson,
+    facade_cityjson(frame, openings, facade, scale_m=options["cityjson_scale_m"], recess=options["cityjson_recess"]),
+)

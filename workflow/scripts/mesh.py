@@ -21,6 +21,12 @@ hollow = set(elements.loc[elements["hollow"].astype(bool), "instance"].astype(in
 width, height = snakemake.params.grid
 mesh = build_mesh(read_cloud_ply(snakemake.input.cloud), (height, width), hollow, settings)
 out = snakemake.output
-summary = export_mesh(mesh, read_rgb(snakemake.input.rectified), LocalOrigin(tuple(registration["local_origin"][k] for k in "ENH")),
-                      registration["crs"], MeshFiles(out.obj, out.mtl, out.glb, out.ply, out.diffuse, out.normal, out.georef), texture)
+summary = export_mesh(
+    mesh,
+    read_rgb(snakemake.input.rectified),
+    LocalOrigin(tuple(registration["local_origin"][k] for k in "ENH")),
+    registration["crs"],
+    MeshFiles(out.obj, out.mtl, out.glb, out.ply, out.diffuse, out.normal, out.georef),
+    texture,
+)
 write_json(out.stats, {"method": settings.method, "hollow_instances": sorted(hollow), **mesh.stats, **summary})

@@ -37,8 +37,15 @@ gcps = read_gcp_list(snakemake.input.gcp).for_image(Path(row_images(row)[0]).nam
 image = read_rgb(snakemake.input.image)
 intrinsics = None  # automatic corners are checked in space with a focal length known, not guessed
 if corners is None and "mosaic" not in snakemake.input.keys():
-    K, focal_source = intrinsics_for(image.shape[1], image.shape[0], row["focal_px"], row["cx_px"], row["cy_px"],
-                                     read_exif_focal_px(snakemake.input.image), snakemake.params.default_focal_factor)
+    K, focal_source = intrinsics_for(
+        image.shape[1],
+        image.shape[0],
+        row["focal_px"],
+        row["cx_px"],
+        row["cy_px"],
+        read_exif_focal_px(snakemake.input.image),
+        snakemake.params.default_focal_factor,
+    )
     intrinsics = None if focal_source.startswith("default") else K
 rectification, rectified = rectify_view(
     image,

@@ -14,8 +14,8 @@ from facade3d.georeference import register_on_walls
 from facade3d.grid import FacadeGrid
 from facade3d.logs import log_to
 from facade3d.mesh import vertex_colours
-from facade3d.report import plot_registration
 from facade3d.register import RegistrationSettings, register_facade
+from facade3d.report import plot_registration
 from facade3d.samples import row_images
 from facade3d.survey import read_survey
 
@@ -29,17 +29,37 @@ grid = FacadeGrid.load(snakemake.input.transform, snakemake.input.depth_info)
 survey = read_survey(snakemake.input.survey)
 elements = pd.read_csv(snakemake.input.elements)
 if settings.method == "resection":
-    registered, record, origin = register_on_walls(cloud, grid, json.loads(open(snakemake.input.resection, encoding="utf-8").read()), survey,
-                                                   elements, settings, snakemake.params.hollow_depth_m)
+    registered, record, origin = register_on_walls(
+        cloud,
+        grid,
+        json.loads(open(snakemake.input.resection, encoding="utf-8").read()),
+        survey,
+        elements,
+        settings,
+        snakemake.params.hollow_depth_m,
+    )
 else:
-    registered, record, origin = register_facade(cloud, grid, np.load(snakemake.input.depth), read_gcp_list(snakemake.input.gcp), survey,
-                                                 row_images(row), campaign_crs, settings, elements)
+    registered, record, origin = register_facade(
+        cloud,
+        grid,
+        np.load(snakemake.input.depth),
+        read_gcp_list(snakemake.input.gcp),
+        survey,
+        row_images(row),
+        campaign_crs,
+        settings,
+        elements,
+    )
 offset = origin.offset
 write_cloud_ply(
     snakemake.output.cloud,
     registered,
-    [f"facade {snakemake.wildcards.facade}", f"crs {record['crs']}", f"local_origin {offset[0]:.3f} {offset[1]:.3f} {offset[2]:.3f}",
-     "x, y, z: campaign coordinates minus local_origin, metres (float32)"],
+    [
+        f"facade {snakemake.wildcards.facade}",
+        f"crs {record['crs']}",
+        f"local_origin {offset[0]:.3f} {offset[1]:.3f} {offset[2]:.3f}",
+        "x, y, z: campaign coordinates minus local_origin, metres (float32)",
+    ],
 )
 photo_colours = vertex_colours(read_rgb(snakemake.input.rectified), np.column_stack([registered["u"], registered["v"]]), grid.shape)
 write_cloud_las(snakemake.output.las, registered, ETRIMS, origin, campaign_crs, photo_colours)

@@ -18,13 +18,29 @@ photos = row_images(row)
 sizes = {Path(p).name: image_size(p) for p in photos}
 intrinsics = {}
 for photo in photos:
-    K, source = intrinsics_for(*sizes[Path(photo).name], row["focal_px"], row["cx_px"], row["cy_px"], read_exif_focal_px(photo),
-                               snakemake.params.default_focal_factor)
+    K, source = intrinsics_for(
+        *sizes[Path(photo).name],
+        row["focal_px"],
+        row["cx_px"],
+        row["cy_px"],
+        read_exif_focal_px(photo),
+        snakemake.params.default_focal_factor,
+    )
     intrinsics[Path(photo).name] = (K, source, not source.startswith("default"))
 survey = read_survey(snakemake.input.survey)
 origin = LocalOrigin.around(survey[["E", "N", "H"]].to_numpy())
 campaign_crs = parse_crs(snakemake.params.crs)
 settings = ResectionSettings(**snakemake.params.options, seed=snakemake.params.seed)
-facade = resect_facade(read_gcp_list(snakemake.input.gcp), snakemake.input.gcp, photos, sizes, intrinsics, campaign_crs, origin, survey,
-                       parse_corners(row["corners"]), settings)
+facade = resect_facade(
+    read_gcp_list(snakemake.input.gcp),
+    snakemake.input.gcp,
+    photos,
+    sizes,
+    intrinsics,
+    campaign_crs,
+    origin,
+    survey,
+    parse_corners(row["corners"]),
+    settings,
+)
 write_json(snakemake.output.record, {**resection_record(facade, crs_label(campaign_crs), origin), "settings": settings.__dict__})

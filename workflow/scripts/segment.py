@@ -17,7 +17,12 @@ if snakemake.params.source == "network":
     labels = predict_labels(model, rectified)  # the stretched rectified facade at 256x256, the paper's grid
     width, height = snakemake.params.grid
     labels = upsample_labels(labels, (height, width)) if labels.shape != (height, width) else labels
-    info = {"source": "network", "weights": snakemake.input.weights, "sha256": checkpoint["sha256"], "architecture": checkpoint["architecture"]}
+    info = {
+        "source": "network",
+        "weights": snakemake.input.weights,
+        "sha256": checkpoint["sha256"],
+        "architecture": checkpoint["architecture"],
+    }
 else:
     grid = FacadeGrid.load(snakemake.input.transform, snakemake.input.depth_info)
     labels = grid.resample(np.array(Image.open(snakemake.input.oracle[0])), fill=ETRIMS.index("various")).astype(np.uint8)
@@ -26,5 +31,12 @@ write_png(snakemake.output.labels, labels)
 write_png(snakemake.output.preview, ETRIMS.colorize(labels))
 write_png(snakemake.output.full, upsample_labels(labels, rectified.shape[:2]))
 counts = np.bincount(labels.ravel(), minlength=len(ETRIMS.names))
-write_json(snakemake.output.info, {**info, "scheme": ETRIMS.name, "grid": list(labels.shape[::-1]),
-                                   "class_share": {name: round(float(c) / labels.size, 4) for name, c in zip(ETRIMS.names, counts)}})
+write_json(
+    snakemake.output.info,
+    {
+        **info,
+        "scheme": ETRIMS.name,
+        "grid": list(labels.shape[::-1]),
+        "class_share": {name: round(float(c) / labels.size, 4) for name, c in zip(ETRIMS.names, counts)},
+    },
+)

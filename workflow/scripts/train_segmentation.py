@@ -24,5 +24,11 @@ scheme = SCHEMES[settings.scheme]
 augment = Augment() if settings.short_side is None else CropAugment()
 train = SegmentationTensors([r for s in splits for r in s["train"]], scheme, augment, seed=seed, short_side=settings.short_side)
 validation = SegmentationTensors([r for s in splits for r in s["val"]], scheme, short_side=settings.short_side)
-train_segmentation(train, validation if len(validation) else None, snakemake.output.weights, settings,
-                   {"datasets": sizes, "split_seed": seed, "augment": repr(augment)}, device)
+train_segmentation(
+    train,
+    validation if len(validation) else None,
+    snakemake.output.weights,
+    settings,
+    {"datasets": sizes, "split_seed": seed, "augment": repr(augment)},
+    device,
+)

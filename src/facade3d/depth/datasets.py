@@ -99,7 +99,7 @@ class DepthDataset:
     def __getitem__(self, index: int) -> DepthSample:
         return self.reader(self.records[index])
 
-    def subset(self, names: Iterable[str]) -> "DepthDataset":
+    def subset(self, names: Iterable[str]) -> DepthDataset:
         """The records with these names, in the order given (e.g. one list of :func:`split`)."""
         names = list(names)
         unknown = [name for name in names if name not in self._positions]
@@ -204,7 +204,9 @@ def read_make3d(record: DepthRecord) -> DepthSample:
         raise InputError(record.depth, f"not a readable MATLAB file ({exc})") from None
     grid = mat.get("Position3DGrid")
     if grid is None:
-        raise InputError(record.depth, f"no Position3DGrid variable (found: {', '.join(k for k in mat if not k.startswith('__')) or 'none'})")
+        raise InputError(
+            record.depth, f"no Position3DGrid variable (found: {', '.join(k for k in mat if not k.startswith('__')) or 'none'})"
+        )
     if grid.ndim != 3 or grid.shape[2] != 4 or not np.issubdtype(grid.dtype, np.number):
         raise InputError(record.depth, f"Position3DGrid must be a numeric (rows, columns, 4) array, got {grid.dtype} {grid.shape}")
     depth = _valid_depth(grid[:, :, 3])
@@ -376,7 +378,9 @@ def _cover(shape: tuple[int, int], size: tuple[int, int], scale: float) -> tuple
     return max(size[0], round(shape[0] * factor)), max(size[1], round(shape[1] * factor))
 
 
-def _warp(sample: DepthSample, size: tuple[int, int], scale: float, angle_deg: float, offset: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+def _warp(
+    sample: DepthSample, size: tuple[int, int], scale: float, angle_deg: float, offset: tuple[int, int]
+) -> tuple[np.ndarray, np.ndarray]:
     """Resize to ``_cover(..., scale)``, rotate about the centre, crop ``size`` at ``offset`` (x, y).
 
     Returns image (h, w, 3) uint8 and depth (h, w) float32 (divided by ``scale``; NaN outside)."""
@@ -421,10 +425,14 @@ def _check_pairs(root: Path, images: dict[str, Path], depths: dict[str, Path], d
         raise InputError(root, "no images found")
     lonely = sorted(images.keys() - depths.keys())
     if lonely:
-        raise InputError(images[lonely[0]], f"no depth file {depth_pattern.format(lonely[0])} under {root} ({len(lonely)} image(s) unpaired)")
+        raise InputError(
+            images[lonely[0]], f"no depth file {depth_pattern.format(lonely[0])} under {root} ({len(lonely)} image(s) unpaired)"
+        )
     lonely = sorted(depths.keys() - images.keys())
     if lonely:
-        raise InputError(depths[lonely[0]], f"no image {image_pattern.format(lonely[0])} under {root} ({len(lonely)} depth file(s) unpaired)")
+        raise InputError(
+            depths[lonely[0]], f"no image {image_pattern.format(lonely[0])} under {root} ({len(lonely)} depth file(s) unpaired)"
+        )
 
 
 def _read_image(path: Path) -> np.ndarray:

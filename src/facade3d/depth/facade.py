@@ -26,7 +26,9 @@ log = logging.getLogger(__name__)
 SOURCES = ("network", "stereo", "ground_truth")
 
 
-def control_points_on_grid(grid: FacadeGrid, gcps: GcpList, photos: list[str], role: str = "control") -> tuple[np.ndarray, np.ndarray, list[str]]:
+def control_points_on_grid(
+    grid: FacadeGrid, gcps: GcpList, photos: list[str], role: str = "control"
+) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Control points (``role="check"``: check points) of the row's photos that fall on the grid.
 
     Returns grid pixels (n, 2), campaign coordinates (n, 3) and names. Points of
@@ -45,8 +47,9 @@ def control_points_on_grid(grid: FacadeGrid, gcps: GcpList, photos: list[str], r
     return np.array(pixels).reshape(-1, 2), np.array(coordinates).reshape(-1, 3), names
 
 
-def fit_to_control_points(depth: np.ndarray, grid: FacadeGrid, gcps: GcpList, photos: list[str], with_shift: bool = False,
-                          rejected: Collection[str] = ()) -> tuple[ScaleFit, list[str]]:
+def fit_to_control_points(
+    depth: np.ndarray, grid: FacadeGrid, gcps: GcpList, photos: list[str], with_shift: bool = False, rejected: Collection[str] = ()
+) -> tuple[ScaleFit, list[str]]:
     """Scale (and shift) making the grid depth agree with the surveyed distances between
     control points (grid distances of the projected CRS turned into ground distances).
     ``rejected``: names another stage rejected (the resection's blunders), left out here too."""

@@ -148,8 +148,7 @@ class ResNetEncoder(nn.Module):
         )
         if missing or unexpected or mismatched:
             raise ValueError(
-                f"not a torchvision resnet{self.depth} state dict: missing {missing}, "
-                f"unexpected {unexpected}, shape mismatch {mismatched}"
+                f"not a torchvision resnet{self.depth} state dict: missing {missing}, unexpected {unexpected}, shape mismatch {mismatched}"
             )
         self.load_state_dict(weights)
         log.info("loaded %d resnet%d tensors, ignored %s", len(weights), self.depth, ignored)
@@ -210,9 +209,7 @@ class FastUpProjection(UpProjection):
     def up_convolve(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         n, _, h, w = x.shape
         weight = torch.cat([self.conv1.weight, self.proj_conv.weight])
-        phases = [
-            F.conv2d(F.pad(x, padding), weight[:, :, r::2, s::2]) for (r, s), padding in self.PHASE_PADDING.items()
-        ]
+        phases = [F.conv2d(F.pad(x, padding), weight[:, :, r::2, s::2]) for (r, s), padding in self.PHASE_PADDING.items()]
         out = F.pixel_shuffle(torch.stack(phases, dim=2).reshape(n, -1, h, w), 2)
         return out[:, : self.out_channels], out[:, self.out_channels :]
 
@@ -260,9 +257,7 @@ class FCRN(nn.Module):
         }
 
 
-def berhu_loss(
-    prediction: torch.Tensor, target: torch.Tensor, valid: torch.Tensor | None = None, c_fraction: float = 0.2
-) -> torch.Tensor:
+def berhu_loss(prediction: torch.Tensor, target: torch.Tensor, valid: torch.Tensor | None = None, c_fraction: float = 0.2) -> torch.Tensor:
     """Reverse Huber loss, mean over valid pixels; a 0-d tensor.
 
     prediction, target : same shape, metres; a ``(n, H, W)`` target is matched to a ``(n, 1, H, W)`` prediction

@@ -50,7 +50,9 @@ class TrainingSettings:
 
 def _loader(dataset: TorchDepthDataset, batch_size: int, seed: int, epoch: int, shuffle: bool):
     generator = torch.Generator().manual_seed(seed * 1000 + epoch)
-    return torch.utils.data.DataLoader(dataset, batch_size=batch_size, shuffle=shuffle, generator=generator, num_workers=0, drop_last=shuffle)
+    return torch.utils.data.DataLoader(
+        dataset, batch_size=batch_size, shuffle=shuffle, generator=generator, num_workers=0, drop_last=shuffle
+    )
 
 
 def relative(depths: torch.Tensor) -> torch.Tensor:
@@ -131,17 +133,41 @@ def train_fcrn(
             losses.append(loss.detach().item())
             seen += len(images)
             if step % 10 == 0:
-                log.info("epoch %d/%d step %d: berHu %.4f, %.1f images/s", epoch + 1, settings.epochs, step, losses[-1], seen / (time.perf_counter() - began))
-        record = {"epoch": epoch + 1, "train_berhu": float(np.mean(losses)) if losses else float("nan"), "seconds": time.perf_counter() - began, "images": seen}
+                log.info(
+                    "epoch %d/%d step %d: berHu %.4f, %.1f images/s",
+                    epoch + 1,
+                    settings.epochs,
+                    step,
+                    losses[-1],
+                    seen / (time.perf_counter() - began),
+                )
+        record = {
+            "epoch": epoch + 1,
+            "train_berhu": float(np.mean(losses)) if losses else float("nan"),
+            "seconds": time.perf_counter() - began,
+            "images": seen,
+        }
         if validation is not None and len(validation):
             record["validation_abs_rel"] = evaluate_abs_rel(model, validation, device, settings.target)
         history.append(record)
         log.info("epoch %d/%d done: %s", epoch + 1, settings.epochs, record)
         with atomic_path(partial) as tmp:
-            torch.save({"model": model.state_dict(), "optimizer": optimizer.state_dict(), "history": history, "epoch": epoch + 1,
-                        "torch_rng": torch.get_rng_state(), "settings": settings.__dict__}, tmp)
+            torch.save(
+                {
+                    "model": model.state_dict(),
+                    "optimizer": optimizer.state_dict(),
+                    "history": history,
+                    "epoch": epoch + 1,
+                    "torch_rng": torch.get_rng_state(),
+                    "settings": settings.__dict__,
+                },
+                tmp,
+            )
     save_checkpoint(
-        checkpoint, KIND, model.config(), {k: v.cpu() for k, v in model.state_dict().items()},
+        checkpoint,
+        KIND,
+        model.config(),
+        {k: v.cpu() for k, v in model.state_dict().items()},
         {"data": training_data, "settings": settings.__dict__, "history": history, "device": str(device)},
         target=settings.target,
     )

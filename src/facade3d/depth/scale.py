@@ -125,7 +125,12 @@ def fit_scale_along_rays(
     if count < MIN_POINTS:
         raise ValueError(f"fitting the depth scale needs >= {MIN_POINTS} control points with depth, got {count} of {len(sampled)}")
     if count < len(sampled):
-        log.info("depth scale: skipped %d of %d control points without depth: %s", len(sampled) - count, len(sampled), np.flatnonzero(~usable).tolist())
+        log.info(
+            "depth scale: skipped %d of %d control points without depth: %s",
+            len(sampled) - count,
+            len(sampled),
+            np.flatnonzero(~usable).tolist(),
+        )
     d = sampled[usable]
     if with_shift and np.ptp(d) <= 1e-6 * d.max():
         raise ValueError("fitting a depth shift needs control points at different predicted depths; all are equal")
@@ -161,8 +166,16 @@ def fit_scale_along_rays(
     x0 = np.array([start, 0.0] if with_shift else [start])
     lower = [1e-12, -np.inf] if with_shift else [1e-12]
     result = least_squares(
-        residuals, x0, jac=jacobian, bounds=(lower, np.inf), loss="soft_l1", f_scale=loss_scale_m, x_scale="jac",
-        xtol=1e-12, ftol=1e-12, gtol=1e-12,
+        residuals,
+        x0,
+        jac=jacobian,
+        bounds=(lower, np.inf),
+        loss="soft_l1",
+        f_scale=loss_scale_m,
+        x_scale="jac",
+        xtol=1e-12,
+        ftol=1e-12,
+        gtol=1e-12,
     )
     scale = float(result.x[0])
     shift = float(result.x[1]) if with_shift else 0.0

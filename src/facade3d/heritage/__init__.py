@@ -6,5 +6,19 @@ from .drawing import write_elevation_dxf
 from .orthophoto import Orthophoto, render_orthophoto, write_orthophoto, write_preview
 from .plane import ElevationFrame, OpeningOutline, frame_of_registered, grid_st, load_frame, mean_boundary_distance, read_openings
 
-__all__ = ["ElevationFrame", "OpeningOutline", "Orthophoto", "facade_cityjson", "frame_of_registered", "grid_st", "load_frame", "mean_boundary_distance", "read_openings",
-           "render_orthophoto", "write_cityjson", "write_elevation_dxf", "write_orthophoto", "write_preview"]
+__all__ = [
+    "ElevationFrame",
+    "OpeningOutline",
+    "Orthophoto",
+    "facade_cityjson",
+    "frame_of_registered",
+    "grid_st",
+    "load_frame",
+    "mean_boundary_distance",
+    "read_openings",
+    "render_orthophoto",
+    "write_cityjson",
+    "write_elevation_dxf",
+    "write_orthophoto",
+    "write_preview",
+]

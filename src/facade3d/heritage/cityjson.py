@@ -36,8 +36,15 @@ def reference_system_url(crs: str) -> str | None:
     return f"https://www.opengis.net/def/crs/{name}/0/{code}"
 
 
-def facade_cityjson(frame: ElevationFrame, openings: list[OpeningOutline], building_id: str, *, scale_m: float = 0.001,
-                    recess: bool = True, attributes: dict | None = None) -> dict:
+def facade_cityjson(
+    frame: ElevationFrame,
+    openings: list[OpeningOutline],
+    building_id: str,
+    *,
+    scale_m: float = 0.001,
+    recess: bool = True,
+    attributes: dict | None = None,
+) -> dict:
     """CityJSON 2.0 document (dict) of the façade.
 
     frame : the façade's elevation frame (campaign CRS, its ``crs`` is the reference system); openings : façade
@@ -66,7 +73,11 @@ def facade_cityjson(frame: ElevationFrame, openings: list[OpeningOutline], build
         if semantic not in surface_index:
             surface_index[semantic] = len(types)
             types.append(semantic)
-        depth = opening.protrusion_m if recess and np.isfinite(opening.protrusion_m) and opening.protrusion_m > 0 and not opening.hollow else 0.0
+        depth = (
+            opening.protrusion_m
+            if recess and np.isfinite(opening.protrusion_m) and opening.protrusion_m > 0 and not opening.hollow
+            else 0.0
+        )
         rings_3d.append([on_plane(opening.ring, -depth)])
         values.append(surface_index[semantic])
         if depth > 0:

@@ -54,9 +54,17 @@ LAYERS = {  # name: (ACI colour, ETRIMS class whose palette colour it takes or N
 }
 
 
-def write_elevation_dxf(path: str | PathLike[str], frame: ElevationFrame, openings: list[OpeningOutline], survey: pd.DataFrame | None,
-                        facade: str, scale: int = 50, date: datetime.date | None = None,
-                        survey_tolerance_m: float = SURVEY_PLANE_TOLERANCE_M, ledge_gap_m: float = LEDGE_GAP_M) -> dict:
+def write_elevation_dxf(
+    path: str | PathLike[str],
+    frame: ElevationFrame,
+    openings: list[OpeningOutline],
+    survey: pd.DataFrame | None,
+    facade: str,
+    scale: int = 50,
+    date: datetime.date | None = None,
+    survey_tolerance_m: float = SURVEY_PLANE_TOLERANCE_M,
+    ledge_gap_m: float = LEDGE_GAP_M,
+) -> dict:
     """Write the elevation drawing; returns counts of what was drawn.
 
     openings : from :func:`facade3d.heritage.plane.read_openings` (façade metres); survey : ``read_survey`` table
@@ -92,7 +100,8 @@ def write_elevation_dxf(path: str | PathLike[str], frame: ElevationFrame, openin
             msp.add_lwpolyline([tuple(p) for p in opening.ring], close=True, dxfattribs={"layer": layer})
         s0, t0, s1, t1 = opening.extent
         msp.add_text(opening.name, height=text_h * 0.8, dxfattribs={"layer": layer}).set_placement(
-            ((s0 + s1) / 2, t0 + text_h * 0.4), align=ezdxf.enums.TextEntityAlignment.BOTTOM_CENTER)
+            ((s0 + s1) / 2, t0 + text_h * 0.4), align=ezdxf.enums.TextEntityAlignment.BOTTOM_CENTER
+        )
         counts["openings"] += 1
     if survey is not None and len(survey):
         stn = frame.to_frame(survey[["E", "N", "H"]].to_numpy(dtype=np.float64))
@@ -103,7 +112,8 @@ def write_elevation_dxf(path: str | PathLike[str], frame: ElevationFrame, openin
             s, t = stn[k, :2]
             msp.add_point((s, t), dxfattribs={"layer": "SURVEY_POINTS"})
             msp.add_text(str(ids[k]), height=text_h * 0.5, dxfattribs={"layer": "SURVEY_IDS"}).set_placement(
-                (s + text_h * 0.2, t + text_h * 0.2))
+                (s + text_h * 0.2, t + text_h * 0.2)
+            )
         counts["survey_points"] = int(near.sum())
         ledge = near & (codes == "ledge")
         for group in _ledge_polylines(stn[ledge, :2], ledge_gap_m):
@@ -164,4 +174,5 @@ def _title_block(msp, frame: ElevationFrame, facade: str, scale: int, date: date
     msp.add_lwpolyline([(0, top), (width, top), (width, top - height), (0, top - height)], close=True, dxfattribs={"layer": "TITLE"})
     for k, line in enumerate(lines):
         msp.add_text(line, height=text_h * (1.2 if k == 0 else 1.0), dxfattribs={"layer": "TITLE"}).set_placement(
-            (text_h, top - (k + 1) * gap))
+            (text_h, top - (k + 1) * gap)
+        )

@@ -84,18 +84,27 @@ class Orthophoto:
             },
             "world_file_st": {
                 "lines": [self.gsd_m, 0.0, 0.0, -self.gsd_m, s_min + self.gsd_m / 2, t_max - self.gsd_m / 2],
-                "note": ("World-file (.pgw) numbers A, D, B, E, C, F in façade-plane metres (x = s along the façade, y = t up, origin at the "
-                         "façade's bottom-left corner, as in the DXF elevation drawing). A GeoTIFF/world-file geotransform maps pixels to a "
-                         "horizontal map plane and cannot hold a vertical façade plane, so the image is a PNG and the georeference to the "
-                         "campaign CRS is pixel_to_crs above."),
+                "note": (
+                    "World-file (.pgw) numbers A, D, B, E, C, F in façade-plane metres (x = s along the façade, y = t up, origin at the "
+                    "façade's bottom-left corner, as in the DXF elevation drawing). A GeoTIFF/world-file geotransform maps pixels to a "
+                    "horizontal map plane and cannot hold a vertical façade plane, so the image is a PNG and the georeference to the "
+                    "campaign CRS is pixel_to_crs above."
+                ),
             },
             "transparent": "alpha 0 where no surface was hit",
         }
 
 
-def render_orthophoto(vertices: np.ndarray, faces: np.ndarray, uv: np.ndarray, texture: np.ndarray, local_origin: LocalOrigin,
-                      frame: ElevationFrame, gsd_m: float = DEFAULT_GSD_M,
-                      extent_st: tuple[float, float, float, float] | None = None) -> Orthophoto:
+def render_orthophoto(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    uv: np.ndarray,
+    texture: np.ndarray,
+    local_origin: LocalOrigin,
+    frame: ElevationFrame,
+    gsd_m: float = DEFAULT_GSD_M,
+    extent_st: tuple[float, float, float, float] | None = None,
+) -> Orthophoto:
     """Orthographic elevation of a textured mesh.
 
     vertices : (n, 3) float64, local metres (campaign minus ``local_origin``); faces : (m, 3) int;

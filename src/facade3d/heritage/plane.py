@@ -91,22 +91,38 @@ class ElevationFrame:
 
     def as_dict(self) -> dict:
         """JSON-ready: origin and axes as {E, N, H}, size, CRS."""
+
         def enh(vector):
             return {"E": float(vector[0]), "N": float(vector[1]), "H": float(vector[2])}
 
-        return {"crs": self.crs, "origin": enh(self.origin), "s_axis": enh(self.s_axis), "t_axis": enh(UP), "normal": enh(self.normal),
-                "width_m": float(self.width_m), "height_m": float(self.height_m), "normal_azimuth_deg": round(self.azimuth_deg, 6)}
+        return {
+            "crs": self.crs,
+            "origin": enh(self.origin),
+            "s_axis": enh(self.s_axis),
+            "t_axis": enh(UP),
+            "normal": enh(self.normal),
+            "width_m": float(self.width_m),
+            "height_m": float(self.height_m),
+            "normal_azimuth_deg": round(self.azimuth_deg, 6),
+        }
 
     @classmethod
-    def from_dict(cls, data: dict) -> "ElevationFrame":
+    def from_dict(cls, data: dict) -> ElevationFrame:
         def vec(key):
             return np.array([data[key]["E"], data[key]["N"], data[key]["H"]], dtype=np.float64)
 
         return cls(vec("origin"), vec("s_axis"), vec("normal"), float(data["width_m"]), float(data["height_m"]), str(data["crs"]))
 
     @classmethod
-    def fit(cls, points: np.ndarray, crs: str, *, st: np.ndarray | None = None, outside: np.ndarray | None = None,
-            size_m: tuple[float, float] | None = None) -> "ElevationFrame":
+    def fit(
+        cls,
+        points: np.ndarray,
+        crs: str,
+        *,
+        st: np.ndarray | None = None,
+        outside: np.ndarray | None = None,
+        size_m: tuple[float, float] | None = None,
+    ) -> ElevationFrame:
         """Frame of a façade's wall points.
 
         points : (n, 3) float64, campaign E, N, H of wall points (n >= 3, not all on one vertical line).
@@ -124,8 +140,11 @@ class ElevationFrame:
         if spread[0] <= 1e-6:
             raise ValueError("wall points lie on one vertical line: no facade plane")
         if spread[0] < 3 * spread[1]:
-            log.warning("wall points hardly lie along a vertical plane (horizontal spread %.3g vs %.3g): the frame is poorly defined",
-                        spread[0], spread[1])
+            log.warning(
+                "wall points hardly lie along a vertical plane (horizontal spread %.3g vs %.3g): the frame is poorly defined",
+                spread[0],
+                spread[1],
+            )
         off_plane = spread[1] / np.sqrt(len(points))
         if off_plane > OFF_PLANE_WARN_M:
             log.warning("wall points lie %.3f m RMS off their vertical plane: the façade is far from planar", off_plane)
@@ -265,8 +284,9 @@ def mean_boundary_distance(a: np.ndarray, b: np.ndarray, step: float = 0.005) ->
     return float(np.concatenate([one_way(ring_a, ring_b), one_way(ring_b, ring_a)]).mean())
 
 
-def frame_of_registered(cloud: np.ndarray, origin: LocalOrigin, registration: dict, grid_shape: tuple[int, int],
-                        size_m: tuple[float, float] | None) -> ElevationFrame:
+def frame_of_registered(
+    cloud: np.ndarray, origin: LocalOrigin, registration: dict, grid_shape: tuple[int, int], size_m: tuple[float, float] | None
+) -> ElevationFrame:
     """The elevation frame of a registered cloud (``cloud_registered.ply`` + ``registration.json``).
 
     Wall points (building class, no feature) fix the plane; with the facade's real size the grid
@@ -278,13 +298,16 @@ def frame_of_registered(cloud: np.ndarray, origin: LocalOrigin, registration: di
     wall = wall_mask(cloud)
     points = origin.to_campaign(np.column_stack([cloud[k][wall] for k in "xyz"]))
     if size_m is not None:
-        return ElevationFrame.fit(points, registration["crs"], st=grid_st(cloud["u"][wall], cloud["v"][wall], grid_shape, size_m), size_m=size_m)
+        return ElevationFrame.fit(
+            points, registration["crs"], st=grid_st(cloud["u"][wall], cloud["v"][wall], grid_shape, size_m), size_m=size_m
+        )
     camera = origin.to_campaign(np.asarray(registration["camera_centre_local"], dtype=np.float64)[None])[0]
     return ElevationFrame.fit(points, registration["crs"], outside=camera)
 
 
-def load_frame(cloud_ply: str | PathLike[str], registration_json: str | PathLike[str], rectify_json: str | PathLike[str],
-               grid_shape: tuple[int, int]) -> tuple[ElevationFrame, LocalOrigin, tuple[float, float]]:
+def load_frame(
+    cloud_ply: str | PathLike[str], registration_json: str | PathLike[str], rectify_json: str | PathLike[str], grid_shape: tuple[int, int]
+) -> tuple[ElevationFrame, LocalOrigin, tuple[float, float]]:
     """Frame, local origin and facade size (metres) of a registered facade from its stage files."""
     import json
 
@@ -295,6 +318,9 @@ def load_frame(cloud_ply: str | PathLike[str], registration_json: str | PathLike
     origin = LocalOrigin(tuple(float(registration["local_origin"][k]) for k in "ENH"))
     size = None
     if rectification.get("metres_per_pixel"):
-        size = (rectification["width"] * rectification["metres_per_pixel"][0], rectification["height"] * rectification["metres_per_pixel"][1])
+        size = (
+            rectification["width"] * rectification["metres_per_pixel"][0],
+            rectification["height"] * rectification["metres_per_pixel"][1],
+        )
     frame = frame_of_registered(read_cloud_ply(cloud_ply), origin, registration, grid_shape, size)
     return frame, origin, size or (frame.width_m, frame.height_m)

@@ -11,6 +11,17 @@ from .texture import TextureSettings, diffuse_texture, normal_map, texture_coord
 from .triangulate import FacadeMesh, MeshSettings, build_mesh, distance_to_reference
 
 __all__ = [
-    "GLTF_FROM_LOCAL", "FacadeMesh", "MeshFiles", "MeshSettings", "TextureSettings", "build_mesh", "diffuse_texture",
-    "distance_to_reference", "export_mesh", "georeference", "normal_map", "texture_coordinates", "vertex_colours",
+    "GLTF_FROM_LOCAL",
+    "FacadeMesh",
+    "MeshFiles",
+    "MeshSettings",
+    "TextureSettings",
+    "build_mesh",
+    "diffuse_texture",
+    "distance_to_reference",
+    "export_mesh",
+    "georeference",
+    "normal_map",
+    "texture_coordinates",
+    "vertex_colours",
 ]

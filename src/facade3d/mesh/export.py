@@ -73,7 +73,7 @@ class MeshFiles:
     georef: Path
 
     @classmethod
-    def in_directory(cls, directory: str | PathLike[str]) -> "MeshFiles":
+    def in_directory(cls, directory: str | PathLike[str]) -> MeshFiles:
         """mesh.obj, mesh.mtl, mesh.glb, mesh.ply, diffuse.png, normal.png, georef.json in ``directory``."""
         d = Path(directory)
         return cls(d / "mesh.obj", d / "mesh.mtl", d / "mesh.glb", d / "mesh.ply", d / "diffuse.png", d / "normal.png", d / "georef.json")
@@ -94,15 +94,16 @@ def georeference(origin: LocalOrigin, crs: str) -> dict:
         "axes": {"obj": Y_UP_AXES, "ply": LOCAL_AXES, "glb": Y_UP_AXES},
         "gltf_from_local": GLTF_FROM_LOCAL.tolist(),
         "to_campaign": "PLY: E = x + E0, N = y + N0, H = z + H0; OBJ and glTF: E = X + E0, N = -Z + N0, H = Y + H0 "
-                       "(E0, N0, H0 = local_origin)",
+        "(E0, N0, H0 = local_origin)",
         "local_origin_wgs84_lon_lat": None if lon is None else [round(lon, 8), round(lat, 8)],
         "texture_coordinates": {"obj": "origin bottom-left", "ply": "origin bottom-left", "glb": "origin top-left (glTF)"},
         "normal_map": "tangent space, OpenGL convention (+Y up), (n + 1) / 2 * 255",
     }
 
 
-def export_mesh(mesh: FacadeMesh, rectified: np.ndarray, origin: LocalOrigin, crs: str, files: MeshFiles,
-                settings: TextureSettings = TextureSettings()) -> dict:
+def export_mesh(
+    mesh: FacadeMesh, rectified: np.ndarray, origin: LocalOrigin, crs: str, files: MeshFiles, settings: TextureSettings = TextureSettings()
+) -> dict:
     """Write the mesh, its textures and georeference (all or nothing); returns a summary.
 
     mesh : from :func:`facade3d.mesh.build_mesh` (local metres around ``origin``);
@@ -139,10 +140,21 @@ def export_mesh(mesh: FacadeMesh, rectified: np.ndarray, origin: LocalOrigin, cr
         files.diffuse: pngs["diffuse"],
         files.normal: pngs["normal"],
         files.mtl: _mtl(relative(files.diffuse, files.mtl), relative(files.normal, files.mtl)),
-        files.obj: _obj(mesh.vertices @ GLTF_FROM_LOCAL.T, mesh.faces, st_bottom, normals @ GLTF_FROM_LOCAL.T, relative(files.mtl, files.obj), obj_header),
-        files.ply: _ply(mesh, normals, colours, st_bottom, header + [f"axes {LOCAL_AXES}", f"TextureFile {relative(files.diffuse, files.ply)}"]),
+        files.obj: _obj(
+            mesh.vertices @ GLTF_FROM_LOCAL.T,
+            mesh.faces,
+            st_bottom,
+            normals @ GLTF_FROM_LOCAL.T,
+            relative(files.mtl, files.obj),
+            obj_header,
+        ),
+        files.ply: _ply(
+            mesh, normals, colours, st_bottom, header + [f"axes {LOCAL_AXES}", f"TextureFile {relative(files.diffuse, files.ply)}"]
+        ),
         files.glb: _glb(mesh, normals, st_top, _tangents(mesh.vertices, mesh.faces, normals, st_bottom), pngs, georef),
-        files.georef: _json({**georef, "files": {k: relative(getattr(files, k), files.georef) for k in ("obj", "mtl", "glb", "ply", "diffuse", "normal")}}),
+        files.georef: _json(
+            {**georef, "files": {k: relative(getattr(files, k), files.georef) for k in ("obj", "mtl", "glb", "ply", "diffuse", "normal")}}
+        ),
     }
     if len(contents) != 7:
         raise ValueError(f"two of the mesh files share a path: {files}")
@@ -150,8 +162,12 @@ def export_mesh(mesh: FacadeMesh, rectified: np.ndarray, origin: LocalOrigin, cr
         for path, data in contents.items():
             temporary = stack.enter_context(atomic_path(path))
             temporary.write_bytes(data)
-    summary = {"vertices": int(len(mesh.vertices)), "faces": int(len(mesh.faces)), "texture_size": [int(diffuse.shape[1]), int(diffuse.shape[0])],
-               "bytes": {Path(p).name: len(d) for p, d in contents.items()}}
+    summary = {
+        "vertices": int(len(mesh.vertices)),
+        "faces": int(len(mesh.faces)),
+        "texture_size": [int(diffuse.shape[1]), int(diffuse.shape[0])],
+        "bytes": {Path(p).name: len(d) for p, d in contents.items()},
+    }
     log.info("exported %d vertices, %d faces: %s", summary["vertices"], summary["faces"], ", ".join(str(p) for p in contents))
     return summary
 
@@ -172,32 +188,65 @@ def _mtl(diffuse: str, normal: str) -> bytes:
     colour space at Blender's default, which the user switches to Non-Color), ``norm`` is the PBR
     extension's normal map (three.js' MTLLoader, tinyobjloader); Blender ignores ``norm``.
     """
-    return "\n".join([
-        "# facade3d material: diffuse = rectified photo (sRGB), normal = tangent-space normal map (OpenGL, +Y up)",
-        "# normal.png is non-colour data (linear, not sRGB): in Blender set its image node's Color Space to Non-Color",
-        f"newmtl {MATERIAL}", "Ka 1.000 1.000 1.000", "Kd 1.000 1.000 1.000", "Ks 0.000 0.000 0.000", "Ns 1.0", "d 1.0", "illum 1",
-        f"map_Kd {diffuse}", f"norm {normal}", f"map_Bump -bm 1 {normal}", "",
-    ]).encode("utf-8")
+    return "\n".join(
+        [
+            "# facade3d material: diffuse = rectified photo (sRGB), normal = tangent-space normal map (OpenGL, +Y up)",
+            "# normal.png is non-colour data (linear, not sRGB): in Blender set its image node's Color Space to Non-Color",
+            f"newmtl {MATERIAL}",
+            "Ka 1.000 1.000 1.000",
+            "Kd 1.000 1.000 1.000",
+            "Ks 0.000 0.000 0.000",
+            "Ns 1.0",
+            "d 1.0",
+            "illum 1",
+            f"map_Kd {diffuse}",
+            f"norm {normal}",
+            f"map_Bump -bm 1 {normal}",
+            "",
+        ]
+    ).encode("utf-8")
 
 
 def _obj(vertices: np.ndarray, faces: np.ndarray, st: np.ndarray, normals: np.ndarray, mtl: str, header: list[str]) -> bytes:
     """OBJ text: the header as comments, the material library, then v, vt, vn and f blocks (one index triple per corner)."""
+
     def rows(template: str, array: np.ndarray) -> str:  # one formatting call per block (np.savetxt is 20x slower)
         return (template * len(array)) % tuple(array.ravel().tolist())
 
     one = faces + 1
-    return "".join([
-        "".join(f"# {line}\n" for line in header), f"mtllib {mtl}\no facade\n",
-        rows("v %.6f %.6f %.6f\n", vertices), rows("vt %.7f %.7f\n", st), rows("vn %.5f %.5f %.5f\n", normals),
-        f"usemtl {MATERIAL}\n", rows("f %d/%d/%d %d/%d/%d %d/%d/%d\n", np.repeat(one, 3, axis=1)),
-    ]).encode("utf-8")
+    return "".join(
+        [
+            "".join(f"# {line}\n" for line in header),
+            f"mtllib {mtl}\no facade\n",
+            rows("v %.6f %.6f %.6f\n", vertices),
+            rows("vt %.7f %.7f\n", st),
+            rows("vn %.5f %.5f %.5f\n", normals),
+            f"usemtl {MATERIAL}\n",
+            rows("f %d/%d/%d %d/%d/%d %d/%d/%d\n", np.repeat(one, 3, axis=1)),
+        ]
+    ).encode("utf-8")
 
 
 def _ply(mesh: FacadeMesh, normals: np.ndarray, colours: np.ndarray, st: np.ndarray, comments: list[str]) -> bytes:
     from plyfile import PlyData, PlyElement
 
-    fields = [("x", "f4"), ("y", "f4"), ("z", "f4"), ("nx", "f4"), ("ny", "f4"), ("nz", "f4"), ("red", "u1"), ("green", "u1"), ("blue", "u1"),
-              ("class", "u1"), ("instance", "i4"), ("texture_u", "f4"), ("texture_v", "f4"), ("u", "f4"), ("v", "f4")]
+    fields = [
+        ("x", "f4"),
+        ("y", "f4"),
+        ("z", "f4"),
+        ("nx", "f4"),
+        ("ny", "f4"),
+        ("nz", "f4"),
+        ("red", "u1"),
+        ("green", "u1"),
+        ("blue", "u1"),
+        ("class", "u1"),
+        ("instance", "i4"),
+        ("texture_u", "f4"),
+        ("texture_v", "f4"),
+        ("u", "f4"),
+        ("v", "f4"),
+    ]
     vertex = np.empty(len(mesh.vertices), dtype=[(name, "<" + kind) for name, kind in fields])
     vertex["x"], vertex["y"], vertex["z"] = mesh.vertices.T
     vertex["nx"], vertex["ny"], vertex["nz"] = normals.T
@@ -206,11 +255,19 @@ def _ply(mesh: FacadeMesh, normals: np.ndarray, colours: np.ndarray, st: np.ndar
     vertex["texture_u"], vertex["texture_v"] = st.T
     vertex["u"], vertex["v"] = np.asarray(mesh.grid_uv, dtype=np.float64).T
     face = np.empty(len(mesh.faces), dtype=[("vertex_indices", "<i4", (3,))])
-    data = PlyData([PlyElement.describe(with_ply_names(vertex), "vertex"),
-                    PlyElement.describe(face, "face", len_types={"vertex_indices": "u1"}, val_types={"vertex_indices": "i4"})],
-                   text=False, byte_order="<",
-                   comments=comments + ["scalar_class: ETRIMS index (facade3d.classes.ETRIMS); scalar_instance: elements.csv instance, 0 = none; "
-                                         "scalar_u, scalar_v: grid pixel"])
+    data = PlyData(
+        [
+            PlyElement.describe(with_ply_names(vertex), "vertex"),
+            PlyElement.describe(face, "face", len_types={"vertex_indices": "u1"}, val_types={"vertex_indices": "i4"}),
+        ],
+        text=False,
+        byte_order="<",
+        comments=comments
+        + [
+            "scalar_class: ETRIMS index (facade3d.classes.ETRIMS); scalar_instance: elements.csv instance, 0 = none; "
+            "scalar_u, scalar_v: grid pixel"
+        ],
+    )
     # plyfile's header; the body packed by numpy in the same layout (plyfile writes list properties row by row, ~2 s per 10^5 faces)
     packed = np.empty(len(mesh.faces), dtype=[("count", "u1"), ("index", "<i4", (3,))])
     packed["count"], packed["index"] = 3, mesh.faces
@@ -281,11 +338,29 @@ def _glb(mesh: FacadeMesh, normals: np.ndarray, st: np.ndarray, tangents: np.nda
         scene=0,
         scenes=[g.Scene(nodes=[0], name="facade", extras=georef)],
         nodes=[g.Node(mesh=0, name="facade")],
-        meshes=[g.Mesh(name="facade", primitives=[g.Primitive(attributes=g.Attributes(POSITION=position, NORMAL=normal, TANGENT=tangent, TEXCOORD_0=texcoord),
-                                                              indices=indices, material=0, mode=g.TRIANGLES)])],
-        materials=[g.Material(name=MATERIAL, doubleSided=True,
-                              pbrMetallicRoughness=g.PbrMetallicRoughness(baseColorTexture=g.TextureInfo(index=0), metallicFactor=0.0, roughnessFactor=1.0),
-                              normalTexture=g.NormalMaterialTexture(index=1))],
+        meshes=[
+            g.Mesh(
+                name="facade",
+                primitives=[
+                    g.Primitive(
+                        attributes=g.Attributes(POSITION=position, NORMAL=normal, TANGENT=tangent, TEXCOORD_0=texcoord),
+                        indices=indices,
+                        material=0,
+                        mode=g.TRIANGLES,
+                    )
+                ],
+            )
+        ],
+        materials=[
+            g.Material(
+                name=MATERIAL,
+                doubleSided=True,
+                pbrMetallicRoughness=g.PbrMetallicRoughness(
+                    baseColorTexture=g.TextureInfo(index=0), metallicFactor=0.0, roughnessFactor=1.0
+                ),
+                normalTexture=g.NormalMaterialTexture(index=1),
+            )
+        ],
         samplers=[g.Sampler(magFilter=g.LINEAR, minFilter=g.LINEAR_MIPMAP_LINEAR, wrapS=g.CLAMP_TO_EDGE, wrapT=g.CLAMP_TO_EDGE)],
         textures=[g.Texture(sampler=0, source=0), g.Texture(sampler=0, source=1)],
         images=images,

@@ -107,7 +107,9 @@ class FacadeMesh:
         return float(0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1).sum())
 
 
-def build_mesh(cloud: np.ndarray, grid_shape: tuple[int, int], hollow_instances=frozenset(), settings: MeshSettings = MeshSettings()) -> FacadeMesh:
+def build_mesh(
+    cloud: np.ndarray, grid_shape: tuple[int, int], hollow_instances=frozenset(), settings: MeshSettings = MeshSettings()
+) -> FacadeMesh:
     """The facade mesh of a registered cloud.
 
     cloud : structured (n,) with x, y, z (local metres), class, instance, u, v (grid pixels), as
@@ -135,8 +137,13 @@ def build_mesh(cloud: np.ndarray, grid_shape: tuple[int, int], hollow_instances=
     if "hollow" in points.dtype.names:
         hollow |= points["hollow"].astype(bool)
     outward = outward_normal(xyz, uv, points["class"] == ETRIMS.index("building"))
-    stats = {"method": settings.method, "points_in": int(len(cloud)), "points_dropped_by_class": int(dropped.sum()),
-             "points_used": int(len(points)), "hollow_points": int(hollow.sum())}
+    stats = {
+        "method": settings.method,
+        "points_in": int(len(cloud)),
+        "points_dropped_by_class": int(dropped.sum()),
+        "points_used": int(len(points)),
+        "hollow_points": int(hollow.sum()),
+    }
     if settings.method == "delaunay":
         faces, more = _grid_surface(xyz, points["u"].astype(np.int64), points["v"].astype(np.int64), (grid_h, grid_w), hollow, settings)
         vertices, grid_uv = xyz, uv
@@ -145,8 +152,16 @@ def build_mesh(cloud: np.ndarray, grid_shape: tuple[int, int], hollow_instances=
         vertices, faces, grid_uv, nearest, more = _poisson_surface(xyz, uv, hollow, outward, (grid_h, grid_w), settings)
         vertex_class, vertex_instance = points["class"][nearest], points["instance"][nearest]
     vertices, faces, kept, cleaned = clean(vertices, faces)
-    mesh = FacadeMesh(vertices, faces, grid_uv[kept], np.asarray(vertex_class)[kept].astype(np.uint8),
-                      np.asarray(vertex_instance)[kept].astype(np.int32), (grid_h, grid_w), outward, stats)
+    mesh = FacadeMesh(
+        vertices,
+        faces,
+        grid_uv[kept],
+        np.asarray(vertex_class)[kept].astype(np.uint8),
+        np.asarray(vertex_instance)[kept].astype(np.int32),
+        (grid_h, grid_w),
+        outward,
+        stats,
+    )
     stats.update({**more, **cleaned, "vertices": int(len(vertices)), "faces": int(len(faces)), "area_m2": round(mesh.area_m2, 4)})
     log.info("%s mesh: %d vertices, %d faces, %.2f m^2", settings.method, len(vertices), len(faces), stats["area_m2"])
     return mesh
@@ -204,8 +219,11 @@ def _grid_surface(xyz, u, v, shape, hollow, settings):
     holed = hollow[faces].any(axis=1)
     faces = faces[~(long_edge | thin | holed)]
     return faces, {
-        "spacing_m": round(spacing, 5), "max_edge_m": round(max_edge, 5), "faces_candidate": int(candidate_faces),
-        "faces_long_edge": int(long_edge.sum()), "faces_thin": int((thin & ~long_edge).sum()),
+        "spacing_m": round(spacing, 5),
+        "max_edge_m": round(max_edge, 5),
+        "faces_candidate": int(candidate_faces),
+        "faces_long_edge": int(long_edge.sum()),
+        "faces_thin": int((thin & ~long_edge).sum()),
         "faces_hollow": int((holed & ~(long_edge | thin)).sum()),
     }
 
@@ -252,10 +270,20 @@ def _poisson_surface(xyz, uv, hollow, outward, shape, settings):
     normals = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
     if len(faces) and normals.sum(axis=0) @ outward < 0:
         faces = faces[:, ::-1]
-    return vertices, faces, grid_uv, nearest, {
-        "spacing_m": round(spacing, 5), "max_edge_m": round(max_edge, 5), "poisson_vertices": int(len(vertices)),
-        "faces_candidate": int(len(trimmed)), "faces_trimmed": int(trimmed.sum()), "faces_hollow": int(holed.sum()),
-    }
+    return (
+        vertices,
+        faces,
+        grid_uv,
+        nearest,
+        {
+            "spacing_m": round(spacing, 5),
+            "max_edge_m": round(max_edge, 5),
+            "poisson_vertices": int(len(vertices)),
+            "faces_candidate": int(len(trimmed)),
+            "faces_trimmed": int(trimmed.sum()),
+            "faces_hollow": int(holed.sum()),
+        },
+    )
 
 
 def clean(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
@@ -270,16 +298,24 @@ def clean(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarr
     if not len(faces):
         raise ValueError("no face is left to clean: every triangle was filtered out")
     meshes = pymeshlab.MeshSet()
-    meshes.add_mesh(pymeshlab.Mesh(vertex_matrix=vertices, face_matrix=faces.astype(np.int32), v_scalar_array=np.arange(len(vertices), dtype=np.float64)))
+    meshes.add_mesh(
+        pymeshlab.Mesh(
+            vertex_matrix=vertices, face_matrix=faces.astype(np.int32), v_scalar_array=np.arange(len(vertices), dtype=np.float64)
+        )
+    )
     counts = {"faces_before_cleaning": int(len(faces))}
 
     def size(element: str) -> int:
         current = meshes.current_mesh()
         return current.vertex_number() if element == "vertices" else current.face_number()
 
-    for key, step in (("duplicate_vertices", "meshing_remove_duplicate_vertices"), ("duplicate_faces", "meshing_remove_duplicate_faces"),
-                      ("null_faces", "meshing_remove_null_faces"), ("non_manifold_faces", "meshing_repair_non_manifold_edges"),
-                      ("unreferenced_vertices", "meshing_remove_unreferenced_vertices")):
+    for key, step in (
+        ("duplicate_vertices", "meshing_remove_duplicate_vertices"),
+        ("duplicate_faces", "meshing_remove_duplicate_faces"),
+        ("null_faces", "meshing_remove_null_faces"),
+        ("non_manifold_faces", "meshing_repair_non_manifold_edges"),
+        ("unreferenced_vertices", "meshing_remove_unreferenced_vertices"),
+    ):
         element = key.rsplit("_", 1)[1]
         before = size(element)
         meshes.apply_filter(step)
@@ -289,7 +325,9 @@ def clean(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return result.vertex_matrix().astype(np.float64), result.face_matrix().astype(np.int64), kept, counts
 
 
-def distance_to_reference(mesh: FacadeMesh, reference_vertices: np.ndarray, reference_faces: np.ndarray, samples: int = 20000, seed: int = 0) -> np.ndarray:
+def distance_to_reference(
+    mesh: FacadeMesh, reference_vertices: np.ndarray, reference_faces: np.ndarray, samples: int = 20000, seed: int = 0
+) -> np.ndarray:
     """Unsigned distances (metres) to a reference surface from the mesh's vertices and ``samples``
     points drawn uniformly over its faces (seeded).
 
@@ -305,6 +343,8 @@ def distance_to_reference(mesh: FacadeMesh, reference_vertices: np.ndarray, refe
     surface = trimesh.Trimesh(mesh.vertices, mesh.faces, process=False)
     drawn, _ = trimesh.sample.sample_surface(surface, samples, seed=seed)
     scene = o3d.t.geometry.RaycastingScene()
-    scene.add_triangles(o3d.core.Tensor(reference_vertices.astype(np.float32)), o3d.core.Tensor(np.asarray(reference_faces).astype(np.uint32)))
+    scene.add_triangles(
+        o3d.core.Tensor(reference_vertices.astype(np.float32)), o3d.core.Tensor(np.asarray(reference_faces).astype(np.uint32))
+    )
     query = np.vstack([mesh.vertices, drawn]).astype(np.float32)
     return scene.compute_distance(o3d.core.Tensor(query)).numpy().astype(np.float64)

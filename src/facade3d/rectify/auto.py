@@ -209,7 +209,9 @@ def _check_quadrilateral(corners: np.ndarray, width: int, height: int) -> None:
         raise AutoRectificationError(f"the corners found lie outside the image: {np.round(corners, 1).tolist()}")
 
 
-def edge_support(corners: np.ndarray, segments: np.ndarray, tolerance_px: float, tolerance_deg: float = 2.0, step_px: float = 2.0) -> np.ndarray:
+def edge_support(
+    corners: np.ndarray, segments: np.ndarray, tolerance_px: float, tolerance_deg: float = 2.0, step_px: float = 2.0
+) -> np.ndarray:
     """Share (4,) of each edge (top, right, bottom, left of corners TL, TR, BR, BL) that image
     line segments run along: a point of the edge counts when a segment of about its direction
     (``tolerance_deg``) passes within ``tolerance_px``. A wall's true outline is drawn by its own
@@ -243,7 +245,9 @@ def _line_through(vp: np.ndarray, point: np.ndarray) -> np.ndarray:
 
 
 def _corners_of(lines: dict[str, np.ndarray]) -> np.ndarray:
-    corners_h = np.cross([lines["left"], lines["right"], lines["right"], lines["left"]], [lines["top"], lines["top"], lines["bottom"], lines["bottom"]])
+    corners_h = np.cross(
+        [lines["left"], lines["right"], lines["right"], lines["left"]], [lines["top"], lines["top"], lines["bottom"], lines["bottom"]]
+    )
     with np.errstate(divide="ignore", invalid="ignore"):
         return corners_h[:, :2] / corners_h[:, 2:]
 
@@ -281,8 +285,15 @@ def side_contrast(lab: np.ndarray, a: np.ndarray, b: np.ndarray, inward: np.ndar
     return float(np.linalg.norm(band(-1.0) - wall) - np.linalg.norm(band(1.0) - wall))
 
 
-def refine_sides(corners: np.ndarray, vps: dict[str, np.ndarray], segments: np.ndarray, lab: np.ndarray, tolerance_px: float,
-                 search_px: float, rounds: int = 2) -> np.ndarray:
+def refine_sides(
+    corners: np.ndarray,
+    vps: dict[str, np.ndarray],
+    segments: np.ndarray,
+    lab: np.ndarray,
+    tolerance_px: float,
+    search_px: float,
+    rounds: int = 2,
+) -> np.ndarray:
     """Corners whose sides, each kept through its vanishing point, are moved (up to ``search_px``) onto
     the line that best bounds the wall: supported by the image's segments along its length
     (:func:`edge_support`) and with the wall's colour inside it but not beyond it (:func:`side_contrast`).
@@ -326,8 +337,9 @@ def rectangle_in_space(corners: np.ndarray, intrinsics: np.ndarray) -> tuple[flo
     return float(np.linalg.norm(across) / np.linalg.norm(up)), angle
 
 
-def plausibility(corners: np.ndarray, segments: np.ndarray, lab: np.ndarray, size_m: tuple[float, float] | None,
-                 intrinsics: np.ndarray | None) -> dict[str, float]:
+def plausibility(
+    corners: np.ndarray, segments: np.ndarray, lab: np.ndarray, size_m: tuple[float, float] | None, intrinsics: np.ndarray | None
+) -> dict[str, float]:
     """Scores in [0, 1] of whether automatic corners are the wall's (see :func:`auto_rectify`)."""
     height, width = lab.shape[:2]
     tolerance = max(2.0, EDGE_TOLERANCE * np.hypot(width, height))
@@ -430,7 +442,9 @@ def auto_rectify(
     diagnostics.update(checks=checks, vp_confidence=diagnostics["confidence"], confidence=confidence)
     if confidence < min_confidence:
         weak = ", ".join(f"{name} {value:.2f}" for name, value in sorted(checks.items(), key=lambda kv: kv[1])[:3])
-        raise AutoRectificationError(f"the corners found are not plausible (confidence {confidence:.2f} below {min_confidence:.2f}; weakest: {weak})")
+        raise AutoRectificationError(
+            f"the corners found are not plausible (confidence {confidence:.2f} below {min_confidence:.2f}; weakest: {weak})"
+        )
     log.info("auto-rectified: confidence %.2f, extent from %s, corners %s", confidence, method, np.round(corners, 1).tolist())
     return AutoRectification(corners, confidence, vps["vertical"], vps["horizontal"], diagnostics)
 

@@ -72,16 +72,20 @@ class Rectification:
         """Warp a photo (bilinear) or a label/depth map (``nearest``) into the rectified frame."""
         image = np.asarray(image)
         flags = cv2.INTER_NEAREST if nearest else cv2.INTER_LINEAR
-        return cv2.warpPerspective(image, self.homography, (self.width, self.height), flags=flags, borderMode=cv2.BORDER_CONSTANT, borderValue=fill)
+        return cv2.warpPerspective(
+            image, self.homography, (self.width, self.height), flags=flags, borderMode=cv2.BORDER_CONSTANT, borderValue=fill
+        )
 
-    def resized(self, width: int, height: int) -> "Rectification":
+    def resized(self, width: int, height: int) -> Rectification:
         """The same facade rectangle on a ``width`` x ``height`` grid (e.g. the networks' 256x256)."""
         if width < 1 or height < 1:
             raise ValueError(f"grid size must be positive, got {width}x{height}")
         a, b = width / self.width, height / self.height
         scaling = np.array([[a, 0.0, 0.5 * a - 0.5], [0.0, b, 0.5 * b - 0.5], [0.0, 0.0, 1.0]])
         mpp = None if self.metres_per_pixel is None else (self.metres_per_pixel[0] / a, self.metres_per_pixel[1] / b)
-        return Rectification(scaling @ self.homography, width, height, self.corners, mpp, self.method, self.confidence, self.details, self.sources)
+        return Rectification(
+            scaling @ self.homography, width, height, self.corners, mpp, self.method, self.confidence, self.details, self.sources
+        )
 
     def as_dict(self) -> dict:
         return {
@@ -102,12 +106,18 @@ class Rectification:
         write_json(path, self.as_dict())
 
     @classmethod
-    def load(cls, path: str | PathLike[str]) -> "Rectification":
+    def load(cls, path: str | PathLike[str]) -> Rectification:
         data = json.loads(open(path, encoding="utf-8").read())
         mpp = data["metres_per_pixel"]
         return cls(
-            np.array(data["homography"]), int(data["width"]), int(data["height"]), np.array(data["corners"]),
-            None if mpp is None else (float(mpp[0]), float(mpp[1])), data["method"], float(data["confidence"]), data.get("details") or {},
+            np.array(data["homography"]),
+            int(data["width"]),
+            int(data["height"]),
+            np.array(data["corners"]),
+            None if mpp is None else (float(mpp[0]), float(mpp[1])),
+            data["method"],
+            float(data["confidence"]),
+            data.get("details") or {},
             {name: np.array(h) for name, h in data.get("sources", {}).items()},
         )
 
@@ -141,8 +151,15 @@ def output_size(corners: np.ndarray, size_m: tuple[float, float] | None, max_siz
     return width, height, (width_m / width, height_m / height)
 
 
-def rectify_from_corners(corners, size_m: tuple[float, float] | None = None, max_size: int = 2048, method: str = "corners",
-                         confidence: float = 1.0, details: dict | None = None, sources: dict[str, np.ndarray] | None = None) -> Rectification:
+def rectify_from_corners(
+    corners,
+    size_m: tuple[float, float] | None = None,
+    max_size: int = 2048,
+    method: str = "corners",
+    confidence: float = 1.0,
+    details: dict | None = None,
+    sources: dict[str, np.ndarray] | None = None,
+) -> Rectification:
     """Rectification of the quadrilateral ``corners`` ((4, 2) array or the sheet's ``x,y;...`` text).
 
     ``sources`` maps each photo's file name to its homography into the frame the

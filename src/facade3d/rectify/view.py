@@ -41,18 +41,28 @@ def rectify_view(
         from .auto import auto_rectify
 
         if size_m is None or intrinsics is None:
-            missing = " and ".join(m for m, absent in (("the facade's size (width_m, height_m)", size_m is None),
-                                                        ("a known focal length (focal_px or EXIF)", intrinsics is None)) if absent)
-            raise ValueError(f"automatic rectification cannot check its corners without {missing}: on unseen facades "
-                             "unchecked vanishing-point corners were accepted up to 300 px off; give the facade's corners "
-                             "in the sample sheet, or what is missing")
+            missing = " and ".join(
+                m
+                for m, absent in (
+                    ("the facade's size (width_m, height_m)", size_m is None),
+                    ("a known focal length (focal_px or EXIF)", intrinsics is None),
+                )
+                if absent
+            )
+            raise ValueError(
+                f"automatic rectification cannot check its corners without {missing}: on unseen facades "
+                "unchecked vanishing-point corners were accepted up to 300 px off; give the facade's corners "
+                "in the sample sheet, or what is missing"
+            )
 
         found = auto_rectify(image, min_confidence=min_confidence, seed=seed, size_m=size_m, intrinsics=intrinsics)
         log.info("automatic corners %s (confidence %.2f)", np.round(found.corners, 1).tolist(), found.confidence)
         outside = [name for name, pixel in (wall_points or {}).items() if not _inside_quadrilateral(found.corners, pixel)]
         if outside:
-            raise ValueError(f"automatic rectification (confidence {found.confidence:.2f}) leaves the control point(s) {', '.join(outside)} "
-                             "outside the facade it found: give the facade's corners in the sample sheet")
+            raise ValueError(
+                f"automatic rectification (confidence {found.confidence:.2f}) leaves the control point(s) {', '.join(outside)} "
+                "outside the facade it found: give the facade's corners in the sample sheet"
+            )
         rectification = rectify_from_corners(found.corners, size_m, max_size, "auto", found.confidence, found.diagnostics, sources)
     else:
         height, width = image.shape[:2]
@@ -60,7 +70,9 @@ def rectify_view(
         outside = (corners < -0.5).any(axis=1) | (corners[:, 0] > width - 0.5) | (corners[:, 1] > height - 0.5)
         if outside.any():
             source = " (the surveyed wall outline projected by the resected camera)" if method == "survey" else ""
-            raise ValueError(f"corner(s) {', '.join(str(i + 1) for i in np.flatnonzero(outside))} lie outside the {width}x{height} image{source}")
+            raise ValueError(
+                f"corner(s) {', '.join(str(i + 1) for i in np.flatnonzero(outside))} lie outside the {width}x{height} image{source}"
+            )
         rectification = rectify_from_corners(corners, size_m, max_size, method, sources=sources)
     log.info("rectified to %dx%d, metres per pixel %s", rectification.width, rectification.height, rectification.metres_per_pixel)
     return rectification, rectification.warp(image)

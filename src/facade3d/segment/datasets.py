@@ -62,7 +62,11 @@ def load_cmp(root: str | PathLike[str]) -> list[SegmentationRecord]:
 def load_labelmefacade(root: str | PathLike[str]) -> tuple[list[SegmentationRecord], dict[str, list[str]]]:
     """LabelMeFacade: ``images/*.jpg`` + ``labels/*.png`` (eTRIMS colours); split from train.txt and the test list present."""
     images, labels = _folder(root, "images"), _folder(root, "labels")
-    records = [SegmentationRecord(p.stem, p, labels / f"{p.stem}.png", ETRIMS, True) for p in sorted(images.glob("*.jpg")) if (labels / f"{p.stem}.png").is_file()]
+    records = [
+        SegmentationRecord(p.stem, p, labels / f"{p.stem}.png", ETRIMS, True)
+        for p in sorted(images.glob("*.jpg"))
+        if (labels / f"{p.stem}.png").is_file()
+    ]
     present = {r.name for r in records}
     test_list = Path(root, "test_subset.txt") if Path(root, "test_subset.txt").is_file() else Path(root, "test.txt")
     split = {"train": [n for n in _names(Path(root, "train.txt")) if n in present], "test": [n for n in _names(test_list) if n in present]}
@@ -72,7 +76,11 @@ def load_labelmefacade(root: str | PathLike[str]) -> tuple[list[SegmentationReco
 def load_ruemonge(root: str | PathLike[str]) -> tuple[list[SegmentationRecord], dict[str, list[str]]]:
     """RueMonge toy set: ``images/*.jpg`` + ``labels/*.png`` (Haussmann colours); listtrain / listeval."""
     images, labels = _folder(root, "images"), _folder(root, "labels")
-    records = [SegmentationRecord(p.stem, p, labels / f"{p.stem}.png", RUEMONGE, True) for p in sorted(images.glob("*.jpg")) if (labels / f"{p.stem}.png").is_file()]
+    records = [
+        SegmentationRecord(p.stem, p, labels / f"{p.stem}.png", RUEMONGE, True)
+        for p in sorted(images.glob("*.jpg"))
+        if (labels / f"{p.stem}.png").is_file()
+    ]
     split = {"train": _names(Path(root, "listtrain.txt")), "test": _names(Path(root, "listeval.txt"))}
     return records, split
 
@@ -105,8 +113,11 @@ def load_synthetic(root: str | PathLike[str], rectified: bool = True) -> list[Se
     for row in rows:
         if rectified and not row.get("corners"):
             continue
-        records.append(SegmentationRecord(row["id"], root / row["image"], root / row["labels"], ETRIMS, False,
-                                          row.get("corners", "") if rectified else ""))
+        records.append(
+            SegmentationRecord(
+                row["id"], root / row["image"], root / row["labels"], ETRIMS, False, row.get("corners", "") if rectified else ""
+            )
+        )
     if not records:
         raise InputError(index_path, "no usable rows")
     return records

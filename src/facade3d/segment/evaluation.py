@@ -62,12 +62,20 @@ def evaluate(model: Segmenter, records: Sequence, max_images: int | None = None)
             log.info("evaluated %d/%d images", k + 1, len(records))
     result = scores(confusion, scheme, void=("various",) if etrims else ())
     mse = squared / max(count, 1)
-    return {**result, "mse_rgb": mse, "mse_rgb_pm1": 4.0 * mse, "confusion": confusion.tolist(), "images": len(records),
-            "ignored_pixels": ignored, "scheme": scheme.name}
+    return {
+        **result,
+        "mse_rgb": mse,
+        "mse_rgb_pm1": 4.0 * mse,
+        "confusion": confusion.tolist(),
+        "images": len(records),
+        "ignored_pixels": ignored,
+        "scheme": scheme.name,
+    }
 
 
-def test_splits(data_root: str | PathLike[str] | None, synthetic: dict[str, str | PathLike[str]] | None = None,
-                seed: int = 2100) -> dict[str, list]:
+def test_splits(
+    data_root: str | PathLike[str] | None, synthetic: dict[str, str | PathLike[str]] | None = None, seed: int = 2100
+) -> dict[str, list]:
     """Every fixed test split that can be found: ``{name: records}``.
 
     The real datasets under ``data_root`` (``DATA_FOLDERS``; a missing folder is skipped) and the

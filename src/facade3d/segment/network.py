@@ -42,7 +42,17 @@ from ..checkpoint import load_checkpoint, pick_device, save_checkpoint
 from ..classes import SCHEMES, ClassScheme
 from ..errors import InputError
 from ..exchange import atomic_path
-from .pix2pix import INPUT_SIZE, NUM_DOWNS, GANLoss, NLayerDiscriminator, UnetGenerator, init_weights, nearest_palette, palette_targets, to_unit_range
+from .pix2pix import (
+    INPUT_SIZE,
+    NUM_DOWNS,
+    GANLoss,
+    NLayerDiscriminator,
+    UnetGenerator,
+    init_weights,
+    nearest_palette,
+    palette_targets,
+    to_unit_range,
+)
 from .train_data import CropAugment, SegmentationTensors, resize_labels, resize_short_side
 
 log = logging.getLogger(__name__)
@@ -142,10 +152,22 @@ class Segmenter(nn.Module):
         return output if self.kind == "pix2pix" else output.softmax(dim=1)
 
     def config(self) -> dict:
-        inference = {"mode": "square"} if self.short_side is None else {"mode": "tiles", "short_side": self.short_side, "tile": INPUT_SIZE,
-                                                                       "stride": int(INPUT_SIZE * TILE_STRIDE)}
-        return {"model": self.kind, "ngf": self.ngf, "generator": "unet_256", "num_downs": NUM_DOWNS, "norm": "batch",
-                "input_size": INPUT_SIZE, "scheme": self.scheme.name, "classes": list(self.scheme.names), "inference": inference}
+        inference = (
+            {"mode": "square"}
+            if self.short_side is None
+            else {"mode": "tiles", "short_side": self.short_side, "tile": INPUT_SIZE, "stride": int(INPUT_SIZE * TILE_STRIDE)}
+        )
+        return {
+            "model": self.kind,
+            "ngf": self.ngf,
+            "generator": "unet_256",
+            "num_downs": NUM_DOWNS,
+            "norm": "batch",
+            "input_size": INPUT_SIZE,
+            "scheme": self.scheme.name,
+            "classes": list(self.scheme.names),
+            "inference": inference,
+        }
 
 
 def _loader(dataset: SegmentationTensors, batch_size: int, seed: int, epoch: int, shuffle: bool):
@@ -213,8 +235,10 @@ def train_segmentation(
     model = Segmenter(settings.model, scheme, settings.ngf, settings.short_side).to(device)
     init_weights(model)
     if settings.short_side != train.short_side or (settings.short_side and not isinstance(train.augment, CropAugment)):
-        raise ValueError(f"settings.short_side is {settings.short_side}, the training samples' {train.short_side} "
-                         f"(native-aspect samples need a CropAugment, got {type(train.augment).__name__})")
+        raise ValueError(
+            f"settings.short_side is {settings.short_side}, the training samples' {train.short_side} "
+            f"(native-aspect samples need a CropAugment, got {type(train.augment).__name__})"
+        )
     sets = torch.from_numpy(train.sets).to(device)
     first_member = torch.from_numpy(train.sets.argmax(axis=1)).to(device)  # pix2pix paints one colour: a set's first class
     weights = torch.from_numpy(train.class_weights()).to(device) if settings.class_weighting == "median_frequency" else None
@@ -250,8 +274,16 @@ def train_segmentation(
         for images, labels in _loader(train, settings.batch_size, settings.seed, epoch, shuffle=True):
             images, labels = to_unit_range(images.to(device)), labels.to(device)
             if gan:
-                losses = pix2pix_step(model, discriminator, optimizer, optimizer_d, gan_loss, images,
-                                      palette_targets(first_member[labels], scheme), settings.lambda_l1)
+                losses = pix2pix_step(
+                    model,
+                    discriminator,
+                    optimizer,
+                    optimizer_d,
+                    gan_loss,
+                    images,
+                    palette_targets(first_member[labels], scheme),
+                    settings.lambda_l1,
+                )
             else:
                 loss = partial_label_loss(model(images), labels, sets, weights)
                 optimizer.zero_grad()
@@ -262,10 +294,21 @@ def train_segmentation(
                 sums[key] = sums.get(key, 0.0) + value
             steps, seen = steps + 1, seen + len(images)
             if steps % 10 == 1:
-                log.info("epoch %d/%d step %d: %s, %.2f images/s", epoch + 1, settings.epochs, steps,
-                         ", ".join(f"{k} {v:.4f}" for k, v in losses.items()), seen / (time.perf_counter() - began))
-        record = {"epoch": epoch + 1, **{f"train_{k}": v / steps for k, v in sums.items()}, "seconds": time.perf_counter() - began, "images": seen,
-                  "learning_rate": settings.learning_rate_at(epoch)}
+                log.info(
+                    "epoch %d/%d step %d: %s, %.2f images/s",
+                    epoch + 1,
+                    settings.epochs,
+                    steps,
+                    ", ".join(f"{k} {v:.4f}" for k, v in losses.items()),
+                    seen / (time.perf_counter() - began),
+                )
+        record = {
+            "epoch": epoch + 1,
+            **{f"train_{k}": v / steps for k, v in sums.items()},
+            "seconds": time.perf_counter() - began,
+            "images": seen,
+            "learning_rate": settings.learning_rate_at(epoch),
+        }
         if validation is not None and len(validation):
             record.update({f"validation_{k}": v for k, v in validation_scores(model, validation, device).items()})
         history.append(record)
@@ -273,16 +316,32 @@ def train_segmentation(
         if best is None or score > best["score"]:
             best = {"epoch": epoch + 1, "score": score, "model": {k: v.detach().cpu().clone() for k, v in model.state_dict().items()}}
         log.info("epoch %d/%d done: %s", epoch + 1, settings.epochs, record)
-        state = {"model": model.state_dict(), "optimizer": optimizer.state_dict(), "history": history, "epoch": epoch + 1, "best": best,
-                 "torch_rng": torch.get_rng_state(), "settings": asdict(settings)}
+        state = {
+            "model": model.state_dict(),
+            "optimizer": optimizer.state_dict(),
+            "history": history,
+            "epoch": epoch + 1,
+            "best": best,
+            "torch_rng": torch.get_rng_state(),
+            "settings": asdict(settings),
+        }
         if gan:
             state.update(discriminator=discriminator.state_dict(), optimizer_d=optimizer_d.state_dict())
         with atomic_path(partial) as tmp:
             torch.save(state, tmp)
     save_checkpoint(
-        checkpoint, KIND, model.config(), best["model"],
-        {"data": training_data, "settings": asdict(settings), "history": history, "selected_epoch": best["epoch"],
-         "selected_by": "validation mean IoU" if validation is not None and len(validation) else "last epoch", "device": str(device)},
+        checkpoint,
+        KIND,
+        model.config(),
+        best["model"],
+        {
+            "data": training_data,
+            "settings": asdict(settings),
+            "history": history,
+            "selected_epoch": best["epoch"],
+            "selected_by": "validation mean IoU" if validation is not None and len(validation) else "last epoch",
+            "device": str(device),
+        },
     )
     partial.unlink(missing_ok=True)
     return {"history": history, "selected_epoch": best["epoch"]}
@@ -294,8 +353,10 @@ def pix2pix_step(model, discriminator, optimizer, optimizer_d, gan_loss, images,
     for p in discriminator.parameters():
         p.requires_grad_(True)
     optimizer_d.zero_grad()
-    loss_d = 0.5 * (gan_loss(discriminator(torch.cat([images, fake.detach()], 1)), False)
-                    + gan_loss(discriminator(torch.cat([images, targets], 1)), True))
+    loss_d = 0.5 * (
+        gan_loss(discriminator(torch.cat([images, fake.detach()], 1)), False)
+        + gan_loss(discriminator(torch.cat([images, targets], 1)), True)
+    )
     loss_d.backward()
     optimizer_d.step()
     for p in discriminator.parameters():
@@ -308,8 +369,13 @@ def pix2pix_step(model, discriminator, optimizer, optimizer_d, gan_loss, images,
     return {"d": loss_d.item(), "g_gan": loss_g_gan.item(), "l1": loss_l1.item()}
 
 
-def load_segmenter(path: str | PathLike[str], architecture: dict | None = None, device: torch.device | None = None,
-                   reference: bool = False, scheme: str = "etrims") -> tuple[Segmenter, dict]:
+def load_segmenter(
+    path: str | PathLike[str],
+    architecture: dict | None = None,
+    device: torch.device | None = None,
+    reference: bool = False,
+    scheme: str = "etrims",
+) -> tuple[Segmenter, dict]:
     """The model of a checkpoint, in eval mode, and the checkpoint's metadata.
 
     A facade3d checkpoint is checked (file, kind, checksum, and the ``architecture`` keys given,
@@ -327,7 +393,9 @@ def load_segmenter(path: str | PathLike[str], architecture: dict | None = None, 
     if config.get("scheme") not in SCHEMES:
         raise InputError(path, f"unknown class scheme {config.get('scheme')!r}")
     inference = config.get("inference", {"mode": "square"})
-    model = Segmenter(config["model"], SCHEMES[config["scheme"]], config["ngf"], inference.get("short_side") if inference["mode"] == "tiles" else None)
+    model = Segmenter(
+        config["model"], SCHEMES[config["scheme"]], config["ngf"], inference.get("short_side") if inference["mode"] == "tiles" else None
+    )
     try:
         model.load_state_dict(payload["state_dict"])
     except RuntimeError as exc:
@@ -355,19 +423,29 @@ def _from_reference(path: Path, state: dict, scheme: ClassScheme, architecture: 
     if architecture:
         for key, value in architecture.items():
             if model.config().get(key) != value:
-                raise InputError(path, f"architecture mismatch: {key} is {model.config().get(key)!r} in the file, {value!r} in the configuration")
+                raise InputError(
+                    path, f"architecture mismatch: {key} is {model.config().get(key)!r} in the file, {value!r} in the configuration"
+                )
     expected = model.generator.state_dict()
     missing = [k for k in expected if k not in state and not k.endswith("num_batches_tracked")]  # absent from pre-0.4 files
     unexpected = [k for k in state if k not in expected]
     wrong = [k for k in expected if k in state and state[k].shape != expected[k].shape]
     if missing or unexpected or wrong:
-        raise InputError(path, f"not a reference unet_256 (norm=batch) generator of width {first.shape[0]}: "
-                               f"missing {missing[:3]}, unexpected {unexpected[:3]}, wrong shape {wrong[:3]}")
+        raise InputError(
+            path,
+            f"not a reference unet_256 (norm=batch) generator of width {first.shape[0]}: "
+            f"missing {missing[:3]}, unexpected {unexpected[:3]}, wrong shape {wrong[:3]}",
+        )
     model.generator.load_state_dict({**expected, **state})
     model.to(device or pick_device()).eval()
     from ..checkpoint import weights_sha256
 
-    return model, {"kind": KIND, "architecture": model.config(), "sha256": weights_sha256(state), "training": {"data": "reference implementation"}}
+    return model, {
+        "kind": KIND,
+        "architecture": model.config(),
+        "sha256": weights_sha256(state),
+        "training": {"data": "reference implementation"},
+    }
 
 
 def _as_tensor(image: np.ndarray, device: torch.device) -> torch.Tensor:
@@ -388,13 +466,13 @@ def _tiled_output(model: Segmenter, image: np.ndarray, device: torch.device) -> 
     height, width = image.shape[:2]
     padded = cv2.copyMakeBorder(image, 0, max(0, INPUT_SIZE - height), 0, max(0, INPUT_SIZE - width), cv2.BORDER_REFLECT_101)
     ys, xs = tile_starts(padded.shape[0]), tile_starts(padded.shape[1])
-    tiles = torch.cat([_as_tensor(padded[y:y + INPUT_SIZE, x:x + INPUT_SIZE], device) for y in ys for x in xs])
+    tiles = torch.cat([_as_tensor(padded[y : y + INPUT_SIZE, x : x + INPUT_SIZE], device) for y in ys for x in xs])
     scores = model.scores(model(tiles))
     total = torch.zeros((1, scores.shape[1], *padded.shape[:2]), device=device)
     count = torch.zeros((1, 1, *padded.shape[:2]), device=device)
     for k, (y, x) in enumerate((y, x) for y in ys for x in xs):
-        total[..., y:y + INPUT_SIZE, x:x + INPUT_SIZE] += scores[k]
-        count[..., y:y + INPUT_SIZE, x:x + INPUT_SIZE] += 1
+        total[..., y : y + INPUT_SIZE, x : x + INPUT_SIZE] += scores[k]
+        count[..., y : y + INPUT_SIZE, x : x + INPUT_SIZE] += 1
     return (total / count)[..., :height, :width]
 
 

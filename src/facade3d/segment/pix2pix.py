@@ -34,8 +34,17 @@ class UnetSkipConnectionBlock(nn.Module):
     ``tanh=False`` (outermost only) leaves the output linear (class logits).
     """
 
-    def __init__(self, outer_nc: int, inner_nc: int, input_nc: int | None = None, submodule: nn.Module | None = None,
-                 outermost: bool = False, innermost: bool = False, use_dropout: bool = False, tanh: bool = True) -> None:
+    def __init__(
+        self,
+        outer_nc: int,
+        inner_nc: int,
+        input_nc: int | None = None,
+        submodule: nn.Module | None = None,
+        outermost: bool = False,
+        innermost: bool = False,
+        use_dropout: bool = False,
+        tanh: bool = True,
+    ) -> None:
         super().__init__()
         self.outermost = outermost
         input_nc = outer_nc if input_nc is None else input_nc
@@ -70,8 +79,9 @@ class UnetGenerator(nn.Module):
     tanh : output in [-1, 1] (pix2pix colours); False gives logits (cross-entropy).
     """
 
-    def __init__(self, input_nc: int = 3, output_nc: int = 3, num_downs: int = NUM_DOWNS, ngf: int = 64,
-                 use_dropout: bool = True, tanh: bool = True) -> None:
+    def __init__(
+        self, input_nc: int = 3, output_nc: int = 3, num_downs: int = NUM_DOWNS, ngf: int = 64, use_dropout: bool = True, tanh: bool = True
+    ) -> None:
         super().__init__()
         if num_downs < 5 or ngf < 1:
             raise ValueError(f"UnetGenerator: need num_downs >= 5 and ngf >= 1, got {num_downs}, {ngf}")
@@ -82,7 +92,7 @@ class UnetGenerator(nn.Module):
         block = UnetSkipConnectionBlock(ngf * 2, ngf * 4, submodule=block)
         block = UnetSkipConnectionBlock(ngf, ngf * 2, submodule=block)
         self.model = UnetSkipConnectionBlock(output_nc, ngf, input_nc=input_nc, submodule=block, outermost=True, tanh=tanh)
-        self.size = 2 ** num_downs
+        self.size = 2**num_downs
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         if x.ndim != 4 or x.shape[-2:] != (self.size, self.size):
@@ -101,13 +111,19 @@ class NLayerDiscriminator(nn.Module):
         layers: list[nn.Module] = [nn.Conv2d(input_nc, ndf, kernel_size=4, stride=2, padding=1), nn.LeakyReLU(0.2, True)]
         mult = 1
         for n in range(1, n_layers):
-            previous, mult = mult, min(2 ** n, 8)
-            layers += [nn.Conv2d(ndf * previous, ndf * mult, kernel_size=4, stride=2, padding=1, bias=False),
-                       nn.BatchNorm2d(ndf * mult), nn.LeakyReLU(0.2, True)]
-        previous, mult = mult, min(2 ** n_layers, 8)
-        layers += [nn.Conv2d(ndf * previous, ndf * mult, kernel_size=4, stride=1, padding=1, bias=False),
-                   nn.BatchNorm2d(ndf * mult), nn.LeakyReLU(0.2, True),
-                   nn.Conv2d(ndf * mult, 1, kernel_size=4, stride=1, padding=1)]
+            previous, mult = mult, min(2**n, 8)
+            layers += [
+                nn.Conv2d(ndf * previous, ndf * mult, kernel_size=4, stride=2, padding=1, bias=False),
+                nn.BatchNorm2d(ndf * mult),
+                nn.LeakyReLU(0.2, True),
+            ]
+        previous, mult = mult, min(2**n_layers, 8)
+        layers += [
+            nn.Conv2d(ndf * previous, ndf * mult, kernel_size=4, stride=1, padding=1, bias=False),
+            nn.BatchNorm2d(ndf * mult),
+            nn.LeakyReLU(0.2, True),
+            nn.Conv2d(ndf * mult, 1, kernel_size=4, stride=1, padding=1),
+        ]
         self.model = nn.Sequential(*layers)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:

@@ -183,8 +183,16 @@ class SegmentationTensors(torch.utils.data.Dataset):
     sees the same augmentations (call :meth:`set_epoch` before each epoch).
     """
 
-    def __init__(self, records: Sequence[SegmentationRecord], scheme: ClassScheme, augment: Augment | CropAugment | None = None,
-                 *, seed: int = 0, size: int = INPUT_SIZE, short_side: int | None = None) -> None:
+    def __init__(
+        self,
+        records: Sequence[SegmentationRecord],
+        scheme: ClassScheme,
+        augment: Augment | CropAugment | None = None,
+        *,
+        seed: int = 0,
+        size: int = INPUT_SIZE,
+        short_side: int | None = None,
+    ) -> None:
         if seed < 0:
             raise ValueError(f"seed must be >= 0, got {seed}")
         if short_side is not None and augment is not None and not isinstance(augment, CropAugment):
@@ -247,10 +255,15 @@ class SegmentationTensors(torch.utils.data.Dataset):
         image, labels = self.sample(index)
         if self.augment is not None:
             image, labels = self.augment(image, labels, np.random.default_rng([self.seed, self.epoch, index]))
-        return (torch.from_numpy(np.ascontiguousarray(image.transpose(2, 0, 1))),
-                torch.from_numpy(np.ascontiguousarray(labels).astype(np.int64)))
+        return (
+            torch.from_numpy(np.ascontiguousarray(image.transpose(2, 0, 1))),
+            torch.from_numpy(np.ascontiguousarray(labels).astype(np.int64)),
+        )
 
     def describe(self) -> dict:
         """What the training data was (for the checkpoint): count, schemes and folders of the records."""
-        return {"samples": len(self), "scheme": self.scheme.name,
-                "sources": sorted({f"{r.scheme.name}:{r.image.parent}" for r in self.records})}
+        return {
+            "samples": len(self),
+            "scheme": self.scheme.name,
+            "sources": sorted({f"{r.scheme.name}:{r.image.parent}" for r in self.records}),
+        }

@@ -90,7 +90,18 @@ def read_generator(path: str | PathLike[str]) -> dict:
     recipe = _read_yaml(path)
     if not isinstance(recipe, dict) or not isinstance(recipe.get("draw"), dict):
         raise InputError(path, "not a generator recipe (no draw section)")
-    for key in ("facades", "materials", "storeys", "storey_height_m", "width_m", "openings", "recess_m", "yaw_deg", "pitch_deg", "focal_px_per_1600"):
+    for key in (
+        "facades",
+        "materials",
+        "storeys",
+        "storey_height_m",
+        "width_m",
+        "openings",
+        "recess_m",
+        "yaw_deg",
+        "pitch_deg",
+        "focal_px_per_1600",
+    ):
         if key not in recipe["draw"]:
             raise InputError(path, f"draw section lacks {key!r}")
     return recipe
@@ -173,8 +184,17 @@ def generate_campaign(recipe_path: str | PathLike[str], outdir: str | PathLike[s
             )
             for wall_name in view["facades"]:
                 wall = scene.walls[wall_name]
-                gcp_points += _gcps(renderer, camera, wall, survey, survey_ids[wall_name], f"{view_name}.jpg", rng, recipe["gcp_pixel_sigma_px"],
-                                    SurveyOptions.of(recipe))
+                gcp_points += _gcps(
+                    renderer,
+                    camera,
+                    wall,
+                    survey,
+                    survey_ids[wall_name],
+                    f"{view_name}.jpg",
+                    rng,
+                    recipe["gcp_pixel_sigma_px"],
+                    SurveyOptions.of(recipe),
+                )
                 truth_rows += _truth(facade_id(scene_name, wall_name), wall)
         gcp_ids = {p.name for p in gcp_points}
         survey.loc[survey["id"].isin(gcp_ids), "code"] = "gcp"
@@ -213,7 +233,12 @@ def generate_campaign(recipe_path: str | PathLike[str], outdir: str | PathLike[s
         },
     }
     write_json(outdir / "manifest.json", manifest)
-    log.info("campaign written to %s: %d files, %.1f MB", outdir, len(manifest["files"]) + 1, sum(f["bytes"] for f in manifest["files"].values()) / 1e6)
+    log.info(
+        "campaign written to %s: %d files, %.1f MB",
+        outdir,
+        len(manifest["files"]) + 1,
+        sum(f["bytes"] for f in manifest["files"].values()) / 1e6,
+    )
     return manifest
 
 
@@ -260,21 +285,33 @@ def check_sheet_matches(configured: pd.DataFrame, generated: pd.DataFrame, confi
         mine = configured.loc[facade]
         for column in ("image", "survey", "gcp", "stereo_image"):
             if str(mine[column]) != row[column]:
-                raise InputError(configured_path, f"{column} {mine[column]!r} differs from the generated campaign's {row[column]!r}", row=f"facade {facade!r}")
+                raise InputError(
+                    configured_path,
+                    f"{column} {mine[column]!r} differs from the generated campaign's {row[column]!r}",
+                    row=f"facade {facade!r}",
+                )
         expected = np.array([[float(v) for v in p.split(",")] for p in row["corners"].split(";")])
         given = np.array([[float(v) for v in p.split(",")] for p in str(mine["corners"]).split(";")]) if mine["corners"] else None
         if given is None or given.shape != expected.shape or np.abs(given - expected).max() > 0.01:
-            raise InputError(configured_path, f"corners {mine['corners']!r} differ from the generated {row['corners']!r}; "
-                             "the campaign was generated with other settings: copy results/campaign/samples.tsv into the sheet", row=f"facade {facade!r}")
+            raise InputError(
+                configured_path,
+                f"corners {mine['corners']!r} differ from the generated {row['corners']!r}; "
+                "the campaign was generated with other settings: copy results/campaign/samples.tsv into the sheet",
+                row=f"facade {facade!r}",
+            )
         for column in ("width_m", "height_m", "focal_px", "stereo_baseline_m"):
             if abs(float(mine[column]) - float(row[column])) > 1e-3:
-                raise InputError(configured_path, f"{column} {mine[column]} differs from the generated {row[column]}", row=f"facade {facade!r}")
+                raise InputError(
+                    configured_path, f"{column} {mine[column]} differs from the generated {row[column]}", row=f"facade {facade!r}"
+                )
 
 
 def _visible_corners(camera: PinholeCamera, wall: Facade, where: str) -> np.ndarray:
     """The wall rectangle's corners (TL, TR, BR, BL) in the photo; ValueError when outside it."""
     pixels, depth = camera.project(wall.corners())
-    inside = (depth > 0) & (pixels[:, 0] >= 0) & (pixels[:, 0] <= camera.width - 1) & (pixels[:, 1] >= 0) & (pixels[:, 1] <= camera.height - 1)
+    inside = (
+        (depth > 0) & (pixels[:, 0] >= 0) & (pixels[:, 0] <= camera.width - 1) & (pixels[:, 1] >= 0) & (pixels[:, 1] <= camera.height - 1)
+    )
     if not inside.all():
         raise ValueError(f"{where}: corners of wall {wall.name} fall outside the photo: {pixels.round(1).tolist()}")
     return pixels
@@ -283,10 +320,23 @@ def _visible_corners(camera: PinholeCamera, wall: Facade, where: str) -> np.ndar
 def _wall_record(wall: Facade) -> dict:
     record = wall.as_dict()
     record["openings"] = [
-        {"name": o.name, "kind": o.kind, "s0": o.s0, "t0": o.t0, "width": o.width, "height": o.height, "depth": o.depth, "arch": o.arch, "hollow": o.hollow}
+        {
+            "name": o.name,
+            "kind": o.kind,
+            "s0": o.s0,
+            "t0": o.t0,
+            "width": o.width,
+            "height": o.height,
+            "depth": o.depth,
+            "arch": o.arch,
+            "hollow": o.hollow,
+        }
         for o in wall.openings
     ]
-    record["ledges"] = [{"name": ledge.name, "s0": ledge.s0, "t0": ledge.t0, "width": ledge.width, "height": ledge.height, "depth": ledge.depth} for ledge in wall.ledges]
+    record["ledges"] = [
+        {"name": ledge.name, "s0": ledge.s0, "t0": ledge.t0, "width": ledge.width, "height": ledge.height, "depth": ledge.depth}
+        for ledge in wall.ledges
+    ]
     return record
 
 
@@ -297,17 +347,31 @@ def _truth(facade: str, wall: Facade) -> list[dict]:
     for o in wall.openings:
         rows.append(
             {
-                "facade": facade, "element": o.name, "class": o.kind, "description": o.description,
-                "protrusion_m": np.nan if o.hollow else o.depth, "hollow": o.hollow,
-                "s_min_m": o.s0, "s_max_m": o.s0 + o.width, "t_min_m": o.t0, "t_max_m": o.t0 + o.height,
+                "facade": facade,
+                "element": o.name,
+                "class": o.kind,
+                "description": o.description,
+                "protrusion_m": np.nan if o.hollow else o.depth,
+                "hollow": o.hollow,
+                "s_min_m": o.s0,
+                "s_max_m": o.s0 + o.width,
+                "t_min_m": o.t0,
+                "t_max_m": o.t0 + o.height,
             }
         )
     for ledge in wall.ledges:
         rows.append(
             {
-                "facade": facade, "element": ledge.name, "class": "ledge", "description": ledge.description,
-                "protrusion_m": -ledge.depth, "hollow": False,
-                "s_min_m": ledge.s0, "s_max_m": ledge.s0 + ledge.width, "t_min_m": ledge.t0, "t_max_m": ledge.t0 + ledge.height,
+                "facade": facade,
+                "element": ledge.name,
+                "class": "ledge",
+                "description": ledge.description,
+                "protrusion_m": -ledge.depth,
+                "hollow": False,
+                "s_min_m": ledge.s0,
+                "s_max_m": ledge.s0 + ledge.width,
+                "t_min_m": ledge.t0,
+                "t_max_m": ledge.t0 + ledge.height,
             }
         )
     return rows
@@ -329,19 +393,29 @@ class SurveyOptions:
     gcp_at_openings: bool = False
 
     @classmethod
-    def of(cls, recipe: dict) -> "SurveyOptions":
-        keys = {"corners": "survey_corners", "outlines": "survey_outlines", "back_points": "survey_back_points", "gcp_inset_m": "gcp_inset_m", "gcp_at_openings": "gcp_at_openings"}
+    def of(cls, recipe: dict) -> SurveyOptions:
+        keys = {
+            "corners": "survey_corners",
+            "outlines": "survey_outlines",
+            "back_points": "survey_back_points",
+            "gcp_inset_m": "gcp_inset_m",
+            "gcp_at_openings": "gcp_at_openings",
+        }
         return cls(**{field: recipe[key] for field, key in keys.items() if key in recipe})
 
 
-def _survey(scene: Scene, spec: dict, rng: np.random.Generator, sigma: float, options: SurveyOptions = SurveyOptions()) -> tuple[pd.DataFrame, dict[str, list[int]]]:
+def _survey(
+    scene: Scene, spec: dict, rng: np.random.Generator, sigma: float, options: SurveyOptions = SurveyOptions()
+) -> tuple[pd.DataFrame, dict[str, list[int]]]:
     """Survey points on every wall a view shows (local metres, noisy), and the control point candidates per wall
     (its wall points, and with ``gcp_at_openings`` the openings' corners)."""
     shown = sorted({w for view in spec["views"].values() for w in view["facades"]}, key=list(scene.walls).index)
     rows, wall_points = [], {}
     for name in shown:
         wall = scene.walls[name]
-        s, t = np.meshgrid(np.arange(SURVEY_GRID_M / 2, wall.width, SURVEY_GRID_M), np.arange(SURVEY_GRID_M / 2, wall.height, SURVEY_GRID_M))
+        s, t = np.meshgrid(
+            np.arange(SURVEY_GRID_M / 2, wall.width, SURVEY_GRID_M), np.arange(SURVEY_GRID_M / 2, wall.height, SURVEY_GRID_M)
+        )
         st = np.column_stack([s.ravel(), t.ravel()])
         free = np.ones(len(st), dtype=bool)
         for element in wall.openings + wall.ledges:
@@ -349,7 +423,9 @@ def _survey(scene: Scene, spec: dict, rng: np.random.Generator, sigma: float, op
         start = len(rows)
         rows += [(wall.point(a, b), "wall") for a, b in st[free]]
         if options.corners:
-            rows += [(wall.point(a, b), "corner") for a, b in [(0.0, 0.0), (wall.width, 0.0), (wall.width, wall.height), (0.0, wall.height)]]
+            rows += [
+                (wall.point(a, b), "corner") for a, b in [(0.0, 0.0), (wall.width, 0.0), (wall.width, wall.height), (0.0, wall.height)]
+            ]
         wall_points[name] = list(range(start, len(rows)))
         for opening in wall.openings:
             outline = opening.outline()
@@ -357,8 +433,11 @@ def _survey(scene: Scene, spec: dict, rng: np.random.Generator, sigma: float, op
             for a, b in _densify(np.vstack([outline, outline[:1]]), OUTLINE_STEP_M) if options.outlines else ():
                 rows.append((wall.point(a, b), "opening"))
             if options.gcp_at_openings and options.outlines:  # the outline's first two vertices: the opening's bottom corners
-                wall_points[name] += [first + k for k, (a, b) in enumerate(_densify(np.vstack([outline, outline[:1]]), OUTLINE_STEP_M))
-                                      if min(np.hypot(a - outline[:2, 0], b - outline[:2, 1])) < 1e-9]
+                wall_points[name] += [
+                    first + k
+                    for k, (a, b) in enumerate(_densify(np.vstack([outline, outline[:1]]), OUTLINE_STEP_M))
+                    if min(np.hypot(a - outline[:2, 0], b - outline[:2, 1])) < 1e-9
+                ]
             if options.back_points and not opening.hollow:
                 for a in np.linspace(opening.s0 + 0.25 * opening.width, opening.s0 + 0.75 * opening.width, 3):
                     for b in np.linspace(opening.t0 + 0.2 * opening.height, opening.t0 + 0.6 * opening.height, 3):
@@ -368,7 +447,15 @@ def _survey(scene: Scene, spec: dict, rng: np.random.Generator, sigma: float, op
             for b in np.linspace(ledge.t0 + 0.1, ledge.t0 + ledge.height - 0.02, 5):
                 rows += [(wall.point(x, b, ledge.depth), "ledge") for x in a]
     points = np.array([p for p, _ in rows]) + rng.normal(0.0, sigma, (len(rows), 3))
-    table = pd.DataFrame({"id": [f"P{i + 1:04d}" for i in range(len(rows))], "E": points[:, 0], "N": points[:, 1], "H": points[:, 2], "code": [c for _, c in rows]})
+    table = pd.DataFrame(
+        {
+            "id": [f"P{i + 1:04d}" for i in range(len(rows))],
+            "E": points[:, 0],
+            "N": points[:, 1],
+            "H": points[:, 2],
+            "code": [c for _, c in rows],
+        }
+    )
     return table, wall_points
 
 
@@ -381,15 +468,32 @@ def _densify(polyline: np.ndarray, step: float) -> np.ndarray:
     return np.array(out)
 
 
-def _gcps(renderer, camera, wall: Facade, survey: pd.DataFrame, candidates: list[int], image: str, rng, pixel_sigma: float,
-          options: SurveyOptions = SurveyOptions()) -> list[GroundControlPoint]:
+def _gcps(
+    renderer,
+    camera,
+    wall: Facade,
+    survey: pd.DataFrame,
+    candidates: list[int],
+    image: str,
+    rng,
+    pixel_sigma: float,
+    options: SurveyOptions = SurveyOptions(),
+) -> list[GroundControlPoint]:
     """Up to 8 control points among the wall's survey points (corners of the wall first,
     then spread over it), each visible in the photo; every 4th is a check point."""
     local = survey[["E", "N", "H"]].to_numpy()[candidates]
     st = wall.to_facade(local)[:, :2]
     inset = options.gcp_inset_m
-    targets = [(inset, inset), (wall.width - inset, inset), (wall.width - inset, wall.height - inset), (inset, wall.height - inset),
-               (wall.width / 2, wall.height / 2), (wall.width / 4, wall.height * 0.7), (wall.width * 0.75, wall.height * 0.3), (wall.width / 2, wall.height * 0.85)]
+    targets = [
+        (inset, inset),
+        (wall.width - inset, inset),
+        (wall.width - inset, wall.height - inset),
+        (inset, wall.height - inset),
+        (wall.width / 2, wall.height / 2),
+        (wall.width / 4, wall.height * 0.7),
+        (wall.width * 0.75, wall.height * 0.3),
+        (wall.width / 2, wall.height * 0.85),
+    ]
     chosen: list[int] = []
     for target in targets:
         order = np.argsort(np.linalg.norm(st - np.array(target), axis=1))

@@ -61,7 +61,9 @@ class Opening:
         """Which facade points (n, 2) lie inside the opening grown by ``margin`` metres."""
         st = np.atleast_2d(st)
         s, t = st[:, 0], st[:, 1]
-        inside = (s >= self.s0 - margin) & (s <= self.s0 + self.width + margin) & (t >= self.t0 - margin) & (t <= self.t0 + self.height + margin)
+        inside = (
+            (s >= self.s0 - margin) & (s <= self.s0 + self.width + margin) & (t >= self.t0 - margin) & (t <= self.t0 + self.height + margin)
+        )
         if self.arch:
             r = self.width / 2
             centre = np.array([self.s0 + r, self.t0 + self.height - r])
@@ -173,7 +175,7 @@ class MeshBuilder:
         """Add an open3d legacy TriangleMesh."""
         self.add(np.asarray(mesh.vertices), np.asarray(mesh.triangles), cls, material, frame)
 
-    def build(self) -> "LabelledMesh":
+    def build(self) -> LabelledMesh:
         return LabelledMesh(
             np.vstack(self.vertices),
             np.vstack(self.triangles),
@@ -219,7 +221,12 @@ def add_facade(builder: MeshBuilder, facade: Facade, wall_class: str = "building
     wall_frame = frame(facade.origin, facade.axis, UP)
     outlines = [o.outline() for o in facade.openings]
     for opening, outline in zip(facade.openings, outlines):
-        if outline[:, 0].min() <= 0 or outline[:, 0].max() >= facade.width or outline[:, 1].min() < 0 or outline[:, 1].max() >= facade.height:
+        if (
+            outline[:, 0].min() <= 0
+            or outline[:, 0].max() >= facade.width
+            or outline[:, 1].min() < 0
+            or outline[:, 1].max() >= facade.height
+        ):
             raise ValueError(f"opening {opening.name} does not fit inside facade {facade.name}")
     # Openings standing on the ground (doors) become notches of the outer ring;
     # the others are holes.
@@ -281,7 +288,9 @@ def _add_ledge(builder: MeshBuilder, facade: Facade, ledge: Ledge) -> None:
         builder.add_quad(np.array([base[i], base[j], front[j], front[i]]), "building", facade.material, wall_frame)
 
 
-def box_walls(corner: np.ndarray, bearing_deg: float, width: float, depth: float, height: float) -> list[tuple[np.ndarray, np.ndarray, float]]:
+def box_walls(
+    corner: np.ndarray, bearing_deg: float, width: float, depth: float, height: float
+) -> list[tuple[np.ndarray, np.ndarray, float]]:
     """The four walls of a box building as (origin, axis, width), counter-clockwise from above.
 
     Wall 0 (front) runs from ``corner`` along ``bearing_deg`` (degrees from east,

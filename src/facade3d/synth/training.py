@@ -55,15 +55,44 @@ def random_spec(rng: np.random.Generator) -> tuple[dict, dict]:
                 door_h = min(float(rng.uniform(2.1, 3.5)), 0.9 * cell_h)
                 door_arch = bool(rng.random() < 0.5) and door_h >= door_w / 2
                 ds0 = c * cell_w + (cell_w - door_w) / 2
-                openings.append({"name": f"door_{c}", "kind": "door", "s0": ds0, "t0": 0.0, "width": door_w, "height": door_h,
-                                 "depth": float(rng.uniform(0.3, 1.8)), "arch": door_arch})
+                openings.append(
+                    {
+                        "name": f"door_{c}",
+                        "kind": "door",
+                        "s0": ds0,
+                        "t0": 0.0,
+                        "width": door_w,
+                        "height": door_h,
+                        "depth": float(rng.uniform(0.3, 1.8)),
+                        "arch": door_arch,
+                    }
+                )
                 if rng.random() < 0.3 and ds0 > 0.8:
-                    ledges.append({"name": f"ledge_{c}", "s0": ds0 - 0.6, "t0": 0.0, "width": 0.45, "height": door_h * 0.8,
-                                   "depth": float(rng.uniform(0.03, 0.12))})
+                    ledges.append(
+                        {
+                            "name": f"ledge_{c}",
+                            "s0": ds0 - 0.6,
+                            "t0": 0.0,
+                            "width": 0.45,
+                            "height": door_h * 0.8,
+                            "depth": float(rng.uniform(0.03, 0.12)),
+                        }
+                    )
                 continue
             t0 = 0.6 + r * cell_h + (cell_h - win_h) / 2
-            openings.append({"name": f"window_{r}_{c}", "kind": "window", "s0": s0, "t0": t0, "width": win_w, "height": win_h,
-                             "depth": 0.3 if hollow else recess, "arch": arch, "hollow": hollow})
+            openings.append(
+                {
+                    "name": f"window_{r}_{c}",
+                    "kind": "window",
+                    "s0": s0,
+                    "t0": t0,
+                    "width": win_w,
+                    "height": win_h,
+                    "depth": 0.3 if hollow else recess,
+                    "arch": arch,
+                    "hollow": hollow,
+                }
+            )
     spec = {
         "corner": [0.0, 0.0, 0.0],
         "bearing_deg": 0.0,
@@ -75,10 +104,20 @@ def random_spec(rng: np.random.Generator) -> tuple[dict, dict]:
         "props": [],
     }
     if rng.random() < 0.4:
-        spec["props"].append({"kind": "tree", "wall": "front", "s": float(rng.uniform(-3, width + 3)), "d": float(rng.uniform(2, 6)),
-                              "height": float(rng.uniform(3, 8)), "crown": float(rng.uniform(1.0, 2.2))})
+        spec["props"].append(
+            {
+                "kind": "tree",
+                "wall": "front",
+                "s": float(rng.uniform(-3, width + 3)),
+                "d": float(rng.uniform(2, 6)),
+                "height": float(rng.uniform(3, 8)),
+                "crown": float(rng.uniform(1.0, 2.2)),
+            }
+        )
     if rng.random() < 0.3:
-        spec["props"].append({"kind": "car", "wall": "front", "s": float(rng.uniform(0, width)), "d": float(rng.uniform(4, 7)), "heading_deg": 0.0})
+        spec["props"].append(
+            {"kind": "car", "wall": "front", "s": float(rng.uniform(0, width)), "d": float(rng.uniform(4, 7)), "heading_deg": 0.0}
+        )
     hfov = float(rng.uniform(50.0, 70.0))
     fill = float(rng.uniform(0.7, 1.0))
     distance = max(width, height * 4 / 3) / fill / (2 * np.tan(np.radians(hfov) / 2))
@@ -113,8 +152,9 @@ def render_drawn_facades(generator: dict, seed: int, photo: tuple[int, int]):
 GENERATOR_SEED_STRIDE = 100_000
 
 
-def generate_training_set(outdir: str | PathLike[str], count: int, width: int, height: int, seed: int,
-                          generator: dict | None = None) -> pd.DataFrame:
+def generate_training_set(
+    outdir: str | PathLike[str], count: int, width: int, height: int, seed: int, generator: dict | None = None
+) -> pd.DataFrame:
     """Render ``count`` random facades into ``outdir``; returns (and writes) the index.
 
     Façades come from :func:`random_spec`, or with ``generator`` (a generator recipe, e.g. the
@@ -141,10 +181,19 @@ def generate_training_set(outdir: str | PathLike[str], count: int, width: int, h
         write_png(outdir / "images" / f"{name}.png", rendering.photo)
         write_npy(outdir / "depth" / f"{name}.npy", rendering.depth)
         write_png(outdir / "labels" / f"{name}.png", rendering.labels)
-        rows.append({"id": name, "image": f"images/{name}.png", "depth": f"depth/{name}.npy", "labels": f"labels/{name}.png",
-                     "focal_px": round(camera.focal_px, 4), "wall_width_m": round(spec["size"][0], 4), "wall_height_m": round(spec["size"][2], 4),
-                     "openings": len(spec["walls"]["front"]["openings"]),
-                     "corners": ";".join(f"{x:.2f},{y:.2f}" for x, y in corners) if inside else ""})
+        rows.append(
+            {
+                "id": name,
+                "image": f"images/{name}.png",
+                "depth": f"depth/{name}.npy",
+                "labels": f"labels/{name}.png",
+                "focal_px": round(camera.focal_px, 4),
+                "wall_width_m": round(spec["size"][0], 4),
+                "wall_height_m": round(spec["size"][2], 4),
+                "openings": len(spec["walls"]["front"]["openings"]),
+                "corners": ";".join(f"{x:.2f},{y:.2f}" for x, y in corners) if inside else "",
+            }
+        )
         if (i + 1) % 50 == 0:
             log.info("training set: %d/%d", i + 1, count)
     index = pd.DataFrame(rows)

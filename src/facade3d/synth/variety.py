@@ -64,35 +64,83 @@ def _openings(rng: np.random.Generator, draw: dict, width: float, storeys: int, 
             if storey == 0 and (ground != "doors" or column == door_column):
                 if ground == "shop" and column != door_column:
                     w, h = min(float(rng.uniform(0.6, 0.85)) * cell, 4.5), min(float(rng.uniform(0.55, 0.75)) * storey_h, 2.8)
-                    openings.append({"name": f"shop_{column}", "kind": "window", "s0": centre - w / 2, "t0": 0.35, "width": w, "height": h,
-                                     "depth": float(rng.uniform(0.1, 0.4))})
+                    openings.append(
+                        {
+                            "name": f"shop_{column}",
+                            "kind": "window",
+                            "s0": centre - w / 2,
+                            "t0": 0.35,
+                            "width": w,
+                            "height": h,
+                            "depth": float(rng.uniform(0.1, 0.4)),
+                        }
+                    )
                     continue
                 if ground == "garage" and column != door_column:
                     w, h = min(float(rng.uniform(2.3, 3.0)), 0.85 * cell), min(float(rng.uniform(2.1, 2.5)), 0.85 * storey_h)
-                    openings.append({"name": f"garage_{column}", "kind": "door", "s0": centre - w / 2, "t0": 0.0, "width": w, "height": h,
-                                     "depth": float(rng.uniform(0.1, 0.3))})
+                    openings.append(
+                        {
+                            "name": f"garage_{column}",
+                            "kind": "door",
+                            "s0": centre - w / 2,
+                            "t0": 0.0,
+                            "width": w,
+                            "height": h,
+                            "depth": float(rng.uniform(0.1, 0.3)),
+                        }
+                    )
                     continue
                 w = min(float(rng.uniform(1.0, 2.2)), 0.8 * cell)
                 h = min(float(rng.uniform(2.1, 3.2)), 0.92 * storey_h)
-                openings.append({"name": f"door_{column}", "kind": "door", "s0": centre - w / 2, "t0": 0.0, "width": w, "height": h,
-                                 "depth": recess("door"), "arch": bool(rng.random() < 0.4 and h >= w / 2 + 0.1)})
+                openings.append(
+                    {
+                        "name": f"door_{column}",
+                        "kind": "door",
+                        "s0": centre - w / 2,
+                        "t0": 0.0,
+                        "width": w,
+                        "height": h,
+                        "depth": recess("door"),
+                        "arch": bool(rng.random() < 0.4 and h >= w / 2 + 0.1),
+                    }
+                )
                 continue
             t0 = storey * storey_h + (storey_h - window_h) * 0.55
-            openings.append({"name": f"window_{storey}_{column}", "kind": "window", "s0": centre - window_w / 2, "t0": t0, "width": window_w,
-                             "height": window_h, "depth": recess("window"), "arch": bool(arch)})
+            openings.append(
+                {
+                    "name": f"window_{storey}_{column}",
+                    "kind": "window",
+                    "s0": centre - window_w / 2,
+                    "t0": t0,
+                    "width": window_w,
+                    "height": window_h,
+                    "depth": recess("window"),
+                    "arch": bool(arch),
+                }
+            )
     if storeys > 1 and rng.random() < float(draw.get("string_course_share", 0.5)):
         height = float(rng.uniform(0.15, 0.3))
         depth = float(rng.uniform(0.04, 0.12))
         for storey in range(1, storeys):
             t0 = storey * storey_h - height - 0.05
             if not any(o["t0"] < t0 + height + 0.05 and o["t0"] + o["height"] > t0 - 0.05 for o in openings):
-                ledges.append({"name": f"string_course_{storey}", "s0": 0.1, "t0": t0, "width": width - 0.2, "height": height, "depth": depth})
+                ledges.append(
+                    {"name": f"string_course_{storey}", "s0": 0.1, "t0": t0, "width": width - 0.2, "height": height, "depth": depth}
+                )
     if rng.random() < float(draw.get("pilaster_share", 0.3)) and columns > 1:
         for column in range(1, columns):
             s0 = column * cell - 0.2
             if not any(o["s0"] < s0 + 0.45 and o["s0"] + o["width"] > s0 - 0.05 for o in openings):
-                ledges.append({"name": f"pilaster_{column}", "s0": s0, "t0": 0.0, "width": 0.4, "height": min(storey_h * storeys - 0.2, 3.0),
-                               "depth": float(rng.uniform(0.05, 0.12))})
+                ledges.append(
+                    {
+                        "name": f"pilaster_{column}",
+                        "s0": s0,
+                        "t0": 0.0,
+                        "width": 0.4,
+                        "height": min(storey_h * storeys - 0.2, 3.0),
+                        "depth": float(rng.uniform(0.05, 0.12)),
+                    }
+                )
     return openings, ledges
 
 
@@ -148,8 +196,16 @@ def draw_recipe(generator: dict, seed: int, photo: tuple[int, int]) -> dict:
             "style": family,
         }
         if rng.random() < float(draw.get("tree_share", 0.3)):
-            scene["props"].append({"kind": "tree", "wall": "front", "s": _uniform(rng, [-2.0, width + 2.0]), "d": _uniform(rng, [2.5, 5.0]),
-                                   "height": _uniform(rng, [3.0, 7.0]), "crown": _uniform(rng, [0.8, 1.6])})
+            scene["props"].append(
+                {
+                    "kind": "tree",
+                    "wall": "front",
+                    "s": _uniform(rng, [-2.0, width + 2.0]),
+                    "d": _uniform(rng, [2.5, 5.0]),
+                    "height": _uniform(rng, [3.0, 7.0]),
+                    "crown": _uniform(rng, [0.8, 1.6]),
+                }
+            )
         scenes[f"facade{index + 1:02d}"] = scene
     recipe["scenes"] = scenes
     return recipe
