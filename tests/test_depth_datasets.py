@@ -17,10 +17,10 @@ from facade3d.depth.datasets import (
     load_nyu,
     load_synthetic,
     resize_depth_nearest,
-    split,
     to_network,
 )
 from facade3d.errors import InputError
+from facade3d.splits import split
 from facade3d.synth.training import generate_training_set
 
 

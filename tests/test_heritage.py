@@ -28,7 +28,7 @@ from facade3d.heritage import (
     write_orthophoto,
     write_preview,
 )
-from facade3d.heritage.plane import rectangle_ring, round_arch_ring
+from facade3d.heritage.elevation_frame import rectangle_ring, round_arch_ring
 
 WIDTH, HEIGHT = 4.0, 3.0
 GRID = (256, 256)

@@ -16,6 +16,7 @@ of Snakemake. Modules by topic:
 - :mod:`facade3d.grid`     the façade grid the networks' outputs live on
 - :mod:`facade3d.depth`    single-image depth (FCRN), stereo, the scale fit
 - :mod:`facade3d.segment`  façade segmentation (pix2pix / U-Net), training and evaluation
+- :mod:`facade3d.splits`   fixed train / validation / test splits of every dataset
 - :mod:`facade3d.checkpoint` network checkpoints: weights, provenance, checksums, shipped models
 - :mod:`facade3d.models`   brought weights checked before the first façade job
 - :mod:`facade3d.elements` element instances and protrusions

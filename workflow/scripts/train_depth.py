@@ -4,10 +4,11 @@ import logging
 from pathlib import Path
 
 from facade3d.checkpoint import pick_device
-from facade3d.depth.datasets import Augment, ConcatDepth, TorchDepthDataset, load_make3d, load_nyu, load_synthetic, split
+from facade3d.depth.datasets import Augment, ConcatDepth, TorchDepthDataset, load_make3d, load_nyu, load_synthetic
 from facade3d.depth.fcrn import INPUT_SIZE, OUTPUT_SIZE
 from facade3d.depth.network import TrainingSettings, train_fcrn
 from facade3d.logs import log_to
+from facade3d.splits import split
 
 log_to(snakemake.log[0])
 

@@ -24,7 +24,6 @@ Network input (:func:`to_network`, :class:`Augment`): image ``(3, h, w)`` float3
 
 from __future__ import annotations
 
-import hashlib
 import logging
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
@@ -45,7 +44,6 @@ log = logging.getLogger(__name__)
 NETWORK_SIZE = (228, 304)
 MAKE3D_MAX_DEPTH_M = 70.0
 NYU_DEPTH_SCALE = 1000.0  # stored units per metre (millimetres)
-SPLITS = ("train", "val", "test")
 
 
 @dataclass(frozen=True)
@@ -229,31 +227,6 @@ def read_nyu(record: DepthRecord) -> DepthSample:
     depth = raw.astype(np.float32) / NYU_DEPTH_SCALE
     depth[raw <= 0] = np.nan
     return DepthSample(image, depth, record.name)
-
-
-def split(names: Sequence[str], seed: int, fractions: Sequence[float] = (0.8, 0.1, 0.1)) -> dict[str, list[str]]:
-    """Fixed train/val/test split of sample names: ``{"train": [...], "val": [...], "test": [...]}``, each sorted.
-
-    Names are ranked by SHA-256 of ``"<seed>:<name>"`` and cut into consecutive runs of
-    ``fractions`` (train, val, test; summing to 1) of the count, rounded by largest
-    remainder. So the split depends on the names and the seed only, not on their
-    order; the parts are disjoint and cover all names; and adding or removing a name
-    moves only a few others across a boundary.
-    """
-    names = list(names)
-    if len(set(names)) != len(names):
-        raise ValueError("split: names must be unique")
-    fractions = [float(f) for f in fractions]
-    if len(fractions) != len(SPLITS) or min(fractions) < 0 or abs(sum(fractions) - 1.0) > 1e-9:
-        raise ValueError(f"split: fractions must be 3 non-negative numbers summing to 1, got {fractions}")
-    ranked = sorted(names, key=lambda name: (hashlib.sha256(f"{seed}:{name}".encode()).hexdigest(), name))
-    exact = np.array(fractions) * len(names)
-    counts = np.floor(exact).astype(int)
-    remainder = exact - counts
-    for k in sorted(range(len(SPLITS)), key=lambda k: -remainder[k])[: len(names) - counts.sum()]:
-        counts[k] += 1
-    edges = np.concatenate([[0], np.cumsum(counts)])
-    return {part: sorted(ranked[edges[k] : edges[k + 1]]) for k, part in enumerate(SPLITS)}
 
 
 def resize_depth_nearest(depth: np.ndarray, size: tuple[int, int]) -> np.ndarray:

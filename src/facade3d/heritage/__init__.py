@@ -3,8 +3,8 @@ the DXF elevation drawing and the CityJSON LoD3 model (issue #10)."""
 
 from .cityjson import facade_cityjson, write_cityjson
 from .drawing import write_elevation_dxf
+from .elevation_frame import ElevationFrame, OpeningOutline, frame_of_registered, grid_st, load_frame, mean_boundary_distance, read_openings
 from .orthophoto import Orthophoto, render_orthophoto, write_orthophoto, write_preview
-from .plane import ElevationFrame, OpeningOutline, frame_of_registered, grid_st, load_frame, mean_boundary_distance, read_openings
 
 __all__ = [
     "ElevationFrame",

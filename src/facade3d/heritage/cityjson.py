@@ -19,7 +19,7 @@ import numpy as np
 
 from ..crs import parse_crs
 from ..exchange import atomic_path
-from .plane import ElevationFrame, OpeningOutline
+from .elevation_frame import ElevationFrame, OpeningOutline
 
 log = logging.getLogger(__name__)
 

@@ -29,7 +29,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 from ..classes import ETRIMS
 from ..exchange import atomic_path
-from .plane import ElevationFrame, OpeningOutline
+from .elevation_frame import ElevationFrame, OpeningOutline
 
 log = logging.getLogger(__name__)
 
@@ -67,7 +67,7 @@ def write_elevation_dxf(
 ) -> dict:
     """Write the elevation drawing; returns counts of what was drawn.
 
-    openings : from :func:`facade3d.heritage.plane.read_openings` (façade metres); survey : ``read_survey`` table
+    openings : from :func:`facade3d.heritage.elevation_frame.read_openings` (façade metres); survey : ``read_survey`` table
     (id, E, N, H, code; campaign CRS) or None; points within ``survey_tolerance_m`` of the plane and inside the
     façade rectangle (same margin) are drawn. scale : the print scale denominator (1:scale) for text sizes and the title.
     """

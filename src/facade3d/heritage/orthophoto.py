@@ -27,7 +27,7 @@ from scipy import ndimage
 
 from ..crs import LocalOrigin
 from ..exchange import atomic_path, write_json
-from .plane import ElevationFrame
+from .elevation_frame import ElevationFrame
 
 log = logging.getLogger(__name__)
 

@@ -24,6 +24,7 @@ from PIL import Image
 from ..classes import CMP, ETRIMS, RUEMONGE, ClassScheme, labels_from_colours
 from ..errors import InputError
 from ..exchange import read_training_index
+from ..splits import split
 
 
 @dataclass(frozen=True)
@@ -137,11 +138,9 @@ def load_split(layout: str, root: str | PathLike[str], seed: int = 2100) -> dict
     - ruemonge: test = listeval; listtrain is cut into train and val (10 %, so none for the toy set).
     - cmp, synthetic, synthetic_variety (no split of their own): 80 / 10 / 10 %.
 
-    Cuts are :func:`facade3d.depth.datasets.split` (SHA-256 of seed and name): they depend
+    Cuts are :func:`facade3d.splits.split` (SHA-256 of seed and name): they depend
     on the names and ``seed`` only.
     """
-    from ..depth.datasets import split
-
     if layout not in LAYOUTS:
         raise ValueError(f"layout must be one of {', '.join(LAYOUTS)}, got {layout!r}")
     if layout in ("labelmefacade", "ruemonge"):
