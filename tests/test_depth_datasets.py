@@ -10,7 +10,7 @@ import torch
 from PIL import Image
 
 from facade3d.depth.datasets import (
-    Augment,
+    DepthAugment,
     DepthSample,
     TorchDepthDataset,
     load_make3d,
@@ -183,7 +183,7 @@ def test_to_network_resizes_and_centre_crops():
 def test_augment_moves_image_and_depth_together():
     """Scale, rotation, crop and flip act alike on both: the red channel still encodes depth * s."""
     sample = ramp_sample()
-    augment = Augment(size=(60, 80), scale_range=(1.25, 1.25), gain_range=(1.0, 1.0))
+    augment = DepthAugment(size=(60, 80), scale_range=(1.25, 1.25), gain_range=(1.0, 1.0))
     flips = 0
     for seed in range(40):
         image, depth = augment(sample, np.random.default_rng(seed))
@@ -202,7 +202,7 @@ def test_augment_moves_image_and_depth_together():
 
 def test_augment_draws_within_its_ranges_and_repeats_with_the_seed():
     sample = DepthSample(np.full((48, 64, 3), 128, np.uint8), np.full((48, 64), 6.0, np.float32), "flat")
-    augment = Augment(size=(24, 32))
+    augment = DepthAugment(size=(24, 32))
     scales, gains = [], []
     for seed in range(30):
         image, depth = augment(sample, np.random.default_rng(seed))
@@ -215,7 +215,7 @@ def test_augment_draws_within_its_ranges_and_repeats_with_the_seed():
     assert 1.0 <= min(scales) and max(scales) <= 1.5 and np.ptp(scales) > 0.3
     assert 0.8 - 1e-3 <= np.min(gains) and np.max(gains) <= 1.2 + 1e-3 and np.ptp(gains) > 0.2
     with pytest.raises(ValueError, match="scale_range"):
-        Augment(scale_range=(1.5, 1.0))
+        DepthAugment(scale_range=(1.5, 1.0))
 
 
 def test_torch_dataset(synthetic):
@@ -224,11 +224,11 @@ def test_torch_dataset(synthetic):
     image, depth = plain[0]
     assert image.dtype == torch.float32 and tuple(image.shape) == (3, 228, 304) and tuple(depth.shape) == (1, 128, 160)
     assert torch.isnan(depth).any() and torch.equal(image, plain[0][0])
-    augmented = TorchDepthDataset(base, Augment(), seed=3)
+    augmented = TorchDepthDataset(base, DepthAugment(), seed=3)
     first = [augmented[i] for i in range(len(base))]
     augmented.set_epoch(1)
     second = augmented[0]
-    resumed = pickle.loads(pickle.dumps(TorchDepthDataset(base, Augment(), seed=3)))
+    resumed = pickle.loads(pickle.dumps(TorchDepthDataset(base, DepthAugment(), seed=3)))
     assert all(torch.equal(resumed[i][0], first[i][0]) for i in range(len(base)))
     resumed.set_epoch(1)
     assert torch.equal(resumed[0][0], second[0]) and not torch.equal(second[0], first[0][0])
@@ -236,4 +236,4 @@ def test_torch_dataset(synthetic):
     batch = next(iter(torch.utils.data.DataLoader(plain, batch_size=3)))
     assert tuple(batch[0].shape) == (3, 3, 228, 304) and tuple(batch[1].shape) == (3, 1, 128, 160)
     with pytest.raises(ValueError, match="differs from size"):
-        TorchDepthDataset(base, Augment(size=(100, 100)))
+        TorchDepthDataset(base, DepthAugment(size=(100, 100)))

@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from facade3d.checkpoint import load_checkpoint, save_checkpoint
-from facade3d.depth.datasets import Augment, TorchDepthDataset, load_synthetic
+from facade3d.depth.datasets import DepthAugment, TorchDepthDataset, load_synthetic
 from facade3d.depth.network import TrainingSettings, load_fcrn, predict_depth, train_fcrn
 from facade3d.errors import InputError
 from facade3d.synth.training import generate_training_set
@@ -21,7 +21,7 @@ def tiny_set(tmp_path_factory):
 
 
 def datasets(tiny_set):
-    train = TorchDepthDataset(tiny_set, Augment(SIZE), seed=1, size=SIZE, target_size=TARGET)
+    train = TorchDepthDataset(tiny_set, DepthAugment(SIZE), seed=1, size=SIZE, target_size=TARGET)
     return train, TorchDepthDataset(tiny_set, None, size=SIZE, target_size=TARGET)
 
 

@@ -1,5 +1,6 @@
 """Segmentation training (seeded, resumable, validation picks the epoch), checkpoints, prediction, evaluation, CLI."""
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -24,7 +25,7 @@ from facade3d.segment.network import (
     upsample_labels,
 )
 from facade3d.segment.pix2pix import GANLoss, NLayerDiscriminator, init_weights, palette_targets, to_unit_range
-from facade3d.segment.train_data import Augment, SegmentationTensors
+from facade3d.segment.train_data import SegmentationTensors, SquareAugment
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 needs_data = pytest.mark.skipif(not DATA.is_dir(), reason=f"{DATA} not present")
@@ -60,11 +61,14 @@ def records(tmp_path_factory):
 
 
 def tensors(records, augment=True):
-    return (SegmentationTensors(records[:4], ETRIMS, Augment() if augment else None, seed=3), SegmentationTensors(records[4:], ETRIMS))
+    return (
+        SegmentationTensors(records[:4], ETRIMS, SquareAugment() if augment else None, seed=3),
+        SegmentationTensors(records[4:], ETRIMS),
+    )
 
 
 def test_augmentation_keeps_classes_and_is_seeded(records):
-    data = SegmentationTensors(records, ETRIMS, Augment(), seed=3)
+    data = SegmentationTensors(records, ETRIMS, SquareAugment(), seed=3)
     data.set_epoch(2)
     image, labels = data[1]
     assert image.shape == (3, 256, 256) and image.dtype == torch.uint8 and labels.shape == (256, 256) and labels.dtype == torch.int64
@@ -75,7 +79,7 @@ def test_augmentation_keeps_classes_and_is_seeded(records):
     plain = SegmentationTensors(records, ETRIMS)[1][1]
     assert torch.equal(plain, torch.from_numpy(upsample_labels(np.asarray(Image.open(records[1].labels)), (256, 256)).astype(np.int64)))
     with pytest.raises(ValueError, match="zoom_range"):
-        Augment(zoom_range=(0.0, 1.0))
+        SquareAugment(zoom_range=(0.0, 1.0))
 
 
 def test_photometric_augmentation_changes_light_and_colour_only():
@@ -83,18 +87,18 @@ def test_photometric_augmentation_changes_light_and_colour_only():
     image = rng.integers(40, 200, (64, 64, 3), dtype=np.uint8)
     labels = rng.integers(0, 3, (64, 64), dtype=np.uint8)
     still = dict(zoom_range=(1.0, 1.0), max_rotation_deg=0.0, max_shift=0.0, hflip_probability=0.0)
-    unchanged, same_labels = Augment(**still, brightness=0, contrast=0, saturation=0)(image, labels, np.random.default_rng(1))
+    unchanged, same_labels = SquareAugment(**still, brightness=0, contrast=0, saturation=0)(image, labels, np.random.default_rng(1))
     assert np.array_equal(unchanged, image) and np.array_equal(same_labels, labels)
-    means = [Augment(**still, contrast=0, saturation=0)(image, labels, np.random.default_rng(k))[0].mean() for k in range(20)]
+    means = [SquareAugment(**still, contrast=0, saturation=0)(image, labels, np.random.default_rng(k))[0].mean() for k in range(20)]
     assert max(means) / min(means) > 1.2  # brightness within 1 +- 0.3
     muted = rng.integers(100, 160, (64, 64, 3), dtype=np.uint8)  # no channel clips at saturation 1.5
-    grey_only = Augment(**still, brightness=0, contrast=0, saturation=0.5)
+    grey_only = SquareAugment(**still, brightness=0, contrast=0, saturation=0.5)
     out = np.stack([grey_only(muted, labels, np.random.default_rng(k))[0] for k in range(10)]).astype(float)
     grey = muted.astype(float) @ [0.299, 0.587, 0.114]
     assert np.abs(out @ [0.299, 0.587, 0.114] - grey).max() <= 1.0  # saturation keeps each pixel's grey
     assert np.abs(out - muted).max() > 10
     with pytest.raises(ValueError, match="brightness"):
-        Augment(brightness=1.5)
+        SquareAugment(brightness=1.5)
 
 
 @pytest.mark.parametrize("model", ["pix2pix", "unet_ce"])
@@ -273,8 +277,11 @@ def test_cli_train_segment_and_evaluate(tmp_path, capsys):
         == 0
     )
     printed = capsys.readouterr().out
-    assert "window" in printed and "labelmefacade test (2 images): pixel accuracy" in printed
-    assert (tmp_path / "scores.json").is_file()
+    header, row = printed.splitlines()[0], printed.splitlines()[2]
+    assert header.split()[:5] == ["test", "split", "images", "pixel", "acc."] and "window" in header
+    assert row.split()[:2] == ["labelmefacade", "2"]
+    scores = json.loads((tmp_path / "scores.json").read_text())
+    assert scores["results"]["labelmefacade"]["images"] == 2 and set(scores["results"]["labelmefacade"]["iou"]) == set(ETRIMS.names)
     assert main(["segment", "x.jpg", "--weights", str(tmp_path / "none.pt")]) == 2
     assert "weights file not found" in capsys.readouterr().err
 

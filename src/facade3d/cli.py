@@ -90,7 +90,7 @@ def _train_segmentation(args: argparse.Namespace) -> int:
     from .classes import SCHEMES
     from .segment.datasets import load_split
     from .segment.network import SegmentationSettings, train_segmentation
-    from .segment.train_data import Augment, SegmentationTensors
+    from .segment.train_data import SegmentationTensors, SquareAugment
 
     logging.getLogger("facade3d").setLevel(logging.INFO)  # per-epoch progress
     settings = SegmentationSettings(
@@ -112,7 +112,7 @@ def _train_segmentation(args: argparse.Namespace) -> int:
             parts[part] += split[part]
         described.append({"layout": layout, "root": str(root), "split_seed": args.seed, **{part: len(split[part]) for part in split}})
     scheme = SCHEMES[args.scheme]
-    augment = Augment()
+    augment = SquareAugment()
     train = SegmentationTensors(parts["train"], scheme, augment, seed=args.seed)
     validation = SegmentationTensors(parts["val"], scheme)
     result = train_segmentation(

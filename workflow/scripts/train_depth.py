@@ -4,7 +4,7 @@ import logging
 from pathlib import Path
 
 from facade3d.checkpoint import pick_device
-from facade3d.depth.datasets import Augment, ConcatDepth, TorchDepthDataset, load_make3d, load_nyu, load_synthetic
+from facade3d.depth.datasets import ConcatDepth, DepthAugment, TorchDepthDataset, load_make3d, load_nyu, load_synthetic
 from facade3d.depth.fcrn import INPUT_SIZE, OUTPUT_SIZE
 from facade3d.depth.network import TrainingSettings, train_fcrn
 from facade3d.logs import log_to
@@ -28,7 +28,7 @@ def part(name):
     return ConcatDepth([d.subset(splits[d.layout][name]) for d in datasets])
 
 
-train = TorchDepthDataset(part("train"), Augment(INPUT_SIZE), seed=seed, size=INPUT_SIZE, target_size=OUTPUT_SIZE)
+train = TorchDepthDataset(part("train"), DepthAugment(INPUT_SIZE), seed=seed, size=INPUT_SIZE, target_size=OUTPUT_SIZE)
 validation = TorchDepthDataset(part("val"), None, size=INPUT_SIZE, target_size=OUTPUT_SIZE)
 settings = TrainingSettings(
     resnet_depth=options["resnet_depth"],

@@ -7,7 +7,7 @@ from facade3d.classes import SCHEMES
 from facade3d.logs import log_to
 from facade3d.segment.datasets import load_split
 from facade3d.segment.network import SegmentationSettings, train_segmentation
-from facade3d.segment.train_data import Augment, CropAugment, SegmentationTensors
+from facade3d.segment.train_data import CropAugment, SegmentationTensors, SquareAugment
 
 log_to(snakemake.log[0])
 
@@ -21,7 +21,7 @@ device = pick_device(options.pop("device"))
 options.pop("data")
 settings = SegmentationSettings(**options, seed=seed, threads=snakemake.threads)
 scheme = SCHEMES[settings.scheme]
-augment = Augment() if settings.short_side is None else CropAugment()
+augment = SquareAugment() if settings.short_side is None else CropAugment()
 train = SegmentationTensors([r for s in splits for r in s["train"]], scheme, augment, seed=seed, short_side=settings.short_side)
 validation = SegmentationTensors([r for s in splits for r in s["val"]], scheme, short_side=settings.short_side)
 train_segmentation(

@@ -17,7 +17,7 @@ Layouts (``root`` is the folder given to the loader):
 - NYU-style: ``root/rgb/<stem>.png|.jpg|.jpeg`` with ``root/depth/<stem>.png``, 16-bit millimetres,
   0 = no measurement.
 
-Network input (:func:`to_network`, :class:`Augment`): image ``(3, h, w)`` float32 in
+Network input (:func:`to_network`, :class:`DepthAugment`): image ``(3, h, w)`` float32 in
 [0, 1], depth ``(1, h, w)`` float32 metres with NaN invalid; default size 228x304
 (height x width), the FCRN input of :mod:`.fcrn`.
 """
@@ -251,7 +251,7 @@ def to_network(sample: DepthSample, size: tuple[int, int] = NETWORK_SIZE) -> tup
 
 
 @dataclass(frozen=True)
-class Augment:
+class DepthAugment:
     """Joint random augmentation of image and depth (Eigen et al. 2014, Laina et al. 2016).
 
     In this order, all drawn from the generator given to each call:
@@ -271,13 +271,13 @@ class Augment:
 
     def __post_init__(self) -> None:
         if len(self.size) != 2 or min(self.size) < 1:
-            raise ValueError(f"Augment: size must be (height, width) >= 1, got {self.size}")
+            raise ValueError(f"DepthAugment: size must be (height, width) >= 1, got {self.size}")
         if not 0 < self.scale_range[0] <= self.scale_range[1]:
-            raise ValueError(f"Augment: scale_range must be 0 < low <= high, got {self.scale_range}")
+            raise ValueError(f"DepthAugment: scale_range must be 0 < low <= high, got {self.scale_range}")
         if not 0 <= self.gain_range[0] <= self.gain_range[1]:
-            raise ValueError(f"Augment: gain_range must be 0 <= low <= high, got {self.gain_range}")
+            raise ValueError(f"DepthAugment: gain_range must be 0 <= low <= high, got {self.gain_range}")
         if self.max_rotation_deg < 0 or not 0 <= self.flip_probability <= 1:
-            raise ValueError(f"Augment: bad max_rotation_deg {self.max_rotation_deg} or flip_probability {self.flip_probability}")
+            raise ValueError(f"DepthAugment: bad max_rotation_deg {self.max_rotation_deg} or flip_probability {self.flip_probability}")
 
     def __call__(self, sample: DepthSample, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         """Image (3, h, w) float32 in [0, 1] and depth (1, h, w) float32 metres, NaN invalid."""
@@ -296,7 +296,7 @@ class TorchDepthDataset(torch.utils.data.Dataset):
     """A :class:`DepthDataset` as torch tensors: ``(image (3, h, w) float32, depth (1, h', w') float32)``.
 
     augment : None gives :func:`to_network` (no augmentation) at ``size``; an
-        :class:`Augment` must have the same ``size``.
+        :class:`DepthAugment` must have the same ``size``.
     seed : base seed; item ``i`` of epoch ``e`` is augmented with
         ``np.random.default_rng([seed, e, i])``, so a resumed run sees the same
         augmentations. Call :meth:`set_epoch` before each epoch (DataLoader workers
@@ -308,7 +308,7 @@ class TorchDepthDataset(torch.utils.data.Dataset):
     def __init__(
         self,
         dataset: DepthDataset,
-        augment: Augment | None = None,
+        augment: DepthAugment | None = None,
         *,
         seed: int = 0,
         size: tuple[int, int] = NETWORK_SIZE,

@@ -3,7 +3,7 @@
 Two ways to present a façade to the 256x256 U-Net:
 
 - *square* (the paper's): the façade stretched to 256x256, as the workflow's façade grid
-  stretches the rectified façade; augmented by :class:`Augment`;
+  stretches the rectified façade; augmented by :class:`SquareAugment`;
 - *native aspect*: the façade scaled so its shorter side is ``short_side`` pixels, keeping
   its aspect ratio; training draws random 256x256 crops (:class:`CropAugment`), inference
   slides 256x256 tiles over it (:func:`facade3d.segment.network.predict`).
@@ -46,7 +46,7 @@ def resize_labels(labels: np.ndarray, size: tuple[int, int]) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class Augment:
+class SquareAugment:
     """Joint random augmentation of a square image (s, s, 3) and its labels (s, s), drawn from the generator given.
 
     In this order: zoom in ``zoom_range`` (> 1 enlarges), rotation in +-``max_rotation_deg``
@@ -70,13 +70,13 @@ class Augment:
 
     def __post_init__(self) -> None:
         if not 0 < self.zoom_range[0] <= self.zoom_range[1]:
-            raise ValueError(f"Augment: zoom_range must be 0 < low <= high, got {self.zoom_range}")
+            raise ValueError(f"SquareAugment: zoom_range must be 0 < low <= high, got {self.zoom_range}")
         if self.max_rotation_deg < 0 or not 0 <= self.max_shift < 1:
-            raise ValueError(f"Augment: bad max_rotation_deg {self.max_rotation_deg} or max_shift {self.max_shift}")
+            raise ValueError(f"SquareAugment: bad max_rotation_deg {self.max_rotation_deg} or max_shift {self.max_shift}")
         if not (0 <= self.hflip_probability <= 1 and 0 <= self.vflip_probability <= 1):
-            raise ValueError("Augment: flip probabilities must be in [0, 1]")
+            raise ValueError("SquareAugment: flip probabilities must be in [0, 1]")
         if not all(0 <= v < 1 for v in (self.brightness, self.contrast, self.saturation)):
-            raise ValueError("Augment: brightness, contrast and saturation must be in [0, 1)")
+            raise ValueError("SquareAugment: brightness, contrast and saturation must be in [0, 1)")
 
     def __call__(self, image: np.ndarray, labels: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         size = image.shape[0]
@@ -187,7 +187,7 @@ class SegmentationTensors(torch.utils.data.Dataset):
         self,
         records: Sequence[SegmentationRecord],
         scheme: ClassScheme,
-        augment: Augment | CropAugment | None = None,
+        augment: SquareAugment | CropAugment | None = None,
         *,
         seed: int = 0,
         size: int = INPUT_SIZE,
