@@ -63,5 +63,7 @@ rule summary:
     resources:
         mem_mb=500,
         runtime=5,
+    params:
+        facades=[f for f in samples.index if has_labels(f)],
     script:
         "../scripts/summary.py"

@@ -13,7 +13,8 @@ log_to(snakemake.log[0])
 
 
 def by_facade(paths):
-    return {Path(p).parent.name: json.loads(Path(p).read_text()) for p in paths}
+    """Each facade's record, by the facade ids the rule gives (in the order of its inputs)."""
+    return {facade: json.loads(Path(p).read_text()) for facade, p in zip(snakemake.params.facades, paths, strict=True)}
 
 
 summary = campaign_summary(by_facade(snakemake.input.deviations), by_facade(snakemake.input.registrations))
