@@ -86,10 +86,12 @@ segmentation:
   # network (Pix2Pix or its cross-entropy twin on the rectified photo), or ground_truth
   # (the exact labels beside the photo, <stem>_labels.png: the oracle).
   source: network
-  # Weights: trained by the workflow when this path is under results/models/, or a
+  # Weights: the shipped model trained on real labelled facades (docs/models.md); a path
+  # under results/models/ is trained by the workflow (segmentation.train, e.g. the demo's
+  # synthetic-only results/models/segmentation_unet_ce_ngf8.pt); any other path is a
   # checkpoint you bring (facade3d format, or the reference pix2pix latest_net_G.pth
-  # with reference_weights: true).
-  weights: results/models/segmentation_unet_ce_ngf8.pt
+  # with reference_weights: true), checked before any facade runs.
+  weights: resources/models/segmentation-v1.pt
   reference_weights: false
   train:
     # pix2pix (the paper's: U-Net-256 + PatchGAN, GAN + 100 x L1; config/paper.yaml) or

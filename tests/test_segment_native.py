@@ -7,7 +7,7 @@ import pytest
 import torch
 from test_segment_training import records  # noqa: F401  (fixture)
 
-from facade3d.checkpoint import load_checkpoint, ship_checkpoint
+from facade3d.checkpoint import load_checkpoint, save_checkpoint, ship_checkpoint
 from facade3d.classes import CMP, ETRIMS, RUEMONGE, target_codes
 from facade3d.errors import InputError, InputErrors
 from facade3d.models import check_brought_weights
@@ -130,8 +130,14 @@ def native_checkpoint(records, tmp_path_factory):  # noqa: F811
 
 def test_native_training_records_its_inference_and_loads_so(native_checkpoint, records):  # noqa: F811
     model, payload = load_segmenter(native_checkpoint)
-    assert payload["architecture"]["inference"] == {"mode": "tiles", "short_side": 256, "tile": 256, "stride": 128}
-    assert model.short_side == 256
+    inference = payload["architecture"]["inference"]
+    assert {k: inference[k] for k in ("mode", "short_side", "tile", "stride")} == {
+        "mode": "tiles",
+        "short_side": 256,
+        "tile": 256,
+        "stride": 128,
+    }
+    assert model.short_side == 256 and model.class_weights == inference["class_weights"] and len(model.class_weights) == 9
     settings = SegmentationSettings(model="unet_ce", ngf=4, epochs=1, threads=1, short_side=256)
     with pytest.raises(ValueError, match="need a CropAugment"):
         train_segmentation(SegmentationTensors(records, ETRIMS, short_side=256), None, native_checkpoint.parent / "x.pt", settings, {})
@@ -175,3 +181,22 @@ def test_brought_weights_are_refused_before_any_facade(native_checkpoint, tmp_pa
     sidecar.write_text(json.dumps({**provenance, "file_sha256": "0" * 64}))
     with pytest.raises(InputError, match="file's sha256 is not"):
         load_checkpoint(shipped, KIND)
+
+
+def test_class_weights_are_divided_out_at_the_decision(tmp_path):
+    """A pixel the network finds 60 % building / 40 % sky. Trained with building weighted 4 (and sky
+    1) it over-calls building by that factor: with the weights divided out, 0.6 / 4 < 0.4 is sky."""
+    model = Segmenter("unet_ce", ETRIMS, 4, class_weights=[1.0] * 9)
+    logits = torch.full((1, 9, 1, 1), -20.0)
+    logits[0, ETRIMS.index("building")] = np.log(0.6)
+    logits[0, ETRIMS.index("sky")] = np.log(0.4)
+    assert model.classes(logits).item() == ETRIMS.index("building")
+    weights = [1.0] * 9
+    weights[ETRIMS.index("building")] = 4.0  # building was up-weighted: the network over-calls it
+    model.class_weights = weights
+    assert model.classes(logits).item() == ETRIMS.index("sky")
+    config = model.config()
+    assert config["inference"]["class_weights"] == weights
+    save_checkpoint(tmp_path / "w.pt", KIND, config, model.state_dict(), {})
+    loaded, _ = load_segmenter(tmp_path / "w.pt")
+    assert loaded.class_weights == weights and loaded.classes(logits).item() == ETRIMS.index("sky")

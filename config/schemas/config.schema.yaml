@@ -180,8 +180,8 @@ properties:
         default: network
       weights:
         type: string
-        description: Segmentation checkpoint; trained by the workflow when under results/models/.
-        default: results/models/segmentation_unet_ce_ngf8.pt
+        description: Segmentation checkpoint; the shipped model by default, trained by the workflow when under results/models/, else brought.
+        default: resources/models/segmentation-v1.pt
       reference_weights:
         type: boolean
         description: The weights are a reference pix2pix latest_net_G.pth (netG unet_256, batch norm).

@@ -135,18 +135,21 @@ def load_checkpoint(path: str | PathLike[str], kind: str, architecture: dict | N
     return payload
 
 
-def ship_checkpoint(source: str | PathLike[str], kind: str, target: str | PathLike[str], provenance: dict) -> dict:
+def ship_checkpoint(
+    source: str | PathLike[str], kind: str, target: str | PathLike[str], provenance: dict, architecture: dict | None = None
+) -> dict:
     """A trained checkpoint as a shipped model: floating-point weights stored as float16 (loading casts
     them back), ``provenance`` (data, splits, scores, how to reproduce) added to its training record.
 
-    Writes ``target`` and its JSON sidecar atomically; returns the sidecar's content, which also
-    holds ``file_sha256`` (of ``target``'s bytes) and ``file_bytes``.
+    ``architecture`` replaces the recorded one (the same network, with what its inference needs
+    added). Writes ``target`` and its JSON sidecar atomically; returns the sidecar's content, which
+    also holds ``file_sha256`` (of ``target``'s bytes) and ``file_bytes``.
     """
 
     payload = load_checkpoint(source, kind)
     state = {name: tensor.half() if tensor.is_floating_point() else tensor for name, tensor in payload["state_dict"].items()}
     training = {**payload["training"], "provenance": provenance, "shipped_from": {"file": str(source), "sha256": payload["sha256"]}}
-    save_checkpoint(target, kind, payload["architecture"], state, training, storage="float16")
+    save_checkpoint(target, kind, architecture or payload["architecture"], state, training, storage="float16")
     sidecar = Path(str(target) + ".json")
     summary = json.loads(sidecar.read_text())
     summary.update(file_sha256=sha256_file(target), file_bytes=Path(target).stat().st_size)

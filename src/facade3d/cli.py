@@ -184,6 +184,27 @@ def _fetch_data(args: argparse.Namespace) -> int:
     return 0
 
 
+def _training_class_weights(payload: dict, args: argparse.Namespace) -> list[float]:
+    """The median-frequency weights a checkpoint was trained with, computed again from its training
+    parts (the same datasets, split seed and resizing: the same numbers)."""
+    from .classes import SCHEMES
+    from .segment.datasets import DATA_FOLDERS, load_split
+    from .segment.train_data import SegmentationTensors
+
+    data, settings = payload["training"]["data"], payload["training"]["settings"]
+    roots = {layout: Path(args.data_root, folder) for layout, folder in DATA_FOLDERS.items()}
+    roots.update(dict(item.split("=", 1) for item in args.synthetic or []))
+    missing = [layout for layout in data["datasets"] if layout not in roots]
+    if missing:
+        raise InputError(
+            args.weights, f"trained on {', '.join(missing)}: give them with --synthetic LAYOUT=DIR to recompute its class weights"
+        )
+    records = [r for layout in data["datasets"] for r in load_split(layout, roots[layout], data["split_seed"])["train"]]
+    scheme = SCHEMES[settings["scheme"]]
+    weights = SegmentationTensors(records, scheme, short_side=settings["short_side"]).class_weights()
+    return weights.tolist()[: len(scheme.names)]
+
+
 def _ship_segmentation(args: argparse.Namespace) -> int:
     import subprocess
 
@@ -192,6 +213,9 @@ def _ship_segmentation(args: argparse.Namespace) -> int:
     from .segment.network import KIND, load_segmenter
 
     model, payload = load_segmenter(args.weights)
+    settings = payload["training"]["settings"]
+    if settings.get("class_weighting") == "median_frequency" and model.class_weights is None:
+        model.class_weights = _training_class_weights(payload, args)  # trained before checkpoints recorded them
     args.dataset, args.split = None, "test"
     results = {name: evaluate(model, records) for name, records in _split_records(args).items()}
     print(_score_table(results, model.scheme))
@@ -207,7 +231,7 @@ def _ship_segmentation(args: argparse.Namespace) -> int:
             name: {k: r[k] for k in ("images", "pixel_accuracy", "mean_iou", "iou", "ignored_pixels")} for name, r in results.items()
         },
     }
-    summary = ship_checkpoint(args.weights, KIND, args.out, provenance)
+    summary = ship_checkpoint(args.weights, KIND, args.out, provenance, model.config())
     print(f"{args.out}: {summary['file_bytes'] / 1e6:.1f} MB, weights sha256 {summary['sha256'][:12]}..., provenance {args.out}.json")
     return 0
 

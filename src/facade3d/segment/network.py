@@ -122,14 +122,19 @@ class Segmenter(nn.Module):
 
     forward : images (n, 3, 256, 256) in [-1, 1] -> colours (n, 3, ...) in [-1, 1] (pix2pix)
         or class logits (n, classes, ...) (unet_ce).
+    class_weights : the cross-entropy's class weights when it was class-balanced (unet_ce). A weighted
+        loss moves the network's posterior by the weights; :meth:`classes` divides them out again
+        (the prior correction of logit adjustment), so the decision is that of the data, while the
+        weights still gave rare classes their gradient.
     """
 
-    def __init__(self, model: str, scheme: ClassScheme, ngf: int, short_side: int | None = None) -> None:
+    def __init__(self, model: str, scheme: ClassScheme, ngf: int, short_side: int | None = None, class_weights=None) -> None:
         super().__init__()
         if model not in MODELS:
             raise ValueError(f"model must be one of {', '.join(MODELS)}, got {model!r}")
         self.kind, self.scheme, self.ngf = model, scheme, int(ngf)
         self.short_side = None if short_side is None else int(short_side)
+        self.class_weights = None if class_weights is None else [float(w) for w in class_weights][: len(scheme.names)]
         outputs = 3 if model == "pix2pix" else len(scheme.names)
         self.generator = UnetGenerator(3, outputs, NUM_DOWNS, ngf, use_dropout=True, tanh=model == "pix2pix")
 
@@ -137,8 +142,13 @@ class Segmenter(nn.Module):
         return self.generator(images)
 
     def classes(self, output: torch.Tensor) -> torch.Tensor:
-        """Network output -> class indices (n, h, w) int64 (nearest palette colour / argmax)."""
-        return nearest_palette(output, self.scheme) if self.kind == "pix2pix" else output.argmax(dim=1)
+        """Network output (logits or log-probabilities) -> class indices (n, h, w) int64: the nearest
+        palette colour (pix2pix), or the argmax with the training's class weights divided out (unet_ce)."""
+        if self.kind == "pix2pix":
+            return nearest_palette(output, self.scheme)
+        if self.class_weights is not None:
+            output = output - torch.tensor(self.class_weights, device=output.device).log()[None, :, None, None]
+        return output.argmax(dim=1)
 
     def colours(self, output: torch.Tensor) -> torch.Tensor:
         """Network output -> the colour image (n, 3, h, w) in [0, 1]: the generator's own colours (pix2pix)
@@ -157,6 +167,8 @@ class Segmenter(nn.Module):
             if self.short_side is None
             else {"mode": "tiles", "short_side": self.short_side, "tile": INPUT_SIZE, "stride": int(INPUT_SIZE * TILE_STRIDE)}
         )
+        if self.class_weights is not None:
+            inference["class_weights"] = self.class_weights
         return {
             "model": self.kind,
             "ngf": self.ngf,
@@ -244,6 +256,7 @@ def train_segmentation(
     weights = torch.from_numpy(train.class_weights()).to(device) if settings.class_weighting == "median_frequency" else None
     if weights is not None:
         log.info("class weights (median frequency): %s", dict(zip(scheme.names, weights.tolist())))
+        model.class_weights = weights.tolist()[: len(scheme.names)]  # divided out at the decision, validation included
     betas = (settings.beta1, 0.999)
     optimizer = torch.optim.Adam(model.parameters(), lr=settings.learning_rate, betas=betas)
     gan = settings.model == "pix2pix"
@@ -394,7 +407,11 @@ def load_segmenter(
         raise InputError(path, f"unknown class scheme {config.get('scheme')!r}")
     inference = config.get("inference", {"mode": "square"})
     model = Segmenter(
-        config["model"], SCHEMES[config["scheme"]], config["ngf"], inference.get("short_side") if inference["mode"] == "tiles" else None
+        config["model"],
+        SCHEMES[config["scheme"]],
+        config["ngf"],
+        inference.get("short_side") if inference["mode"] == "tiles" else None,
+        inference.get("class_weights"),
     )
     try:
         model.load_state_dict(payload["state_dict"])
