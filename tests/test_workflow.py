@@ -1,9 +1,11 @@
 """The Snakemake workflow: dry run of the demo, a real small run, bad input, format and lint."""
 
 import json
+import os
 import shutil
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -124,7 +126,10 @@ def test_small_real_run(workdir, recipe):
             "orthophoto_preview.png",
         },
     )
-    if shutil.which("chromium"):
+    if not shutil.which("chromium"):
+        assert not os.environ.get("FACADE3D_BROWSER_TEST"), "FACADE3D_BROWSER_TEST is set but chromium is not installed"
+        warnings.warn(pytest.PytestWarning("chromium is not installed: the report's headless-browser check did not run"), stacklevel=1)
+    else:
         dom = subprocess.run(
             [
                 "chromium",
