@@ -220,14 +220,17 @@ AMBIGUOUS_IN_ETRIMS = {
 }
 
 
-def target_codes(source: ClassScheme) -> tuple[np.ndarray, np.ndarray]:
-    """How labels of ``source`` become eTRIMS training targets: (table, sets).
+def target_codes(source: ClassScheme, target: ClassScheme = ETRIMS) -> tuple[np.ndarray, np.ndarray]:
+    """How labels of ``source`` become training targets in ``target``: (table, sets).
 
-    ``table`` (len(source.names),) uint8 maps a source index to a target code; codes below
-    ``len(ETRIMS.names)`` are the eTRIMS class itself, higher codes are sets of classes
-    (:data:`AMBIGUOUS_IN_ETRIMS`). ``sets`` (codes, len(ETRIMS.names)) bool says which eTRIMS
-    classes each code allows; its rows are the same for every source (one global code list).
+    ``table`` (len(source.names),) uint8 maps a source index to a target code; ``sets``
+    (codes, len(target.names)) bool says which target classes each code allows. In eTRIMS, codes
+    below ``len(ETRIMS.names)`` are the class itself and higher codes are sets of classes
+    (:data:`AMBIGUOUS_IN_ETRIMS`), with the same rows for every source (one global code list); in
+    any other target a code is its class (:func:`scheme_table`) and allows only that class.
     """
+    if target.names != ETRIMS.names:
+        return scheme_table(source, target), np.eye(len(target.names), dtype=bool)
     classes = len(ETRIMS.names)
     groups = [tuple(members) for scheme in sorted(AMBIGUOUS_IN_ETRIMS) for members in AMBIGUOUS_IN_ETRIMS[scheme].values()]
     groups = list(dict.fromkeys(groups))
@@ -239,3 +242,12 @@ def target_codes(source: ClassScheme) -> tuple[np.ndarray, np.ndarray]:
     for name, members in AMBIGUOUS_IN_ETRIMS.get(source.name, {}).items():
         table[source.index(name)] = classes + groups.index(tuple(members))
     return table, sets
+
+
+def to_codes(labels: np.ndarray, source: ClassScheme, target: ClassScheme = ETRIMS) -> np.ndarray:
+    """A label image (h, w) of ``source`` as training target codes of ``target`` (:func:`target_codes`)."""
+    table = target_codes(source, target)[0]
+    labels = np.asarray(labels)
+    if labels.size and labels.max() >= len(table):
+        raise ValueError(f"label {int(labels.max())} outside scheme {source.name} (0..{len(table) - 1})")
+    return table[labels]

@@ -20,27 +20,26 @@ def check_brought_weights(
     listing every one that cannot be used."""
     from .classes import ETRIMS
 
-    found, problems = {}, []
-    if segmentation is not None:
+    def open_segmentation(path):
         from .segment.network import load_segmenter
 
-        try:
-            _, payload = load_segmenter(segmentation, {"scheme": ETRIMS.name}, reference=reference_segmentation)
-            found["segmentation"] = _describe(segmentation, payload)
-        except InputError as error:
-            problems.append(error)
-    if depth is not None:
+        return load_segmenter(path, {"scheme": ETRIMS.name}, reference=reference_segmentation)[1]
+
+    def open_depth(path):
         from .depth.network import load_fcrn
 
+        return load_fcrn(path)[1]
+
+    found, problems = {}, []
+    for role, path, open_payload in (("segmentation", segmentation, open_segmentation), ("depth", depth, open_depth)):
+        if path is None:
+            continue
         try:
-            _, payload = load_fcrn(depth)
-            found["depth"] = _describe(depth, payload)
+            payload = open_payload(path)
         except InputError as error:
             problems.append(error)
+            continue
+        found[role] = {"path": str(path), "kind": payload["kind"], "sha256": payload["sha256"], "architecture": payload["architecture"]}
     if problems:
         raise InputErrors(problems)
     return found
-
-
-def _describe(path, payload: dict) -> dict:
-    return {"path": str(path), "kind": payload["kind"], "sha256": payload["sha256"], "architecture": payload["architecture"]}

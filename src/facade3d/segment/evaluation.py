@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..classes import ETRIMS, target_codes, to_scheme
+from ..classes import ETRIMS, to_codes
 from .datasets import DATA_FOLDERS, load_split, read_sample
 from .metrics import confusion_matrix, scores
 from .network import Segmenter, predict, upsample_labels
@@ -48,7 +48,7 @@ def evaluate(model: Segmenter, records: Sequence, max_images: int | None = None)
     squared, count, ignored = 0.0, 0, 0
     for k, record in enumerate(records):
         image, labels = read_sample(record)
-        codes = target_codes(record.scheme)[0][labels] if etrims else to_scheme(labels, record.scheme, scheme)
+        codes = to_codes(labels, record.scheme, scheme)
         predicted, colours = predict(model, image)
         known = codes < classes
         confusion += confusion_matrix(codes[known], upsample_labels(predicted, codes.shape)[known], classes)

@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 import torch
 
-from ..classes import ETRIMS, ClassScheme, target_codes, to_scheme
+from ..classes import ClassScheme, target_codes, to_codes
 from .datasets import SegmentationRecord, read_sample
 from .pix2pix import INPUT_SIZE
 
@@ -203,7 +203,7 @@ class SegmentationTensors(torch.utils.data.Dataset):
         self.seed = int(seed)
         self.size = int(size)
         self.short_side = None if short_side is None else int(short_side)
-        self.sets = target_codes(ETRIMS)[1] if scheme.names == ETRIMS.names else np.eye(len(scheme.names), dtype=bool)
+        self.sets = target_codes(scheme, scheme)[1]
         self.epoch = 0
         self._cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
@@ -220,10 +220,7 @@ class SegmentationTensors(torch.utils.data.Dataset):
         if index not in self._cache:
             record = self.records[index]
             image, labels = read_sample(record)
-            if self.scheme.names == ETRIMS.names:
-                codes = target_codes(record.scheme)[0][labels]
-            else:
-                codes = to_scheme(labels, record.scheme, self.scheme)
+            codes = to_codes(labels, record.scheme, self.scheme)
             if self.short_side is None:
                 self._cache[index] = resize_pair(image, codes, self.size)
             else:
