@@ -67,12 +67,18 @@ depth:
   train:
     # ResNet depth of the encoder: 18 trains on 2 CPU cores in minutes; 50 is the paper's.
     resnet_depth: 18
-    # relative: learn depth / its median (a rectified facade shows no absolute size;
-    # the control points then give the scale); metric: metres, as the paper on Make3D.
+    # relief: metres from the wall plane on façades resampled to 0.04 m per pixel (the
+    # shipped model; trained on results/training/relief); relative: depth / its median (a
+    # rectified facade shows no absolute size; the control points give the scale); metric:
+    # metres, as the paper on Make3D.
     target: relative
+    # Torch threads (1 keeps a long training steady while the machine does other work).
+    threads: 2
     epochs: 12
     batch_size: 8
     learning_rate: 0.0005
+    # Learning rate falls linearly to 0 over this share of the epochs at the end.
+    decay_share: 0
     # Train on the synthetic facades warped to their wall rectangles (as the views are).
     rectified: true
     # Extra real RGB-D folders (empty = none): Make3D layout and NYU-style layout.
@@ -289,6 +295,19 @@ training_set:
   # Render size; the depth network reads 304x228 and the segmentation 256x256.
   width: 320
   height: 240
+
+# Rectified metric views with exact relief for relief networks (depth.train.target: relief),
+# built under results/training/relief/: façades of both synthetic recipes, and the real
+# labelled photos made 3D (openings recessed, sills and cornices proud, balconies out) and
+# textured with the photo, each seen from an oblique camera under a drawn sun.
+relief_training_set:
+  # Seeds other than the demo's training set's.
+  seed: 2102
+  synthetic: 500
+  variety: 700
+  real: [cmp, labelmefacade]
+  # Views per real photo in each split part (test views are for evaluation only).
+  views: {train: 3, val: 1, test: 1}
 
 # Synthetic facades in the generator recipe's styles (brick, render, stone, timber, painted),
 # for training on more than the demo's look; built only when segmentation.train.data names

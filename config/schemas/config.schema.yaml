@@ -130,9 +130,15 @@ properties:
             description: ResNet depth of the FCRN encoder.
             default: 18
           target:
-            enum: [relative, metric]
-            description: Train on depth relative to its median, or in metres.
+            enum: [relief, relative, metric]
+            description: Train on relief (metres from the wall plane, on the relief training set), on depth relative to its median, or in metres (both on the synthetic training set).
             default: relative
+          threads:
+            type: integer
+            minimum: 1
+            maximum: 256
+            description: Torch threads of the training (1 keeps it steady on a machine doing other work).
+            default: 2
           epochs:
             type: integer
             minimum: 1
@@ -151,6 +157,12 @@ properties:
             maximum: 1
             description: Adam learning rate.
             default: 0.0005
+          decay_share:
+            type: number
+            minimum: 0
+            maximum: 1
+            description: The learning rate falls linearly to 0 over this share of the epochs at the end.
+            default: 0
           rectified:
             type: boolean
             description: Warp the synthetic facades to their wall rectangles before training.
@@ -680,6 +692,44 @@ properties:
         maximum: 4096
         description: Render height in pixels.
         default: 240
+  relief_training_set:
+    type: object
+    additionalProperties: false
+    description: Rectified metric views with exact relief (results/training/relief/), built when depth.train.target is relief.
+    default: {}
+    properties:
+      seed:
+        type: integer
+        minimum: 0
+        description: Seed of the façades, cameras, suns and drawn reliefs.
+        default: 2102
+      synthetic:
+        type: integer
+        minimum: 0
+        maximum: 100000
+        description: Façades of the demo's random recipe.
+        default: 500
+      variety:
+        type: integer
+        minimum: 0
+        maximum: 100000
+        description: Façades drawn from variety_training_set.recipe's styles.
+        default: 700
+      real:
+        type: array
+        items:
+          enum: [cmp, labelmefacade]
+        description: Real labelled datasets (under data_root) made 3D and textured with their photos.
+        default: [cmp, labelmefacade]
+      views:
+        type: object
+        additionalProperties: false
+        description: Views per real photo in each split part.
+        default: {}
+        properties:
+          train: {type: integer, minimum: 0, default: 3}
+          val: {type: integer, minimum: 0, default: 1}
+          test: {type: integer, minimum: 0, default: 1}
   variety_training_set:
     type: object
     additionalProperties: false

@@ -14,9 +14,10 @@ of Snakemake. Modules by topic:
 - :mod:`facade3d.resection` space resection of the photos and the survey's wall planes
 - :mod:`facade3d.plane`    plane fits and in-plane axes the geometry stages share
 - :mod:`facade3d.grid`     the façade grid the networks' outputs live on
-- :mod:`facade3d.depth`    single-image depth (FCRN), stereo, the scale fit
+- :mod:`facade3d.depth`    single-image depth (FCRN), relief on the wall plane (``depth.relief``), stereo, the scale fit
 - :mod:`facade3d.segment`  façade segmentation (pix2pix / U-Net), training and evaluation
 - :mod:`facade3d.splits`   fixed train / validation / test splits of every dataset
+- :mod:`facade3d.schedule` the learning-rate schedule the trainings share
 - :mod:`facade3d.checkpoint` network checkpoints: weights, provenance, checksums, shipped models
 - :mod:`facade3d.models`   brought weights checked before the first façade job
 - :mod:`facade3d.elements` element instances and protrusions
@@ -32,7 +33,7 @@ of Snakemake. Modules by topic:
 - :mod:`facade3d.heritage` elevation frame, orthophoto, DXF drawing, CityJSON
 - :mod:`facade3d.report`   figures of the HTML report
 - :mod:`facade3d.exchange` PLY, image and JSON writers (all or nothing)
-- :mod:`facade3d.synth`    synthetic campaigns with exact ground truth (``synth.variety``: recipes drawn from a seed)
+- :mod:`facade3d.synth`    synthetic campaigns with exact ground truth (``synth.variety``: recipes drawn from a seed; ``synth.relief``: relief training views)
 - :mod:`facade3d.fetch`    the public labelled datasets fetched into ``data_root``, verified
 - :mod:`facade3d.cli`      the ``facade3d`` command
 - :mod:`facade3d.jobs`, :mod:`facade3d.logs` what workflow jobs need from their environment, logging

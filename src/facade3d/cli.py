@@ -1,12 +1,14 @@
 """The ``facade3d`` command: the library's steps outside a campaign.
 
-facade3d depth IMAGE... --weights W [--out DIR] [--size H W]
+facade3d depth IMAGE... [--weights W] [--facade-size W_M H_M] [--out DIR] [--size H W]
 facade3d check-inputs [--samples config/samples.tsv] [--crs EPSG:2100]
 facade3d segment IMAGE... [--weights W] [--out DIR] [--reference]
 facade3d train-segmentation --data LAYOUT DIR [--data ...] --weights W [--model pix2pix|unet_ce] [--ngf N] [--epochs N]
 facade3d eval-segmentation [--weights W] [--data-root DIR] [--synthetic LAYOUT=DIR] | [--dataset DIR --layout L] [--json F]
 facade3d fetch-data [--data-root DIR] [--dataset cmp labelmefacade] [--url NAME=URL]
 facade3d ship-segmentation --weights W --out resources/models/segmentation-vN.pt [--data-root DIR] [--synthetic LAYOUT=DIR]
+facade3d eval-depth [--weights W] [--relief-set DIR] [--part test]
+facade3d ship-depth --weights W --out resources/models/depth-relief-vN.pt [--relief-set DIR]
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ import logging
 import sys
 from pathlib import Path
 
-from .checkpoint import SHIPPED_SEGMENTATION
+from .checkpoint import SHIPPED_DEPTH, SHIPPED_SEGMENTATION
 from .errors import InputError, InputErrors
 from .segment.datasets import LAYOUTS
 
@@ -28,10 +30,18 @@ def _depth(args: argparse.Namespace) -> int:
     from .exchange import read_rgb, write_json, write_npy, write_png
 
     model, checkpoint = load_fcrn(args.weights, device=pick_device(args.device))
+    relief = checkpoint.get("target") == "relief"
+    if relief and not args.facade_size:
+        raise InputError(args.weights, "a relief model: give each image's façade size with --facade-size WIDTH_M HEIGHT_M")
     for image_path in args.images:
         image = read_rgb(image_path)
         size = tuple(args.size) if args.size else image.shape[:2]
-        depth = predict_depth(model, image, size)
+        if relief:
+            from .depth.relief import facade_relief
+
+            depth = facade_relief(model, image, tuple(args.facade_size), size)
+        else:
+            depth = predict_depth(model, image, size)
         out = Path(args.out) / Path(image_path).stem
         write_npy(out / "depth.npy", depth)
         write_png(out / "depth.png", preview(depth))
@@ -45,9 +55,10 @@ def _depth(args: argparse.Namespace) -> int:
                 "weights": str(args.weights),
                 "weights_sha256": checkpoint["sha256"],
                 "architecture": checkpoint["architecture"],
-                "units": "relative (depth / its median): no control points to fit a scale"
-                if checkpoint.get("target") == "relative"
-                else "metres",
+                "units": {
+                    "relative": "relative (depth / its median): no control points to fit a scale",
+                    "relief": "relief: metres behind the façade plane (recess positive, proud negative)",
+                }.get(checkpoint.get("target"), "metres"),
             },
         )
         print(f"{image_path}: {out / 'depth.npy'}")
@@ -236,6 +247,62 @@ def _ship_segmentation(args: argparse.Namespace) -> int:
     return 0
 
 
+def _relief_scores(args: argparse.Namespace, model) -> dict:
+    """Scores of a relief model on each source's views of the relief set's ``args.part``, printed as a table."""
+    from .depth.relief import score_views
+    from .depth.relief_data import load_relief_set
+
+    views = load_relief_set(args.relief_set, args.part)
+    results = {
+        source: score_views(model, load_relief_set(args.relief_set, args.part, (source,))) for source in sorted(set(views.rows["source"]))
+    }
+    lines = [
+        "| views | n | recess RMSE (flat wall) | recess MAE (flat wall) | off-wall RMSE (flat wall) | all RMSE (flat wall) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for source, r in results.items():
+        cells = [
+            f"{r[f'{k}_{region}']:.3f} m ({r[f'{k}_{region}_zero']:.3f})"
+            for k, region in (("rmse", "recess"), ("mae", "recess"), ("rmse", "off_wall"), ("rmse", "all"))
+        ]
+        lines.append(f"| {source} | {r['views']} | " + " | ".join(cells) + " |")
+    print("\n".join(lines))
+    return results
+
+
+def _eval_depth(args: argparse.Namespace) -> int:
+    from .depth.network import load_fcrn
+
+    results = _relief_scores(args, load_fcrn(args.weights, relief=True)[0])
+    if args.json:
+        from .exchange import write_json
+
+        write_json(args.json, results)
+    return 0
+
+
+def _ship_depth(args: argparse.Namespace) -> int:
+    import subprocess
+
+    from .checkpoint import ship_checkpoint
+    from .depth.network import KIND, load_fcrn
+
+    model, payload = load_fcrn(args.weights, relief=True)
+    results = _relief_scores(args, model)
+    commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip() or None
+    provenance = {
+        "version": Path(args.out).stem,
+        "commit": commit,
+        "reproduce": args.reproduce,
+        "epochs": payload["training"]["settings"]["epochs"],
+        "test_scores": results,
+        "test_part": args.part,
+    }
+    summary = ship_checkpoint(args.weights, KIND, args.out, provenance)
+    print(f"{args.out}: {summary['file_bytes'] / 1e6:.1f} MB, weights sha256 {summary['sha256'][:12]}..., provenance {args.out}.json")
+    return 0
+
+
 def _compare_runs(args: argparse.Namespace) -> int:
     import json
     from pathlib import Path
@@ -265,7 +332,10 @@ def main(argv: list[str] | None = None) -> int:
     commands = parser.add_subparsers(dest="command", required=True)
     depth = commands.add_parser("depth", help="single-image depth (FCRN) of photos")
     depth.add_argument("images", nargs="+", help="photos (ideally rectified facades)")
-    depth.add_argument("--weights", required=True, help="FCRN checkpoint (facade3d format)")
+    depth.add_argument("--weights", default=str(SHIPPED_DEPTH), help=f"FCRN checkpoint (default: the shipped {SHIPPED_DEPTH.name})")
+    depth.add_argument(
+        "--facade-size", type=float, nargs=2, metavar=("WIDTH_M", "HEIGHT_M"), help="the rectified façade's size (relief models)"
+    )
     depth.add_argument("--out", default="depth", help="output folder; one subfolder per photo (default: depth)")
     depth.add_argument("--size", type=int, nargs=2, metavar=("HEIGHT", "WIDTH"), help="output size (default: the photo's)")
     depth.add_argument("--device", default="auto", help="torch device (default: the GPU when torch sees one)")
@@ -359,6 +429,27 @@ def main(argv: list[str] | None = None) -> int:
         help="the command that trained it (recorded in the provenance)",
     )
     ship.set_defaults(run=_ship_segmentation)
+
+    for name, run, help_text in (
+        ("eval-depth", _eval_depth, "score a relief model on the relief set's views (per source, beside a flat wall)"),
+        ("ship-depth", _ship_depth, "score a trained relief checkpoint on the relief set's test views and write it as a shipped model"),
+    ):
+        command = commands.add_parser(name, help=help_text)
+        command.add_argument("--weights", default=str(SHIPPED_DEPTH), help=f"relief checkpoint (default: the shipped {SHIPPED_DEPTH.name})")
+        command.add_argument("--relief-set", default="results/training/relief", help="relief set (rule relief_training_set)")
+        command.add_argument("--part", default="test", choices=["train", "val", "test"])
+        if name == "ship-depth":
+            command.add_argument(
+                "--out", required=True, help="the shipped file (resources/models/depth-relief-vN.pt) and its provenance (.json)"
+            )
+            command.add_argument(
+                "--reproduce",
+                default="snakemake train_depth --configfile config/train-relief.yaml --cores 2",
+                help="the command that trains it (recorded)",
+            )
+        else:
+            command.add_argument("--json", help="also write the scores here")
+        command.set_defaults(run=run)
     compare = commands.add_parser(
         "compare-runs", help="deviation of several runs side by side (e.g. oracle vs network, Delaunay vs Poisson)"
     )

@@ -21,6 +21,7 @@ from facade3d.synth.campaign import campaign_files, load_recipe
 CAMPAIGN_DIR = "results/campaign"
 TRAINING_DIR = "results/training/synthetic"
 VARIETY_TRAINING_DIR = "results/training/variety"
+RELIEF_TRAINING_DIR = "results/training/relief"
 
 samples = read_sample_sheet(config["samples"])
 validate(samples, "../../config/schemas/samples.schema.yaml", set_default=False)

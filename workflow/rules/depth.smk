@@ -1,14 +1,18 @@
 # FCRN-Depth trained on the synthetic facades (and real RGB-D sets when configured).
 rule train_depth:
     input:
-        synthetic=f"{TRAINING_DIR}/index.csv",
+        training_set=(
+            f"{RELIEF_TRAINING_DIR}/index.csv"
+            if config["depth"]["train"]["target"] == "relief"
+            else f"{TRAINING_DIR}/index.csv"
+        ),
     output:
         weights=DEPTH_TRAINING_OUTPUT,
     log:
         "logs/train_depth/train_depth.log",
     conda:
         "../../environment.yml"
-    threads: 2
+    threads: config["depth"]["train"]["threads"]
     resources:
         mem_mb=train_depth_mem_mb,
         runtime=240,

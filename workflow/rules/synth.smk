@@ -78,3 +78,30 @@ rule synth_variety_training_set:
         seed=config["seed"],
     script:
         "../scripts/synth_training_set.py"
+
+
+# Rectified metric views with exact relief (both synthetic recipes, and the real labelled
+# photos made 3D and textured with themselves), for a relief depth network.
+rule relief_training_set:
+    input:
+        recipe=config["variety_training_set"]["recipe"],
+    output:
+        index=f"{RELIEF_TRAINING_DIR}/index.csv",
+        images=directory(f"{RELIEF_TRAINING_DIR}/images"),
+        relief=directory(f"{RELIEF_TRAINING_DIR}/relief"),
+    log:
+        "logs/relief_training_set/relief_training_set.log",
+    benchmark:
+        "logs/benchmark/relief_training_set/relief_training_set.tsv"
+    conda:
+        "../../environment.yml"
+    threads: 2
+    resources:
+        mem_mb=3000,
+        runtime=90,
+    params:
+        outdir=lambda wildcards, output: os.path.dirname(output.index),
+        settings=config["relief_training_set"],
+        data_root=config["data_root"],
+    script:
+        "../scripts/relief_training_set.py"

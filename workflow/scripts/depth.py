@@ -39,13 +39,12 @@ info = {
 }
 began = time.perf_counter()
 if source == "network":
-    from facade3d.depth.network import NETWORK_SIZES, load_fcrn, predict_depth
+    from facade3d.depth.facade import network_depth
 
-    model, checkpoint = load_fcrn(snakemake.input.weights)
-    depth = predict_depth(model, read_rgb(snakemake.input.rectified), grid.shape)
-    info.update(
-        network=NETWORK_SIZES, weights=snakemake.input.weights, weights_sha256=checkpoint["sha256"], architecture=checkpoint["architecture"]
+    depth, details = network_depth(
+        snakemake.input.weights, read_rgb(snakemake.input.rectified), rectification, grid, read_gcp_list(snakemake.input.gcp), photos
     )
+    info.update(details)
 elif source == "stereo":
     from facade3d.depth.stereo import stereo_depth
 

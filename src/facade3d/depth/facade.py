@@ -17,6 +17,7 @@ import matplotlib
 import numpy as np
 
 from ..crs import LocalOrigin, grid_scale_factor
+from ..errors import InputError
 from ..gcp import GcpList
 from ..grid import FacadeGrid
 from .scale import ScaleFit, fit_scale_along_rays, sample_depth
@@ -63,6 +64,47 @@ def fit_to_control_points(
     ground = origin.to_local(coordinates) * np.array([1 / k, 1 / k, 1.0])
     fit = fit_scale_along_rays(sample_depth(depth, pixels), grid.rays(pixels), ground, with_shift)
     return fit, names
+
+
+def facade_size_m(rectification, grid: FacadeGrid, gcps: GcpList, photos: list[str]) -> tuple[tuple[float, float], str]:
+    """The façade rectangle's (width, height) in metres and where it came from: the sample sheet's
+    size, else the control points on it (:func:`.relief.scale_from_control_points`)."""
+    from .relief import no_scale_message, scale_from_control_points
+
+    if rectification.metres_per_pixel is not None:
+        mpp = rectification.metres_per_pixel
+        return (mpp[0] * rectification.width, mpp[1] * rectification.height), "sample sheet (width_m, height_m)"
+    pixels, coordinates, names = control_points_on_grid(grid, gcps, photos)
+    if len(names) < 2:
+        raise InputError(photos[0], no_scale_message())
+    k = grid_scale_factor(gcps.crs, *coordinates.mean(axis=0)[:2])
+    ground = LocalOrigin.around(coordinates).to_local(coordinates) * np.array([1 / k, 1 / k, 1.0])
+    mpp = scale_from_control_points(pixels, ground)
+    return (mpp[0] * grid.shape[1], mpp[1] * grid.shape[0]), f"control points ({', '.join(names)})"
+
+
+def network_depth(
+    weights: str, rectified: np.ndarray, rectification, grid: FacadeGrid, gcps: GcpList, photos: list[str]
+) -> tuple[np.ndarray, dict]:
+    """Depth (grid h, w) of the network ``weights`` on the rectified photo and what the depth record keeps:
+    a relief model's relief on the façade's plane (:mod:`.relief`), or a depth model's prediction."""
+    from .network import NETWORK_SIZES, load_fcrn, predict_depth
+
+    model, checkpoint = load_fcrn(weights)
+    info = {
+        "network": NETWORK_SIZES,
+        "weights": str(weights),
+        "weights_sha256": checkpoint["sha256"],
+        "architecture": checkpoint["architecture"],
+    }
+    if checkpoint.get("target") != "relief":
+        return predict_depth(model, rectified, grid.shape), {**info, "target": checkpoint.get("target", "relative")}
+    from .relief import depth_from_relief, facade_relief
+
+    size_m, size_source = facade_size_m(rectification, grid, gcps, photos)
+    relief = facade_relief(model, rectified, size_m, grid.shape)
+    info.update(target="relief", facade_size_m=[round(v, 4) for v in size_m], facade_size_source=size_source)
+    return depth_from_relief(grid, relief, size_m), info
 
 
 def preview(depth: np.ndarray) -> np.ndarray:

@@ -219,19 +219,21 @@ class FCRN(nn.Module):
 
     ResNet encoder -> 1x1 conv to half its channels (1024 for resnet50, 256 for
     18/34) + BN -> four up-projections halving channels -> dropout -> 3x3 conv
-    to 1 channel -> ReLU. Size arithmetic for the paper's input: the encoder's
+    to 1 channel -> ReLU (``signed``: no ReLU, for relief, which is negative where the façade
+    stands proud). Size arithmetic for the paper's input: the encoder's
     five ceil-halvings take 228 -> 114 -> 57 -> 29 -> 15 -> 8 and
     304 -> 152 -> 76 -> 38 -> 19 -> 10; four 2x up-projections take 8x10 to
     128x160 exactly, so nothing is cropped or interpolated.
     """
 
-    def __init__(self, resnet_depth: int = 50, fast_upprojection: bool = True, dropout: float = 0.5):
+    def __init__(self, resnet_depth: int = 50, fast_upprojection: bool = True, dropout: float = 0.5, signed: bool = False):
         super().__init__()
         if not 0.0 <= dropout < 1.0:
             raise ValueError(f"dropout must be in [0, 1), got {dropout}")
         self.resnet_depth = resnet_depth
         self.fast_upprojection = bool(fast_upprojection)
         self.dropout_p = float(dropout)
+        self.signed = bool(signed)
         self.encoder = ResNetEncoder(resnet_depth)
         channels = self.encoder.out_channels // 2
         self.reduce = nn.Sequential(nn.Conv2d(self.encoder.out_channels, channels, 1, bias=False), nn.BatchNorm2d(channels))
@@ -244,7 +246,8 @@ class FCRN(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         _check_images(x, 3, "FCRN")
         features = self.decoder(self.reduce(self.encoder(x)))
-        return self.relu(self.predict(self.dropout(features)))
+        prediction = self.predict(self.dropout(features))
+        return prediction if self.signed else self.relu(prediction)
 
     def config(self) -> dict:
         """JSON-serialisable architecture description (sizes as [height, width] lists)."""
@@ -252,6 +255,7 @@ class FCRN(nn.Module):
             "resnet_depth": self.resnet_depth,
             "fast_upprojection": self.fast_upprojection,
             "dropout": self.dropout_p,
+            "signed": self.signed,
             "input_size": list(INPUT_SIZE),
             "output_size": list(OUTPUT_SIZE),
         }

@@ -20,9 +20,12 @@ import numpy as np
 import torch
 
 from ..checkpoint import load_checkpoint, pick_device, save_checkpoint
+from ..errors import InputError
 from ..exchange import atomic_path
+from ..schedule import linear_decay
 from .datasets import TorchDepthDataset
 from .fcrn import FCRN, INPUT_SIZE, OUTPUT_SIZE, berhu_loss, normalize_image
+from .relief import OFF_WALL_M
 
 log = logging.getLogger(__name__)
 
@@ -33,10 +36,12 @@ KIND = "fcrn-depth"
 class TrainingSettings:
     """Settings of :func:`train_fcrn` (Adam, berHu).
 
-    target : ``relative`` trains on each image's depth divided by its median (a
-        rectified facade carries no cue to its absolute size, so only relative depth
-        is learnable; the control points give the scale), ``metric`` on depth in metres
-        (the paper's Make3D setting).
+    target : ``relief`` trains on the signed offset from the wall plane in metres (recess
+        positive) of façades seen at a fixed metric resolution (:mod:`facade3d.depth.relief`);
+        ``relative`` on each image's depth divided by its median (a rectified facade carries
+        no cue to its absolute size; the control points give the scale); ``metric`` on depth
+        in metres (the paper's Make3D setting).
+    threads : torch threads (1 keeps a training steady on a machine that does other work).
     """
 
     resnet_depth: int = 18
@@ -46,6 +51,11 @@ class TrainingSettings:
     learning_rate: float = 1e-3
     seed: int = 2100
     threads: int = 2
+    decay_share: float = 0.0
+
+    def learning_rate_at(self, epoch: int) -> float:
+        """:func:`facade3d.schedule.linear_decay` of these settings."""
+        return linear_decay(self.learning_rate, self.epochs, self.decay_share, epoch)
 
 
 def _loader(dataset: TorchDepthDataset, batch_size: int, seed: int, epoch: int, shuffle: bool):
@@ -63,6 +73,29 @@ def relative(depths: torch.Tensor) -> torch.Tensor:
         if valid.any():
             out[i] = depths[i] / depths[i][valid].median()
     return out
+
+
+TARGETS = ("relief", "relative", "metric")
+
+
+def evaluate_relief(model: FCRN, dataset, device: torch.device, batch_size: int = 8) -> dict:
+    """Relief RMSE (metres) over every valid pixel and over those off the wall (|relief| > 5 cm),
+    beside the zero-relief baseline's (a flat wall) on the same pixels."""
+    model.eval()
+    sums = dict.fromkeys(("all", "off_wall", "all_zero", "off_wall_zero"), 0.0)
+    counts = {"all": 0, "off_wall": 0}
+    with torch.no_grad():
+        for images, relief in _loader(dataset, batch_size, 0, 0, shuffle=False):
+            prediction = model(normalize_image(images.to(device))).cpu()
+            valid = torch.isfinite(relief)
+            for key, mask in (("all", valid), ("off_wall", valid & (relief.abs() > OFF_WALL_M))):
+                sums[key] += float(((prediction - relief)[mask] ** 2).sum())
+                sums[key + "_zero"] += float((relief[mask] ** 2).sum())
+                counts[key] += int(mask.sum())
+    return {
+        f"relief_rmse_{key}": (sums[key] / max(counts[key.removesuffix("_zero")], 1)) ** 0.5
+        for key in ("all", "off_wall", "all_zero", "off_wall_zero")
+    }
 
 
 def evaluate_abs_rel(model: FCRN, dataset: TorchDepthDataset, device: torch.device, target: str, batch_size: int = 8) -> float:
@@ -97,14 +130,14 @@ def train_fcrn(
     """
     if len(train) == 0:
         raise ValueError("the training set is empty")
-    if settings.target not in ("relative", "metric"):
-        raise ValueError(f"target must be relative or metric, got {settings.target!r}")
+    if settings.target not in TARGETS:
+        raise ValueError(f"target must be one of {', '.join(TARGETS)}, got {settings.target!r}")
     checkpoint = Path(checkpoint)
     partial = Path(str(checkpoint) + ".partial")
     device = device or pick_device()
     torch.manual_seed(settings.seed)
     torch.set_num_threads(settings.threads)
-    model = FCRN(settings.resnet_depth).to(device)
+    model = FCRN(settings.resnet_depth, signed=settings.target == "relief").to(device)
     optimizer = torch.optim.Adam(model.parameters(), lr=settings.learning_rate)
     history, start = [], 0
     if partial.is_file():
@@ -119,6 +152,8 @@ def train_fcrn(
     else:
         _initial_bias(model, train, settings.target)
     for epoch in range(start, settings.epochs):
+        for group in optimizer.param_groups:
+            group["lr"] = settings.learning_rate_at(epoch)
         model.train()
         train.set_epoch(epoch)
         began, losses, seen = time.perf_counter(), [], 0
@@ -126,7 +161,8 @@ def train_fcrn(
             images, depths = images.to(device), depths.to(device)
             if settings.target == "relative":
                 depths = relative(depths)
-            loss = berhu_loss(model(normalize_image(images)), depths)
+            valid = torch.isfinite(depths) if settings.target == "relief" else None
+            loss = berhu_loss(model(normalize_image(images)), depths, valid)
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
@@ -146,8 +182,11 @@ def train_fcrn(
             "train_berhu": float(np.mean(losses)) if losses else float("nan"),
             "seconds": time.perf_counter() - began,
             "images": seen,
+            "learning_rate": settings.learning_rate_at(epoch),
         }
-        if validation is not None and len(validation):
+        if validation is not None and len(validation) and settings.target == "relief":
+            record.update({f"validation_{k}": v for k, v in evaluate_relief(model, validation, device).items()})
+        elif validation is not None and len(validation):
             record["validation_abs_rel"] = evaluate_abs_rel(model, validation, device, settings.target)
         history.append(record)
         log.info("epoch %d/%d done: %s", epoch + 1, settings.epochs, record)
@@ -176,8 +215,9 @@ def train_fcrn(
 
 
 def _initial_bias(model: FCRN, train: TorchDepthDataset, target: str) -> None:
-    """Start the output at the training targets' median (the final ReLU otherwise starts half dead)."""
-    start = 1.0
+    """Start the output at the training targets' median (the final ReLU otherwise starts half dead);
+    relief starts at the wall (0)."""
+    start = 0.0 if target == "relief" else 1.0
     if target == "metric":
         depths = np.concatenate([train[i][1].numpy().ravel() for i in range(min(len(train), 32))])
         depths = depths[np.isfinite(depths) & (depths > 0)]
@@ -186,11 +226,28 @@ def _initial_bias(model: FCRN, train: TorchDepthDataset, target: str) -> None:
         model.predict.bias.fill_(start)
 
 
-def load_fcrn(path: str | PathLike[str], resnet_depth: int | None = None, device: torch.device | None = None) -> tuple[FCRN, dict]:
-    """The model of a checkpoint (checked: file, kind, checksum, and ``resnet_depth`` when given)."""
+def load_fcrn(
+    path: str | PathLike[str], resnet_depth: int | None = None, device: torch.device | None = None, relief: bool | None = None
+) -> tuple[FCRN, dict]:
+    """The model of a checkpoint (checked: file, kind, checksum, ``resnet_depth`` when given, and with
+    ``relief`` True / False that it predicts relief / depth)."""
     payload = load_checkpoint(path, KIND, None if resnet_depth is None else {"resnet_depth": resnet_depth})
+    target = payload.get("target", "relative")
+    if relief is not None and relief != (target == "relief"):
+        raise InputError(
+            path,
+            f"a {target} model, where "
+            + (
+                "a relief model (metres from the wall plane, target: relief) is needed"
+                if relief
+                else "a depth model (target relative or metric) is needed"
+            )
+            + ": give the other checkpoint, or train one with depth.train.target set accordingly",
+        )
     architecture = payload["architecture"]
-    model = FCRN(architecture["resnet_depth"], architecture["fast_upprojection"], architecture["dropout"])
+    model = FCRN(
+        architecture["resnet_depth"], architecture["fast_upprojection"], architecture["dropout"], architecture.get("signed", False)
+    )
     model.load_state_dict(payload["state_dict"])
     model.to(device or pick_device()).eval()
     return model, payload
@@ -202,6 +259,8 @@ def predict_depth(model: FCRN, image: np.ndarray, size: tuple[int, int] | None =
     The image is resized to the network input (304x228), the 160x128 output is
     up-sampled bilinearly to ``size`` = (height, width) (default: the image's).
     """
+    if model.signed:
+        raise ValueError("this model predicts relief, not depth: use facade3d.depth.relief.predict_relief")
     image = np.asarray(image)
     if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
         raise ValueError(f"image must be (h, w, 3) uint8, got {image.dtype} {image.shape}")

@@ -42,6 +42,7 @@ from ..checkpoint import load_checkpoint, pick_device, save_checkpoint
 from ..classes import SCHEMES, ClassScheme
 from ..errors import InputError
 from ..exchange import atomic_path
+from ..schedule import linear_decay
 from .pix2pix import (
     INPUT_SIZE,
     NUM_DOWNS,
@@ -93,12 +94,8 @@ class SegmentationSettings:
     decay_share: float = 0.0
 
     def learning_rate_at(self, epoch: int) -> float:
-        """The reference pix2pix schedule: ``learning_rate``, then a linear fall to 0 over the last
-        ``decay_share`` of the epochs (epoch counted from 0)."""
-        decay = round(self.epochs * self.decay_share)
-        if decay == 0:
-            return self.learning_rate
-        return self.learning_rate * min(1.0, (self.epochs - epoch) / (decay + 1))
+        """:func:`facade3d.schedule.linear_decay` of these settings."""
+        return linear_decay(self.learning_rate, self.epochs, self.decay_share, epoch)
 
     def __post_init__(self) -> None:
         if not 0 <= self.decay_share <= 1:

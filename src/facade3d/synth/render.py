@@ -82,16 +82,16 @@ class Renderer:
         if supersample > 1:
             fine, _ = camera.pixel_rays(step=1.0 / supersample)
             fine = fine.reshape(-1, 3)
-            radiance = self._radiance(camera.center, fine, *self.cast(camera.center, fine))
+            radiance = self.radiance(camera.center, fine, *self.cast(camera.center, fine))
             n = supersample
             radiance = radiance.reshape(camera.height, n, camera.width, n, 3).mean(axis=(1, 3))
         else:
-            radiance = self._radiance(camera.center, directions.reshape(-1, 3), t, ids, normals).reshape(camera.height, camera.width, 3)
+            radiance = self.radiance(camera.center, directions.reshape(-1, 3), t, ids, normals).reshape(camera.height, camera.width, 3)
         photo = self._expose(radiance, camera, noise_sigma, noise_seed)
         shape = (camera.height, camera.width)
         return Rendering(photo, depth.reshape(shape), labels.reshape(shape))
 
-    def _radiance(self, center: np.ndarray, directions: np.ndarray, t: np.ndarray, ids: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    def radiance(self, center: np.ndarray, directions: np.ndarray, t: np.ndarray, ids: np.ndarray, normals: np.ndarray) -> np.ndarray:
         """Linear radiance (n, 3) of each ray."""
         out = np.empty((len(t), 3))
         hits = np.isfinite(t)

@@ -1,0 +1,126 @@
+"""Relief training sets (:func:`facade3d.synth.relief.generate_relief_set`) as torch datasets.
+
+A relief network sees the façade at a fixed metric resolution, so its crops keep the scale:
+a random window of the network's input size (the view padded where it is smaller), a
+horizontal flip, a scale jitter of a few per cent (what an imprecise façade size does) and a
+gain per colour channel. Relief is metres whatever the crop; NaN = no target.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from os import PathLike
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pandas as pd
+import torch
+
+from ..errors import InputError
+from ..exchange import read_rgb
+from .datasets import resize_depth_nearest
+from .fcrn import INPUT_SIZE, OUTPUT_SIZE
+
+INDEX_COLUMNS = ("id", "image", "relief", "source", "part")
+
+
+@dataclass(frozen=True)
+class ReliefSet:
+    """The views of a relief training set (``root``/index.csv) in one split part."""
+
+    root: Path
+    rows: pd.DataFrame
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def read(self, index: int) -> tuple[np.ndarray, np.ndarray]:
+        """(image (h, w, 3) uint8, relief (h, w) float32 metres, NaN = no target) of view ``index``."""
+        row = self.rows.iloc[index]
+        image = read_rgb(self.root / row["image"])
+        relief = np.load(self.root / row["relief"]).astype(np.float32)
+        if relief.shape != image.shape[:2]:
+            raise InputError(self.root / row["relief"], f"relief is {relief.shape[::-1]}, the image {image.shape[1::-1]}")
+        return image, relief
+
+    def sizes(self) -> dict[str, int]:
+        """Views per source."""
+        return {str(k): int(v) for k, v in self.rows.groupby("source").size().items()}
+
+
+def load_relief_set(root: str | PathLike[str], part: str, sources: tuple[str, ...] | None = None) -> ReliefSet:
+    """The ``part`` (train, val, test) of the relief set under ``root``, optionally only ``sources``."""
+    root = Path(root)
+    path = root / "index.csv"
+    if not path.is_file():
+        raise InputError(path, "no relief training set here (rule relief_training_set makes it)")
+    rows = pd.read_csv(path, dtype={"id": str, "item": str})
+    missing = [c for c in INDEX_COLUMNS if c not in rows.columns]
+    if missing:
+        raise InputError(path, f"missing column(s) {', '.join(missing)}")
+    chosen = rows[(rows["part"] == part) & (rows["source"].isin(sources) if sources else True)]
+    return ReliefSet(root, chosen.reset_index(drop=True))
+
+
+class ReliefCrops(torch.utils.data.Dataset):
+    """A :class:`ReliefSet` as network-sized tensors: (image (3, h, w) float32 in [0, 1],
+    relief (1, h', w') float32 at the network's output size).
+
+    augment : random crops, flips, scale jitter and colour gains drawn from
+        ``np.random.default_rng([seed, epoch, index])`` (same run, same crops); without it the
+        top-left window of each view (evaluation).
+    size, target_size : (height, width) of the crop and of the network's output.
+    """
+
+    def __init__(
+        self,
+        views: ReliefSet,
+        augment: bool,
+        seed: int = 0,
+        scale_jitter: float = 0.08,
+        size: tuple[int, int] = INPUT_SIZE,
+        target_size: tuple[int, int] = OUTPUT_SIZE,
+    ) -> None:
+        self.views = views
+        self.size, self.target_size = tuple(size), tuple(target_size)
+        self.augment = bool(augment)
+        self.seed = int(seed)
+        self.scale_jitter = float(scale_jitter)
+        self.epoch = 0
+
+    def set_epoch(self, epoch: int) -> None:
+        self.epoch = int(epoch)
+
+    def __len__(self) -> int:
+        return len(self.views)
+
+    def __getitem__(self, index: int) -> tuple[torch.Tensor, torch.Tensor]:
+        image, relief = self.views.read(index)
+        rng = np.random.default_rng([self.seed, self.epoch, index])
+        if self.augment:
+            scale = float(rng.uniform(1 - self.scale_jitter, 1 + self.scale_jitter))
+            size = (max(1, round(image.shape[1] * scale)), max(1, round(image.shape[0] * scale)))
+            image = cv2.resize(image, size, interpolation=cv2.INTER_LINEAR)
+            relief = resize_depth_nearest(relief, size[::-1])
+        image, relief = crop(image, relief, self.size, rng if self.augment else None)
+        image = image.astype(np.float32) / 255.0
+        if self.augment:
+            if rng.random() < 0.5:
+                image, relief = image[:, ::-1], relief[:, ::-1]
+            image = np.clip(image * rng.uniform(0.8, 1.2, 3).astype(np.float32), 0.0, 1.0)
+        target = resize_depth_nearest(np.ascontiguousarray(relief), self.target_size)
+        return torch.from_numpy(np.ascontiguousarray(image.transpose(2, 0, 1))), torch.from_numpy(target[None].copy())
+
+
+def crop(image: np.ndarray, relief: np.ndarray, size: tuple[int, int], rng: np.random.Generator | None) -> tuple[np.ndarray, np.ndarray]:
+    """A (height, width) = ``size`` window of image and relief at a random place (``rng``) or the
+    top-left; a view smaller than ``size`` is padded (black image, NaN relief)."""
+    height, width = size
+    padded_image = np.zeros((max(height, image.shape[0]), max(width, image.shape[1]), 3), dtype=image.dtype)
+    padded_relief = np.full(padded_image.shape[:2], np.nan, dtype=np.float32)
+    padded_image[: image.shape[0], : image.shape[1]] = image
+    padded_relief[: image.shape[0], : image.shape[1]] = relief
+    top = int(rng.integers(0, padded_image.shape[0] - height + 1)) if rng is not None else 0
+    left = int(rng.integers(0, padded_image.shape[1] - width + 1)) if rng is not None else 0
+    return padded_image[top : top + height, left : left + width], padded_relief[top : top + height, left : left + width]

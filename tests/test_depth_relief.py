@@ -1,0 +1,148 @@
+"""Relief: training views with exact relief, the wall plane from a rectification, tiled prediction, checkpoints."""
+
+import numpy as np
+import pytest
+import torch
+
+from facade3d.camera import PinholeCamera
+from facade3d.checkpoint import save_checkpoint
+from facade3d.classes import CMP
+from facade3d.depth.fcrn import FCRN
+from facade3d.depth.network import KIND, TrainingSettings, load_fcrn, predict_depth, train_fcrn
+from facade3d.depth.relief import depth_from_relief, predict_relief, scale_from_control_points, wall_plane
+from facade3d.depth.relief_data import ReliefCrops, crop, load_relief_set
+from facade3d.errors import InputError
+from facade3d.grid import FacadeGrid
+from facade3d.rectify import rectify_from_corners
+from facade3d.synth import relief as synth_relief
+from facade3d.synth.scene import build_scene
+from facade3d.synth.training import random_spec
+
+WIDTH_M, HEIGHT_M = 12.0, 8.0
+
+
+def oblique_view():
+    """A camera 15 m in front of a 12 x 8 m façade (world plane y = 0, outward -y), yawed and raised."""
+    camera = PinholeCamera.look_at([2.0, -15.0, 3.0], [6.0, 0.0, 4.0], 800, 600, 700.0)
+    world = np.array([[0, 0, HEIGHT_M], [WIDTH_M, 0, HEIGHT_M], [WIDTH_M, 0, 0], [0, 0, 0]], dtype=float)
+    corners, _ = camera.project(world)
+    rectification = rectify_from_corners(corners, (WIDTH_M, HEIGHT_M), sources={"p.jpg": np.eye(3)})
+    return camera, FacadeGrid.of(rectification, 60, 40, camera.intrinsics, "p.jpg")
+
+
+def test_wall_plane_is_the_facade_in_the_camera_frame():
+    camera, grid = oblique_view()
+    normal, corner = wall_plane(grid, (WIDTH_M, HEIGHT_M))
+    np.testing.assert_allclose(corner, camera.to_camera([[0, 0, HEIGHT_M]])[0], atol=1e-6)
+    np.testing.assert_allclose(normal, camera.rotation @ np.array([0.0, 1.0, 0.0]), atol=1e-6)  # into the wall
+
+
+@pytest.mark.parametrize("relief", [0.0, 0.3, -0.5])
+def test_depth_from_relief_puts_each_pixel_that_far_behind_the_wall(relief):
+    camera, grid = oblique_view()
+    depth = depth_from_relief(grid, np.full(grid.shape, relief), (WIDTH_M, HEIGHT_M))
+    points = grid.back_project(depth).reshape(-1, 3) @ camera.rotation + camera.center  # camera -> world
+    np.testing.assert_allclose(points[:, 1], relief, atol=1e-4)  # float32 depth
+    if relief == 0:
+        assert 0 < points[:, 0].min() and points[:, 0].max() < WIDTH_M and 0 < points[:, 2].min() and points[:, 2].max() < HEIGHT_M
+
+
+def test_scale_from_control_points_tells_the_axes_apart():
+    pixels = np.array([[0.0, 0.0], [100.0, 0.0], [0.0, 50.0], [80.0, 40.0]])
+    ground = np.column_stack([pixels[:, 0] * 0.04, np.zeros(4), pixels[:, 1] * 0.05])
+    np.testing.assert_allclose(scale_from_control_points(pixels, ground), (0.04, 0.05), rtol=1e-9)
+    two = scale_from_control_points(pixels[:2], ground[:2])
+    np.testing.assert_allclose(two, (0.04, 0.04))
+    with pytest.raises(ValueError, match="needs 2"):
+        scale_from_control_points(pixels[:1], ground[:1])
+
+
+def test_predict_relief_covers_the_image_and_refuses_a_depth_model():
+    torch.manual_seed(0)
+    model = FCRN(18, signed=True).eval()
+    model.predict.bias.data.fill_(-5.0)
+    image = np.random.default_rng(0).integers(0, 255, (300, 500, 3), dtype=np.uint8)
+    relief = predict_relief(model, image)
+    assert relief.shape == (300, 500) and np.isfinite(relief).all() and relief.max() < 0  # signed: no ReLU
+    assert predict_relief(model, image[:100, :90]).shape == (100, 90)
+    with pytest.raises(ValueError, match="predicts depth"):
+        predict_relief(FCRN(18).eval(), image)
+    with pytest.raises(ValueError, match="predicts relief"):
+        predict_depth(model, image)
+
+
+def test_a_relief_checkpoint_where_depth_is_needed_is_refused(tmp_path):
+    model = FCRN(18, signed=True)
+    save_checkpoint(tmp_path / "r.pt", KIND, model.config(), model.state_dict(), {}, target="relief")
+    assert load_fcrn(tmp_path / "r.pt", relief=True)[0].signed
+    with pytest.raises(InputError, match="a relief model, where a depth model"):
+        load_fcrn(tmp_path / "r.pt", relief=False)
+    depth = FCRN(18)
+    save_checkpoint(tmp_path / "d.pt", KIND, depth.config(), depth.state_dict(), {}, target="relative")
+    with pytest.raises(InputError, match="a relative model, where a relief model"):
+        load_fcrn(tmp_path / "d.pt", relief=True)
+
+
+def test_photo_facade_recesses_openings_and_puts_balconies_out():
+    labels = np.full((120, 200), CMP.index("facade"), dtype=np.uint8)
+    labels[:10] = CMP.index("background")
+    labels[40:70, 20:50] = CMP.index("window")
+    labels[40:70, 120:150] = CMP.index("window")
+    labels[80:90, 100:180] = CMP.index("balcony")
+    photo = np.full(labels.shape + (3,), 150, dtype=np.uint8)
+    facade = synth_relief.photo_facade(photo, labels, CMP, np.random.default_rng(1))
+    assert 0.08 <= facade.relief[50, 30] <= 0.62 and 0.08 <= facade.relief[50, 130] <= 0.62
+    assert -1.42 <= facade.relief[85, 140] <= -0.78 and facade.relief[100, 10] == 0
+    assert np.isnan(facade.relief[5, 5]) and facade.width_m == pytest.approx(200 * facade.width_m / 200)
+    assert 0.9 <= 30 * facade.width_m / 200 <= 1.5  # windows 0.9-1.5 m wide
+    frontal = np.array([facade.width_m / 2, facade.height_m / 2, 30.0])
+    view = synth_relief.photo_view(facade, frontal, 0.04, synth_relief.draw_lighting(np.random.default_rng(2)), np.random.default_rng(3))
+    rows, columns = view.relief.shape
+    assert abs(rows / columns - facade.height_m / facade.width_m) < 0.02
+    window_centre = view.relief[int(55 / 120 * rows), int(35 / 200 * columns)]
+    assert window_centre == pytest.approx(facade.relief[55, 35], abs=0.03)
+    assert np.isnan(view.relief[0, 0]) and np.nanmedian(view.relief) == pytest.approx(0.0, abs=1e-3)
+
+
+def test_scene_view_relief_is_zero_on_the_wall_and_positive_in_openings():
+    spec, _ = random_spec(np.random.default_rng([5, 5]))
+    scene = build_scene("x", spec)
+    wall = scene.walls["front"]
+    rng = np.random.default_rng(0)
+    view = synth_relief.scene_view(scene, synth_relief.draw_eye(rng, wall.width, wall.height), 0.1, rng)
+    assert view.image.shape[:2] == view.relief.shape == (round(wall.height / 0.1), round(wall.width / 0.1))
+    finite = view.relief[np.isfinite(view.relief)]
+    assert np.mean(np.abs(finite) < 1e-3) > 0.5 and (finite > 0.1).any()
+
+
+@pytest.fixture(scope="module")
+def relief_set(tmp_path_factory):
+    root = tmp_path_factory.mktemp("relief")
+    synth_relief.generate_relief_set(root, None, seed=3, synthetic=8, variety=0, generator=None, photo_views={}, processes=1)
+    return root
+
+
+def test_relief_set_parts_and_crops(relief_set):
+    train, val = load_relief_set(relief_set, "train"), load_relief_set(relief_set, "val")
+    assert len(train) + len(val) + len(load_relief_set(relief_set, "test")) == 8 and len(train) >= 5
+    crops = ReliefCrops(train, augment=True, seed=1, size=(64, 80), target_size=(32, 48))
+    image, relief = crops[0]
+    assert image.shape == (3, 64, 80) and relief.shape == (1, 32, 48) and 0 <= image.min() and image.max() <= 1
+    again = ReliefCrops(train, augment=True, seed=1, size=(64, 80), target_size=(32, 48))[0]
+    assert torch.equal(image, again[0])
+    small_image, small_relief = crop(np.ones((10, 12, 3), np.uint8), np.zeros((10, 12), np.float32), (20, 30), None)
+    assert small_image.shape == (20, 30, 3) and np.isnan(small_relief[15, 25]) and small_relief[5, 5] == 0
+    with pytest.raises(InputError, match="no relief training set"):
+        load_relief_set(relief_set / "nothing", "train")
+
+
+def test_training_on_relief_records_its_target_and_errors(relief_set, tmp_path):
+    def part(name, augment):
+        return ReliefCrops(load_relief_set(relief_set, name), augment, seed=1, size=(64, 80), target_size=(32, 48))
+
+    settings = TrainingSettings(resnet_depth=18, target="relief", epochs=1, batch_size=2, seed=5, threads=2)
+    history = train_fcrn(part("train", True), part("val", False), tmp_path / "r.pt", settings, {}, torch.device("cpu"))["history"]
+    record = history[0]
+    assert record["validation_relief_rmse_all"] >= 0 and record["validation_relief_rmse_off_wall_zero"] > 0.05
+    model, payload = load_fcrn(tmp_path / "r.pt", relief=True)
+    assert payload["target"] == "relief" and model.signed
