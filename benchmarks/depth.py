@@ -2,6 +2,8 @@
 
 Usage:
     .venv/bin/python benchmarks/depth.py accuracy --weights results/models/fcrn_resnet18.pt [--count 40]
+    .venv/bin/python benchmarks/depth.py relief [--weights resources/models/depth-relief-v1.pt] [--seeds 7001 7002]
+        [--relief-set results/training/relief]
     .venv/bin/python benchmarks/depth.py speed [--repeat 5]
 
 accuracy: renders ``--count`` random facades with a seed the training set never
@@ -12,6 +14,12 @@ against the truth: the best any control-point fit can do), beside two
 baselines — a flat facade (constant depth) and the oracle — and the
 protrusion-relevant error: mean |(opening depth - wall depth around it) - truth|
 over all openings, in metres after the scale fit.
+
+relief: a relief model on whole façade views at its metric resolution: the generalization
+recipe's façades of ``--seeds`` (unseen: no training view was drawn with them) seen from their
+campaign photo's camera centre, and the relief set's test views per source (real photos made
+3D, synthetic); relief RMSE / MAE in recesses (truth > 5 cm: openings), off the wall either way
+and everywhere, beside a flat wall's (zero relief).
 
 speed: inference time per 304x228 image and peak memory for FCRN-18/34/50 on
 this machine's cores (torch threads = cores), and training throughput
@@ -64,7 +72,7 @@ def opening_differences(depth: np.ndarray, labels: np.ndarray) -> list[float]:
 
 
 def accuracy(args) -> None:
-    model, checkpoint = load_fcrn(args.weights, device=torch.device("cpu"))
+    model, checkpoint = load_fcrn(args.weights, device=torch.device("cpu"), relief=False)
     with tempfile.TemporaryDirectory() as folder:
         index = generate_training_set(folder, args.count, args.width, args.height, HELD_OUT_SEED)
         rows, protrusion = [], {"network": [], "flat": []}
@@ -89,6 +97,52 @@ def accuracy(args) -> None:
     print(table.round(4).to_markdown())
     print(f"\nopening depth-difference error (m, after scale fit), {len(protrusion['network'])} openings:")
     print(pd.DataFrame({k: [np.mean(v), np.median(v)] for k, v in protrusion.items()}, index=["mean", "median"]).round(4).to_markdown())
+
+
+def _unseen_views(folder: Path, seeds: list[int], recipe: str) -> None:
+    """Relief views of the generalization recipe's façades of ``seeds``, from their photos' camera centres."""
+    import yaml
+
+    from facade3d.synth.relief import METRES_PER_PIXEL, scene_view, write_index, write_view
+    from facade3d.synth.scene import build_scene
+    from facade3d.synth.variety import draw_recipe
+
+    generator = yaml.safe_load(Path(recipe).read_text())
+    rows = []
+    for seed in seeds:
+        for name, spec in draw_recipe(generator, seed, (2048, 1536))["scenes"].items():
+            scene = build_scene(name, spec)
+            view = scene_view(scene, np.array(spec["views"]["photo"]["eye"], dtype=float), METRES_PER_PIXEL, np.random.default_rng(seed))
+            rows.append({**write_view(folder, f"{seed}_{name}", view), "source": f"unseen seed {seed}", "part": "test"})
+    write_index(folder, rows)
+
+
+def relief(args) -> None:
+    from facade3d.depth.relief import score_views
+    from facade3d.depth.relief_data import load_relief_set
+
+    model, checkpoint = load_fcrn(args.weights, device=torch.device("cpu"), relief=True)
+    sets = {}
+    with tempfile.TemporaryDirectory() as folder:
+        _unseen_views(Path(folder), args.seeds, args.recipe)
+        unseen = load_relief_set(folder, "test")
+        for source in sorted(set(unseen.rows["source"])):
+            sets[source] = score_views(model, load_relief_set(folder, "test", (source,)))
+    if Path(args.relief_set, "index.csv").is_file():
+        test = load_relief_set(args.relief_set, "test")
+        for source in sorted(set(test.rows["source"])):
+            sets[f"relief set test: {source}"] = score_views(model, load_relief_set(args.relief_set, "test", (source,)))
+    rows = []
+    for name, r in sets.items():
+        row = {"views": name, "n": r["views"]}
+        for region in ("recess", "off_wall", "all"):
+            row[f"{region} RMSE"] = r[f"rmse_{region}"]
+            row[f"{region} RMSE, flat wall"] = r[f"rmse_{region}_zero"]
+        row["recess MAE"], row["recess MAE, flat wall"] = r["mae_recess"], r["mae_recess_zero"]
+        row["recess RMSE / flat"] = r["rmse_recess"] / max(r["rmse_recess_zero"], 1e-9)
+        rows.append(row)
+    print(f"weights {args.weights} (sha256 {checkpoint['sha256'][:12]}, {checkpoint['architecture']})\n")
+    print(pd.DataFrame(rows).round(3).to_markdown(index=False))
 
 
 def _speed_one(resnet_depth: int, repeat: int) -> dict:
@@ -147,6 +201,12 @@ def main(argv=None) -> int:
     acc.add_argument("--width", type=int, default=320)
     acc.add_argument("--height", type=int, default=240)
     acc.set_defaults(run=accuracy)
+    rel = commands.add_parser("relief")
+    rel.add_argument("--weights", default="resources/models/depth-relief-v1.pt")
+    rel.add_argument("--seeds", type=int, nargs="+", default=[7001, 7002])
+    rel.add_argument("--recipe", default="resources/generalization_campaign.v2.yaml")
+    rel.add_argument("--relief-set", default="results/training/relief")
+    rel.set_defaults(run=relief)
     spd = commands.add_parser("speed")
     spd.add_argument("--repeat", type=int, default=5)
     spd.set_defaults(run=speed)

@@ -8,7 +8,7 @@ from facade3d.camera import PinholeCamera
 from facade3d.checkpoint import save_checkpoint
 from facade3d.classes import CMP
 from facade3d.depth.fcrn import FCRN
-from facade3d.depth.network import KIND, TrainingSettings, load_fcrn, predict_depth, train_fcrn
+from facade3d.depth.network import KIND, TrainingSettings, load_fcrn, predict_depth, relief_loss, train_fcrn
 from facade3d.depth.relief import depth_from_relief, predict_relief, scale_from_control_points, wall_plane
 from facade3d.depth.relief_data import ReliefCrops, crop, load_relief_set
 from facade3d.errors import InputError
@@ -146,3 +146,36 @@ def test_training_on_relief_records_its_target_and_errors(relief_set, tmp_path):
     assert record["validation_relief_rmse_all"] >= 0 and record["validation_relief_rmse_off_wall_zero"] > 0.05
     model, payload = load_fcrn(tmp_path / "r.pt", relief=True)
     assert payload["target"] == "relief" and model.signed
+
+
+def test_facade_size_from_the_sheet_else_the_control_points_else_refused():
+    from pyproj import CRS
+
+    from facade3d.depth.facade import facade_size_m
+    from facade3d.gcp import GcpList, GroundControlPoint
+
+    camera, grid = oblique_view()
+    sized = grid.rectification
+    assert facade_size_m(sized, grid, GcpList(CRS.from_epsg(2100), ()), ["p.jpg"])[0] == pytest.approx((WIDTH_M, HEIGHT_M))
+    unsized = rectify_from_corners(sized.corners, None, sources={"p.jpg": np.eye(3)})
+    bare = FacadeGrid.of(unsized, 60, 40, camera.intrinsics, "p.jpg")
+    with pytest.raises(InputError, match="no metric scale.*width_m and height_m.*2 control points"):
+        facade_size_m(unsized, bare, GcpList(CRS.from_epsg(2100), ()), ["p.jpg"])
+    local = np.array([[1.0, 0, 7.0], [11.0, 0, 7.0], [2.0, 0, 1.0], [9.0, 0, 2.0]])
+    pixels, _ = camera.project(local)
+    origin = np.array([400000.0, 4200000.0, 0.0])  # campaign coordinates: local x east, z up (y = north)
+    points = tuple(
+        GroundControlPoint(f"c{i}", tuple(origin + [p[0], p[1], p[2]]), tuple(px), "p.jpg") for i, (p, px) in enumerate(zip(local, pixels))
+    )
+    size, source = facade_size_m(unsized, bare, GcpList(CRS.from_epsg(2100), points), ["p.jpg"])
+    assert size == pytest.approx((WIDTH_M, HEIGHT_M), rel=2e-3) and source.startswith("control points")
+
+
+def test_relief_loss_weighs_openings_as_much_as_the_wall():
+    relief = torch.zeros(1, 1, 10, 10)
+    relief[..., :1, :] = 0.4  # a tenth of the pixels recessed
+    relief[..., -1, -1] = float("nan")
+    flat = torch.zeros_like(relief)
+    assert relief_loss(flat, relief).item() == pytest.approx(1.04 / 2)  # half the recess part (berHu 1.04), none of the wall
+    assert relief_loss(torch.nan_to_num(relief), relief).item() == pytest.approx(0.0)
+    assert relief_loss(flat, torch.full_like(relief, float("nan"))).item() == 0.0

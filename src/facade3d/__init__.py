@@ -17,7 +17,7 @@ of Snakemake. Modules by topic:
 - :mod:`facade3d.depth`    single-image depth (FCRN), relief on the wall plane (``depth.relief``), stereo, the scale fit
 - :mod:`facade3d.segment`  façade segmentation (pix2pix / U-Net), training and evaluation
 - :mod:`facade3d.splits`   fixed train / validation / test splits of every dataset
-- :mod:`facade3d.schedule` the learning-rate schedule the trainings share
+- :mod:`facade3d.training` what the trainings share: learning-rate schedule, resumable state
 - :mod:`facade3d.checkpoint` network checkpoints: weights, provenance, checksums, shipped models
 - :mod:`facade3d.models`   brought weights checked before the first façade job
 - :mod:`facade3d.elements` element instances and protrusions

@@ -16,7 +16,7 @@ from .errors import InputError, InputErrors
 def check_brought_weights(
     segmentation: str | PathLike[str] | None = None, depth: str | PathLike[str] | None = None, reference_segmentation: bool = False
 ) -> dict:
-    """``{role: {"path", "kind", "sha256", "architecture"}}`` of each checkpoint given; InputErrors
+    """``{role: {"path", "kind", "sha256", "architecture"[, "target"]}}`` of each checkpoint given; InputErrors
     listing every one that cannot be used."""
     from .classes import ETRIMS
 
@@ -40,6 +40,8 @@ def check_brought_weights(
             problems.append(error)
             continue
         found[role] = {"path": str(path), "kind": payload["kind"], "sha256": payload["sha256"], "architecture": payload["architecture"]}
+        if "target" in payload:
+            found[role]["target"] = payload["target"]
     if problems:
         raise InputErrors(problems)
     return found

@@ -21,8 +21,7 @@ import torch
 
 from ..checkpoint import load_checkpoint, pick_device, save_checkpoint
 from ..errors import InputError
-from ..exchange import atomic_path
-from ..schedule import linear_decay
+from ..training import PartialTraining, linear_decay
 from .datasets import TorchDepthDataset
 from .fcrn import FCRN, INPUT_SIZE, OUTPUT_SIZE, berhu_loss, normalize_image
 from .relief import OFF_WALL_M
@@ -54,7 +53,7 @@ class TrainingSettings:
     decay_share: float = 0.0
 
     def learning_rate_at(self, epoch: int) -> float:
-        """:func:`facade3d.schedule.linear_decay` of these settings."""
+        """:func:`facade3d.training.linear_decay` of these settings."""
         return linear_decay(self.learning_rate, self.epochs, self.decay_share, epoch)
 
 
@@ -76,6 +75,18 @@ def relative(depths: torch.Tensor) -> torch.Tensor:
 
 
 TARGETS = ("relief", "relative", "metric")
+
+
+def relief_loss(prediction: torch.Tensor, relief: torch.Tensor) -> torch.Tensor:
+    """berHu over the wall's pixels and over those off it (|relief| > 5 cm), each half of the loss.
+
+    Most of a façade is wall (relief 0): under plain berHu, whose small residuals cost |r| and
+    whose minimiser is the median, a network learns the flat wall and its decoder's last ReLUs
+    die (measured: zero everywhere after one epoch); the balance keeps openings worth half."""
+    valid = torch.isfinite(relief)
+    off_wall = valid & (relief.abs() > OFF_WALL_M)
+    parts = [berhu_loss(prediction, relief, mask) for mask in (valid & ~off_wall, off_wall) if mask.any()]
+    return torch.stack(parts).mean() if parts else prediction.sum() * 0.0
 
 
 def evaluate_relief(model: FCRN, dataset, device: torch.device, batch_size: int = 8) -> dict:
@@ -133,23 +144,15 @@ def train_fcrn(
     if settings.target not in TARGETS:
         raise ValueError(f"target must be one of {', '.join(TARGETS)}, got {settings.target!r}")
     checkpoint = Path(checkpoint)
-    partial = Path(str(checkpoint) + ".partial")
     device = device or pick_device()
     torch.manual_seed(settings.seed)
     torch.set_num_threads(settings.threads)
     model = FCRN(settings.resnet_depth, signed=settings.target == "relief").to(device)
     optimizer = torch.optim.Adam(model.parameters(), lr=settings.learning_rate)
-    history, start = [], 0
-    if partial.is_file():
-        state = torch.load(partial, map_location=device, weights_only=False)
-        if state.get("settings") != settings.__dict__:
-            raise ValueError(f"{partial} was made with other settings ({state.get('settings')}); delete it to start afresh")
-        model.load_state_dict(state["model"])
-        optimizer.load_state_dict(state["optimizer"])
-        history, start = state["history"], state["epoch"]
-        torch.set_rng_state(state["torch_rng"])
-        log.info("resuming %s from epoch %d", checkpoint, start)
-    else:
+    partial = PartialTraining(checkpoint, settings.__dict__, {"model": model, "optimizer": optimizer})
+    resumed = partial.resume(device)
+    history, start = (resumed["history"], resumed["epoch"]) if resumed else ([], 0)
+    if resumed is None:
         _initial_bias(model, train, settings.target)
     for epoch in range(start, settings.epochs):
         for group in optimizer.param_groups:
@@ -161,8 +164,8 @@ def train_fcrn(
             images, depths = images.to(device), depths.to(device)
             if settings.target == "relative":
                 depths = relative(depths)
-            valid = torch.isfinite(depths) if settings.target == "relief" else None
-            loss = berhu_loss(model(normalize_image(images)), depths, valid)
+            prediction = model(normalize_image(images))
+            loss = relief_loss(prediction, depths) if settings.target == "relief" else berhu_loss(prediction, depths)
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
@@ -190,18 +193,7 @@ def train_fcrn(
             record["validation_abs_rel"] = evaluate_abs_rel(model, validation, device, settings.target)
         history.append(record)
         log.info("epoch %d/%d done: %s", epoch + 1, settings.epochs, record)
-        with atomic_path(partial) as tmp:
-            torch.save(
-                {
-                    "model": model.state_dict(),
-                    "optimizer": optimizer.state_dict(),
-                    "history": history,
-                    "epoch": epoch + 1,
-                    "torch_rng": torch.get_rng_state(),
-                    "settings": settings.__dict__,
-                },
-                tmp,
-            )
+        partial.save(epoch + 1, history=history)
     save_checkpoint(
         checkpoint,
         KIND,
@@ -210,7 +202,7 @@ def train_fcrn(
         {"data": training_data, "settings": settings.__dict__, "history": history, "device": str(device)},
         target=settings.target,
     )
-    partial.unlink(missing_ok=True)
+    partial.finish()
     return {"history": history}
 
 

@@ -41,8 +41,7 @@ from torch import nn
 from ..checkpoint import load_checkpoint, pick_device, save_checkpoint
 from ..classes import SCHEMES, ClassScheme
 from ..errors import InputError
-from ..exchange import atomic_path
-from ..schedule import linear_decay
+from ..training import PartialTraining, linear_decay
 from .pix2pix import (
     INPUT_SIZE,
     NUM_DOWNS,
@@ -94,7 +93,7 @@ class SegmentationSettings:
     decay_share: float = 0.0
 
     def learning_rate_at(self, epoch: int) -> float:
-        """:func:`facade3d.schedule.linear_decay` of these settings."""
+        """:func:`facade3d.training.linear_decay` of these settings."""
         return linear_decay(self.learning_rate, self.epochs, self.decay_share, epoch)
 
     def __post_init__(self) -> None:
@@ -237,7 +236,6 @@ def train_segmentation(
         if part is not None and part.scheme.names != scheme.names:
             raise ValueError(f"{name} set is in scheme {part.scheme.name}, the settings say {settings.scheme}")
     checkpoint = Path(checkpoint)
-    partial = Path(str(checkpoint) + ".partial")
     device = device or pick_device()
     torch.manual_seed(settings.seed)
     torch.set_num_threads(settings.threads)
@@ -262,19 +260,12 @@ def train_segmentation(
         init_weights(discriminator)
         optimizer_d = torch.optim.Adam(discriminator.parameters(), lr=settings.learning_rate, betas=betas)
         gan_loss = GANLoss(settings.gan_mode).to(device)
-    history, start, best = [], 0, None
-    if partial.is_file():
-        state = torch.load(partial, map_location=device, weights_only=False)
-        if state.get("settings") != asdict(settings):
-            raise ValueError(f"{partial} was made with other settings ({state.get('settings')}); delete it to start afresh")
-        model.load_state_dict(state["model"])
-        optimizer.load_state_dict(state["optimizer"])
-        if gan:
-            discriminator.load_state_dict(state["discriminator"])
-            optimizer_d.load_state_dict(state["optimizer_d"])
-        history, start, best = state["history"], state["epoch"], state["best"]
-        torch.set_rng_state(state["torch_rng"])
-        log.info("resuming %s from epoch %d", checkpoint, start)
+    modules = {"model": model, "optimizer": optimizer}
+    if gan:
+        modules.update(discriminator=discriminator, optimizer_d=optimizer_d)
+    partial = PartialTraining(checkpoint, asdict(settings), modules)
+    resumed = partial.resume(device)
+    history, start, best = (resumed["history"], resumed["epoch"], resumed["best"]) if resumed else ([], 0, None)
     for epoch in range(start, settings.epochs):
         for group in optimizer.param_groups + (optimizer_d.param_groups if gan else []):
             group["lr"] = settings.learning_rate_at(epoch)
@@ -326,19 +317,7 @@ def train_segmentation(
         if best is None or score > best["score"]:
             best = {"epoch": epoch + 1, "score": score, "model": {k: v.detach().cpu().clone() for k, v in model.state_dict().items()}}
         log.info("epoch %d/%d done: %s", epoch + 1, settings.epochs, record)
-        state = {
-            "model": model.state_dict(),
-            "optimizer": optimizer.state_dict(),
-            "history": history,
-            "epoch": epoch + 1,
-            "best": best,
-            "torch_rng": torch.get_rng_state(),
-            "settings": asdict(settings),
-        }
-        if gan:
-            state.update(discriminator=discriminator.state_dict(), optimizer_d=optimizer_d.state_dict())
-        with atomic_path(partial) as tmp:
-            torch.save(state, tmp)
+        partial.save(epoch + 1, history=history, best=best)
     save_checkpoint(
         checkpoint,
         KIND,
@@ -353,7 +332,7 @@ def train_segmentation(
             "device": str(device),
         },
     )
-    partial.unlink(missing_ok=True)
+    partial.finish()
     return {"history": history, "selected_epoch": best["epoch"]}
 
 

@@ -319,7 +319,7 @@ def photo_relief_views(
                         "eye_std": ",".join(f"{v:.3f}" for v in eye),
                     }
                 )
-        log.info("relief views of %s %s: %d photos", layout, part, len(parts[part]))
+        log.info("relief views of %s %s, shard %d/%d: done", layout, part, shard[0] + 1, shard[1])
     return rows
 
 

@@ -1,0 +1,71 @@
+"""What the networks' trainings share: the learning-rate schedule and the resumable state.
+
+After every epoch a training saves its modules' and optimisers' states, the torch RNG, its
+settings and its own record (epoch, history, ...) to ``<checkpoint>.partial``, atomically; a
+run that finds the file continues from it, so a stopped training, resumed on this or another
+machine, ends with the weights of an uninterrupted one. A partial made with other settings
+is refused.
+"""
+
+from __future__ import annotations
+
+import logging
+from os import PathLike
+from pathlib import Path
+
+from .exchange import atomic_path
+
+log = logging.getLogger(__name__)
+
+
+def linear_decay(learning_rate: float, epochs: int, decay_share: float, epoch: int) -> float:
+    """The reference pix2pix schedule: ``learning_rate``, then a linear fall towards 0 over the last
+    ``decay_share`` of ``epochs`` (``epoch`` counted from 0)."""
+    if not 0 <= decay_share <= 1:
+        raise ValueError(f"decay_share must be in [0, 1], got {decay_share}")
+    decay = round(epochs * decay_share)
+    if decay == 0:
+        return learning_rate
+    return learning_rate * min(1.0, (epochs - epoch) / (decay + 1))
+
+
+class PartialTraining:
+    """The ``.partial`` file of a training towards ``checkpoint``.
+
+    modules : name -> object with ``state_dict`` / ``load_state_dict`` (networks, optimisers)
+    settings : the training's settings (a dict); a partial with others is refused
+    """
+
+    def __init__(self, checkpoint: str | PathLike[str], settings: dict, modules: dict) -> None:
+        self.path = Path(str(checkpoint) + ".partial")
+        self.settings = dict(settings)
+        self.modules = modules
+
+    def resume(self, device) -> dict | None:
+        """The saved record (``epoch`` and what :meth:`save` was given) after loading every module's state
+        and the torch RNG; None when there is no partial file."""
+        import torch
+
+        if not self.path.is_file():
+            return None
+        state = torch.load(self.path, map_location=device, weights_only=False)
+        if state.get("settings") != self.settings:
+            raise ValueError(f"{self.path} was made with other settings ({state.get('settings')}); delete it to start afresh")
+        for name, module in self.modules.items():
+            module.load_state_dict(state[name])
+        torch.set_rng_state(state["torch_rng"])
+        log.info("resuming from %s at epoch %d", self.path, state["epoch"])
+        return {k: v for k, v in state.items() if k not in self.modules and k not in ("settings", "torch_rng")}
+
+    def save(self, epoch: int, **record) -> None:
+        """Save every module's state, the torch RNG and ``record`` after ``epoch`` (counted from 1)."""
+        import torch
+
+        state = {name: module.state_dict() for name, module in self.modules.items()}
+        state.update(record, epoch=epoch, torch_rng=torch.get_rng_state(), settings=self.settings)
+        with atomic_path(self.path) as tmp:
+            torch.save(state, tmp)
+
+    def finish(self) -> None:
+        """Remove the partial file (the finished checkpoint is written)."""
+        self.path.unlink(missing_ok=True)
