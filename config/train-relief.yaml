@@ -12,8 +12,8 @@ depth:
   train:
     target: relief
     resnet_depth: 18
-    epochs: 10
+    epochs: 8
     batch_size: 8
-    learning_rate: 0.0005
+    learning_rate: 0.0001
     decay_share: 0.5
     threads: 2

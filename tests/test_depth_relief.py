@@ -130,8 +130,10 @@ def test_relief_set_parts_and_crops(relief_set):
     assert image.shape == (3, 64, 80) and relief.shape == (1, 32, 48) and 0 <= image.min() and image.max() <= 1
     again = ReliefCrops(train, augment=True, seed=1, size=(64, 80), target_size=(32, 48))[0]
     assert torch.equal(image, again[0])
-    small_image, small_relief = crop(np.ones((10, 12, 3), np.uint8), np.zeros((10, 12), np.float32), (20, 30), None)
-    assert small_image.shape == (20, 30, 3) and np.isnan(small_relief[15, 25]) and small_relief[5, 5] == 0
+    ramp = np.broadcast_to(np.arange(12, dtype=np.uint8)[None, :, None], (10, 12, 3)).copy()
+    small_image, small_relief = crop(ramp, np.zeros((10, 12), np.float32), (25, 40), None)
+    assert small_image.shape == (25, 40, 3) and np.isnan(small_relief[15, 25]) and small_relief[5, 5] == 0
+    assert small_image[0, 12, 0] == 10 and small_image[0, 22, 0] == 0  # reflected, not black
     with pytest.raises(InputError, match="no relief training set"):
         load_relief_set(relief_set / "nothing", "train")
 

@@ -23,6 +23,7 @@ import torch
 from ..grid import FacadeGrid
 from ..synth.relief import METRES_PER_PIXEL
 from .fcrn import FCRN, INPUT_SIZE, normalize_image
+from .relief_data import pad_to
 
 
 def scale_from_control_points(pixels: np.ndarray, coordinates: np.ndarray) -> tuple[float, float]:
@@ -90,7 +91,7 @@ def _starts(length: int, tile: int) -> list[int]:
 
 def predict_relief(model: FCRN, image: np.ndarray, batch_size: int = 8) -> np.ndarray:
     """Relief (h, w) float32 metres of a façade image (h, w, 3) uint8 at the model's metric resolution:
-    304x228 tiles (half-overlapping, a smaller façade padded black as in training) blended with tent weights."""
+    304x228 tiles (half-overlapping, a smaller façade padded by reflection as in training) blended with tent weights."""
     if not getattr(model, "signed", False):
         raise ValueError("this model predicts depth, not relief: use facade3d.depth.network.predict_depth")
     image = np.asarray(image)
@@ -98,8 +99,7 @@ def predict_relief(model: FCRN, image: np.ndarray, batch_size: int = 8) -> np.nd
         raise ValueError(f"image must be (h, w, 3) uint8, got {image.dtype} {image.shape}")
     tile_h, tile_w = INPUT_SIZE
     height, width = image.shape[:2]
-    padded = np.zeros((max(height, tile_h), max(width, tile_w), 3), dtype=np.uint8)
-    padded[:height, :width] = image
+    padded = pad_to(image, INPUT_SIZE)
     offsets = [(top, left) for top in _starts(padded.shape[0], tile_h) for left in _starts(padded.shape[1], tile_w)]
     weights = np.outer(_tent(tile_h), _tent(tile_w))
     total = np.zeros(padded.shape[:2], dtype=np.float32)

@@ -113,13 +113,24 @@ class ReliefCrops(torch.utils.data.Dataset):
         return torch.from_numpy(np.ascontiguousarray(image.transpose(2, 0, 1))), torch.from_numpy(target[None].copy())
 
 
+def pad_to(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """``image`` grown at the bottom and right to at least ``size`` (height, width) by reflection
+    (a black border would be a texture no façade has; measured: it drove the decoder's ReLUs dead)."""
+    rows, columns = max(0, size[0] - image.shape[0]), max(0, size[1] - image.shape[1])
+    if rows == 0 and columns == 0:
+        return image
+    while rows > image.shape[0] - 1 or columns > image.shape[1] - 1:  # reflection reaches one image length at a time
+        image = cv2.copyMakeBorder(image, 0, min(rows, image.shape[0] - 1), 0, min(columns, image.shape[1] - 1), cv2.BORDER_REFLECT_101)
+        rows, columns = max(0, size[0] - image.shape[0]), max(0, size[1] - image.shape[1])
+    return cv2.copyMakeBorder(image, 0, rows, 0, columns, cv2.BORDER_REFLECT_101)
+
+
 def crop(image: np.ndarray, relief: np.ndarray, size: tuple[int, int], rng: np.random.Generator | None) -> tuple[np.ndarray, np.ndarray]:
     """A (height, width) = ``size`` window of image and relief at a random place (``rng``) or the
-    top-left; a view smaller than ``size`` is padded (black image, NaN relief)."""
+    top-left; a view smaller than ``size`` is padded (:func:`pad_to`; NaN relief there)."""
     height, width = size
-    padded_image = np.zeros((max(height, image.shape[0]), max(width, image.shape[1]), 3), dtype=image.dtype)
+    padded_image = pad_to(image, size)
     padded_relief = np.full(padded_image.shape[:2], np.nan, dtype=np.float32)
-    padded_image[: image.shape[0], : image.shape[1]] = image
     padded_relief[: image.shape[0], : image.shape[1]] = relief
     top = int(rng.integers(0, padded_image.shape[0] - height + 1)) if rng is not None else 0
     left = int(rng.integers(0, padded_image.shape[1] - width + 1)) if rng is not None else 0
