@@ -268,6 +268,9 @@ heritage:
   survey_tolerance_m: 0.25
   # Largest gap between the survey points of one ledge.
   ledge_gap_m: 1.0
+  # An opening whose sill lies within this of the ground (the lowest surveyed point on the
+  # wall, else the facade's foot) is a door in the drawing and CityJSON, whatever its label.
+  door_sill_m: 0.3
   # CityJSON vertex quantisation (metres) and whether openings sit back by their protrusion.
   cityjson_scale_m: 0.001
   cityjson_recess: true

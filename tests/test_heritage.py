@@ -2,6 +2,7 @@
 
 import json
 from dataclasses import replace
+from pathlib import Path
 
 import ezdxf
 import numpy as np
@@ -19,10 +20,12 @@ from facade3d.errors import InputError
 from facade3d.heritage import (
     ElevationFrame,
     facade_cityjson,
+    fit_outline,
     grid_st,
     mean_boundary_distance,
     read_openings,
     render_orthophoto,
+    survey_outlines,
     write_cityjson,
     write_elevation_dxf,
     write_orthophoto,
@@ -283,11 +286,14 @@ def test_dxf_elevation_drawing(tmp_path, elements_csv):
     outline = msp.query('LWPOLYLINE[layer=="FACADE_OUTLINE"]')[0]
     assert outline.closed and np.allclose([p[:2] for p in outline.get_points()], rectangle_ring(0, 0, WIDTH, HEIGHT))
     for cls, layer in (("window", "WINDOW"), ("door", "DOOR")):
-        (polyline,) = msp.query(f'LWPOLYLINE[layer=="{layer}"]')
-        assert polyline.closed
-        drawn = np.array([(v.x, v.y) for v in ezdxf.path.make_path(polyline).flattening(0.001)])
-        assert mean_boundary_distance(drawn[:-1], TRUE_RINGS[cls]) <= 0.02, cls
-    assert msp.query('LWPOLYLINE[layer=="DOOR"]')[0].has_arc  # the round arch is a true arc
+        drawn = [
+            np.array([(v.x, v.y) for v in ezdxf.path.make_path(e).flattening(0.001)])
+            for e in msp.query(f'*[layer=="{layer}"]')
+            if e.dxftype() != "TEXT"
+        ]
+        assert mean_boundary_distance(np.vstack(drawn), TRUE_RINGS[cls]) <= 0.02, cls
+    assert msp.query('LWPOLYLINE[layer=="WINDOW"]')[0].closed
+    assert len(msp.query('ARC[layer=="DOOR"]')) == 1  # the round arch is a true arc
     ledges = msp.query('LWPOLYLINE[layer=="LEDGE"]')
     assert len(ledges) == 2 and all(p.closed for p in ledges)
     extents = sorted(np.array([p[:2] for p in pl.get_points()]).min(axis=0)[0] for pl in ledges)
@@ -306,7 +312,7 @@ def test_a_door_is_a_door_in_the_drawing_and_the_city_model(tmp_path, elements_c
     msp = ezdxf.readfile(tmp_path / "elevation.dxf").modelspace()
     assert [e.dxf.text for e in msp.query('TEXT[layer=="DOOR"]')] == ["door_2"]
     assert [e.dxf.text for e in msp.query('TEXT[layer=="WINDOW"]')] == ["window_1"]
-    assert len(msp.query('LWPOLYLINE[layer=="DOOR"]')) == 1 and len(msp.query('LWPOLYLINE[layer=="WINDOW"]')) == 1
+    assert len(msp.query('ARC[layer=="DOOR"]')) == 1 and len(msp.query('LWPOLYLINE[layer=="WINDOW"]')) == 1
     data = facade_cityjson(true_frame(), openings, "test_facade")
     geometry = data["CityObjects"]["test_facade"]["geometry"][0]
     vertices = np.array(data["vertices"]) * data["transform"]["scale"] + data["transform"]["translate"]
@@ -410,3 +416,123 @@ def test_cityjson_official_validator(tmp_path, elements_csv, cityjson):
 
 def test_reading_with_cjio_leaves_json_alone(cityjson):
     assert json.dumps([1.0677339912345]) == "[1.0677339912345]"
+
+
+# ---------------------------------------------------------------- surveyed outlines
+
+
+def outline_survey(sigma: float = 0.002, seed: int = 3) -> pd.DataFrame:
+    """Outline points every 10 cm around the true window and arched door (walked in order, as a surveyor would), wall points."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for ring in TRUE_RINGS.values():
+        closed = np.vstack([ring, ring[:1]])
+        for a, b in zip(closed[:-1], closed[1:]):
+            n = max(1, int(np.ceil(np.linalg.norm(b - a) / 0.1)))
+            rows += [(*(a + (b - a) * k / n), 0.0, "opening") for k in range(n)]
+    rows += [(s, t, 0.0, "wall") for s in (0.5, 1.5, 3.5) for t in (0.5, 2.7)]
+    stn = np.array([r[:3] for r in rows]) + rng.normal(0, sigma, (len(rows), 3))
+    points = campaign(*stn.T)
+    return pd.DataFrame(
+        {
+            "id": [f"S{i:03d}" for i in range(len(rows))],
+            "E": points[:, 0],
+            "N": points[:, 1],
+            "H": points[:, 2],
+            "code": [r[3] for r in rows],
+        }
+    )
+
+
+@pytest.fixture
+def door_seen_as_window(elements_csv):
+    """The model's openings with the door labelled a window, as the demo's network labels the side view's arched door."""
+    return [replace(o, cls="window", name="window_2") if o.cls == "door" else o for o in read_openings(elements_csv, GRID, (WIDTH, HEIGHT))]
+
+
+def test_fit_outline_finds_lines_and_arcs():
+    rng = np.random.default_rng(0)
+    ring, arc, rms = fit_outline(_dense(rectangle_ring(*WINDOW), rng))
+    assert arc is None and rms < 0.005 and np.allclose(ring, rectangle_ring(*WINDOW), atol=0.003)
+    ring, arc, rms = fit_outline(_dense(TRUE_RINGS["door"], rng))
+    assert arc is not None and rms < 0.005
+    assert arc.radius == pytest.approx(0.5, abs=0.005) and np.allclose(arc.centre, (3.1, 1.9), atol=0.005)
+    assert arc.start_deg == pytest.approx(0.0, abs=5.0) and arc.end_deg == pytest.approx(180.0, abs=5.0)
+    # a segmental arch: a 1.5 m radius circle whose centre lies 1.2 m below the springing of a 1.8 m wide opening
+    angles = np.linspace(np.arccos(0.6), np.pi - np.arccos(0.6), 40)
+    head = np.column_stack([1.5 * np.cos(angles), 1.5 * np.sin(angles)])  # springings at (+-0.9, 1.2)
+    segmental = np.vstack([[[-0.9, -1.0], [0.9, -1.0]], head])
+    ring, arc, _ = fit_outline(_dense(segmental, rng))
+    assert arc.radius == pytest.approx(1.5, abs=0.01) and np.allclose(arc.centre, (0.0, 0.0), atol=0.01)
+    assert arc.start_deg == pytest.approx(np.degrees(np.arccos(0.6)), abs=0.5)
+    with pytest.raises(ValueError, match="n >= 4"):
+        fit_outline(np.zeros((3, 2)))
+
+
+def _dense(ring: np.ndarray, rng, step: float = 0.1, sigma: float = 0.002) -> np.ndarray:
+    closed = np.vstack([ring, ring[:1]])
+    points = []
+    for a, b in zip(closed[:-1], closed[1:]):
+        n = max(1, int(np.ceil(np.linalg.norm(b - a) / step)))
+        points += [a + (b - a) * k / n for k in range(n)]
+    return np.array(points) + rng.normal(0, sigma, (len(points), 2))
+
+
+def test_dxf_draws_the_surveyed_outline_with_a_true_arc_and_the_door_as_a_door(tmp_path, door_seen_as_window):
+    survey = outline_survey()
+    openings = survey_outlines(door_seen_as_window, true_frame(), survey)
+    assert sorted((o.name, o.cls, o.source) for o in openings) == [("door_2", "door", "survey"), ("window_1", "window", "survey")]
+    write_elevation_dxf(tmp_path / "elevation.dxf", true_frame(), openings, survey, "test_facade")
+    doc, auditor = recover.readfile(tmp_path / "elevation.dxf")
+    assert not auditor.has_errors
+    msp = doc.modelspace()
+    (arc,) = msp.query("ARC")
+    assert arc.dxf.layer == "DOOR"
+    assert arc.dxf.radius == pytest.approx(0.5, abs=0.005) and np.allclose(np.array(arc.dxf.center)[:2], (3.1, 1.9), atol=0.005)
+    # a jamb a millimetre inside a semicircle springs from it 3 degrees up: the springings are loose, the shape is not
+    assert arc.dxf.start_angle == pytest.approx(0.0, abs=5.0) and arc.dxf.end_angle == pytest.approx(180.0, abs=5.0)
+    (jambs,) = msp.query('LWPOLYLINE[layer=="DOOR"]')
+    assert not jambs.closed and not jambs.has_arc
+    ends = np.array([p[:2] for p in jambs.get_points()])
+    assert np.allclose(
+        ends[[0, -1]], [(arc.end_point.x, arc.end_point.y), (arc.start_point.x, arc.start_point.y)], atol=1e-6
+    )  # the jambs meet the arc
+    assert np.allclose(ends[1:3], [[DOOR[0], DOOR[1]], [DOOR[2], DOOR[1]]], atol=0.005)
+    assert [e.dxf.text for e in msp.query('TEXT[layer=="DOOR"]')] == ["door_2"]
+    (window,) = msp.query('LWPOLYLINE[layer=="WINDOW"]')
+    assert window.closed and np.allclose([p[:2] for p in window.get_points()], rectangle_ring(*WINDOW), atol=0.005)
+
+
+def test_without_a_survey_the_model_is_drawn_and_the_foot_decides_the_door(tmp_path, door_seen_as_window):
+    openings = survey_outlines(door_seen_as_window, true_frame(), None)
+    assert sorted((o.name, o.cls, o.source) for o in openings) == [("door_2", "door", "model"), ("window_1", "window", "model")]
+    write_elevation_dxf(tmp_path / "elevation.dxf", true_frame(), openings, None, "test_facade")
+    (arc,) = ezdxf.readfile(tmp_path / "elevation.dxf").modelspace().query('ARC[layer=="DOOR"]')
+    assert arc.dxf.radius == pytest.approx(0.5, abs=0.02)  # the model's round arch, as fitted to the label blob
+    with pytest.raises(ValueError, match="door_sill_m"):
+        survey_outlines(door_seen_as_window, true_frame(), None, door_sill_m=-1)
+
+
+def cityjson_validator():
+    """A jsonschema validator of the official CityJSON 2.0.2 schemas (tests/data/cityjson-2.0.2, CC0)."""
+    import jsonschema
+    from referencing import Registry, Resource
+
+    folder = Path(__file__).parent / "data" / "cityjson-2.0.2"
+    resources = [Resource.from_contents(json.loads(p.read_text())) for p in sorted(folder.glob("*.schema.json"))]
+    registry = Registry().with_resources((r.id(), r) for r in resources)
+    root = json.loads((folder / "cityjson.schema.json").read_text())
+    return jsonschema.Draft7Validator(root, registry=registry)
+
+
+def test_cityjson_of_the_surveyed_outlines_passes_the_official_schema(door_seen_as_window):
+    openings = survey_outlines(door_seen_as_window, true_frame(), outline_survey())
+    data = json.loads(json.dumps(facade_cityjson(true_frame(), openings, "test_facade")))
+    errors = [f"{list(e.path)}: {e.message}" for e in cityjson_validator().iter_errors(data)]
+    assert not errors, errors[:5]
+    geometry = data["CityObjects"]["test_facade"]["geometry"][0]
+    surfaces = geometry["semantics"]["surfaces"]
+    assert sorted(surfaces[v]["type"] for v in geometry["semantics"]["values"]) == ["Door", "WallSurface", "Window"]
+    broken = json.loads(json.dumps(data))
+    broken["CityObjects"]["test_facade"]["geometry"][0]["lod"] = 3  # the schema wants a string: the validator is awake
+    assert any(True for _ in cityjson_validator().iter_errors(broken))

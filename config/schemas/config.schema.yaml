@@ -628,6 +628,11 @@ properties:
         exclusiveMinimum: 0
         description: Largest gap between survey points of one ledge, metres.
         default: 1.0
+      door_sill_m:
+        type: number
+        minimum: 0
+        description: An opening whose sill lies within this of the ground (the lowest surveyed point on the wall, else the facade's foot) is a door, metres.
+        default: 0.3
       cityjson_scale_m:
         type: number
         exclusiveMinimum: 0

@@ -1,7 +1,8 @@
 # The facade's heritage documentation, from one elevation frame (the registered wall's
 # vertical plane): the orthophoto (RGBA, its georeferencing sidecar, a preview with a
 # scale bar), the DXF elevation drawing in facade-plane metres, and a CityJSON 2.0
-# Building (LoD3, with Window and Door surfaces).
+# Building (LoD3, with Window and Door surfaces); openings take their surveyed
+# outline's fitted shape where the survey has one.
 rule heritage:
     input:
         mesh=rules.mesh.output.ply,
@@ -48,5 +49,7 @@ rule heritage:
     params:
         grid=config["grid"],
         options=config["heritage"],
+        outline_codes=config["registration"]["outline_codes"],
+        outline_link_m=config["registration"]["outline_link_m"],
     script:
         "../scripts/heritage.py"

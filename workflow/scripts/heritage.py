@@ -8,6 +8,7 @@ from facade3d.heritage import (
     load_frame,
     read_openings,
     render_orthophoto,
+    survey_outlines,
     write_cityjson,
     write_elevation_dxf,
     write_orthophoto,
@@ -28,12 +29,21 @@ ortho = render_orthophoto(mesh.vertices, mesh.triangles, uv_top_left, read_rgb(s
 write_orthophoto(snakemake.output.orthophoto, snakemake.output.orthophoto_sidecar, ortho)
 write_preview(snakemake.output.orthophoto_preview, ortho, title=facade, max_size=options["preview_max_px"])
 
-openings = read_openings(snakemake.input.elements, (height, width), size)
+survey = read_survey(snakemake.input.survey)
+openings = survey_outlines(
+    read_openings(snakemake.input.elements, (height, width), size),
+    frame,
+    survey,
+    outline_codes=snakemake.params.outline_codes,
+    link_m=snakemake.params.outline_link_m,
+    door_sill_m=options["door_sill_m"],
+    survey_tolerance_m=options["survey_tolerance_m"],
+)
 write_elevation_dxf(
     snakemake.output.dxf,
     frame,
     openings,
-    read_survey(snakemake.input.survey),
+    survey,
     facade,
     scale=options["dxf_scale"],
     survey_tolerance_m=options["survey_tolerance_m"],

@@ -1,14 +1,17 @@
 """DXF elevation drawing (ezdxf) in façade-plane metres: x = s along the façade, y = t up.
 
 Layers: FACADE_OUTLINE (the façade rectangle), one per opening class (WINDOW,
-DOOR: closed LWPOLYLINEs, round arches as a true arc through a bulge), LEDGE
+DOOR: a closed LWPOLYLINE, or for an arched head the jambs and sill as an open
+LWPOLYLINE and the head as an ARC entity; the surveyed outline's fitted shape
+where the survey has one, see :mod:`facade3d.heritage.outlines`), LEDGE
 (survey points coded ``ledge``, grouped and drawn as polylines), SURVEY_POINTS
 (POINT entities) and SURVEY_IDS (their ids as TEXT), TITLE (title block: façade,
 CRS, frame origin and orientation, scale, date). Units are metres ($INSUNITS 6);
 text heights are chosen for printing at the given scale.
 
 An opening is drawn on the layer of its class and labelled with its element name
-(``door_1`` on DOOR), both as ``elements.csv`` gives them. The drawing extents
+(``door_1`` on DOOR), both as ``elements.csv`` gives them or as
+:func:`facade3d.heritage.outlines.survey_outlines` corrects them. The drawing extents
 ($EXTMIN/$EXTMAX) are the bounding box of everything drawn, and the initial view
 (the ``*Active`` VPORT CAD programs open on) is centred on it and shows it whole,
 instead of ezdxf's default 1000 m view around the origin.
@@ -90,12 +93,12 @@ def write_elevation_dxf(
         layer = opening.cls.upper()
         if layer not in doc.layers:
             doc.layers.add(layer)
-        if opening.arch:
-            s0, t0, s1, t1 = opening.extent
-            r = (s1 - s0) / 2
-            # sill, right jamb, semicircle (bulge 1 = 180 degrees counter-clockwise), left jamb back to the sill
-            points = [(s0, t0, 0.0), (s1, t0, 0.0), (s1, t1 - r, 1.0), (s0, t1 - r, 0.0)]
-            msp.add_lwpolyline(points, format="xyb", close=True, dxfattribs={"layer": layer})
+        if opening.arc is not None:
+            arc, ring = opening.arc, opening.ring
+            # left springing, down the left jamb, the sill, up the right jamb; the head a true ARC between the springings
+            jambs = [tuple(ring[-1]), tuple(ring[0]), tuple(ring[1]), tuple(ring[2])]
+            msp.add_lwpolyline(jambs, dxfattribs={"layer": layer})
+            msp.add_arc(arc.centre, arc.radius, arc.start_deg, arc.end_deg, dxfattribs={"layer": layer})
         else:
             msp.add_lwpolyline([tuple(p) for p in opening.ring], close=True, dxfattribs={"layer": layer})
         s0, t0, s1, t1 = opening.extent

@@ -187,20 +187,42 @@ def grid_st(u: np.ndarray, v: np.ndarray, grid_shape: tuple[int, int], size_m: t
 
 
 @dataclass(frozen=True)
+class Arc:
+    """An arched head: a circle's centre (s, t) and radius (metres), drawn counter-clockwise from
+    ``start_deg`` (the right springing) to ``end_deg`` (the left one)."""
+
+    centre: tuple[float, float]
+    radius: float
+    start_deg: float
+    end_deg: float
+
+    def points(self, segments: int = ARCH_SEGMENTS) -> np.ndarray:
+        """(segments + 1, 2) points along the arc, start to end."""
+        angles = np.radians(np.linspace(self.start_deg, self.end_deg, segments + 1))
+        return np.column_stack([self.centre[0] + self.radius * np.cos(angles), self.centre[1] + self.radius * np.sin(angles)])
+
+
+@dataclass(frozen=True)
 class OpeningOutline:
     """An opening on the façade plane.
 
-    ring : (k, 2) float64, counter-clockwise outline in façade (s, t) metres, not closed;
-    arch : the top is a semicircle (ring from :func:`round_arch_ring`); protrusion_m : recess, positive
-    into the wall (NaN unknown); hollow : the room is seen through it.
+    ring : (k, 2) float64, counter-clockwise outline in façade (s, t) metres, not closed, starting at the
+    sill's left and right corners; arc : the arched head (the ring's points after the first two lie on it),
+    None for straight heads and free polygons; protrusion_m : recess, positive into the wall (NaN unknown);
+    hollow : the room is seen through it; source : ``model`` (elements.csv) or ``survey`` (its surveyed outline).
     """
 
     name: str
     cls: str
     ring: np.ndarray
-    arch: bool
+    arc: Arc | None
     protrusion_m: float
     hollow: bool
+    source: str = "model"
+
+    @property
+    def arch(self) -> bool:
+        return self.arc is not None
 
     @property
     def extent(self) -> tuple[float, float, float, float]:
@@ -208,12 +230,20 @@ class OpeningOutline:
         return (*self.ring.min(axis=0), *self.ring.max(axis=0))
 
 
+def round_arch(s0: float, s1: float, t1: float) -> Arc:
+    """The semicircular head spanning s0..s1 with its crown at t1."""
+    r = (s1 - s0) / 2
+    return Arc((s0 + r, t1 - r), r, 0.0, 180.0)
+
+
+def arched_ring(s0: float, t0: float, s1: float, arc: Arc, segments: int = ARCH_SEGMENTS) -> np.ndarray:
+    """Counter-clockwise ring (segments + 3, 2): the sill t0 from s0 to s1, then up the right jamb and along the arc."""
+    return np.vstack([[[s0, t0], [s1, t0]], arc.points(segments)])
+
+
 def round_arch_ring(s0: float, t0: float, s1: float, t1: float, segments: int = ARCH_SEGMENTS) -> np.ndarray:
     """Counter-clockwise ring (segments + 3, 2) of an opening with a semicircular head spanning s0..s1, sill t0, crown t1."""
-    r = (s1 - s0) / 2
-    angles = np.linspace(0.0, np.pi, segments + 1)
-    arc = np.column_stack([s0 + r + r * np.cos(angles), t1 - r + r * np.sin(angles)])
-    return np.vstack([[[s0, t0], [s1, t0]], arc])
+    return arched_ring(s0, t0, s1, round_arch(s0, s1, t1), segments)
 
 
 def rectangle_ring(s0: float, t0: float, s1: float, t1: float) -> np.ndarray:
@@ -255,18 +285,18 @@ def read_openings(path: str | PathLike[str], grid_shape: tuple[int, int], size_m
         grown = orient(Polygon(pixels).buffer(0.5, join_style="mitre"), sign=-1.0)  # clockwise in (x, y down) = ccw in (s, t)
         ring_px = np.asarray(grown.exterior.coords)[:-1]
         outline = np.column_stack([(ring_px[:, 0] + 0.5) * mx, (h - ring_px[:, 1] - 0.5) * my])
-        models = [(rectangle_ring(s0, t0, s1, t1), False)]
+        models = [(rectangle_ring(s0, t0, s1, t1), None)]
         if s1 - s0 <= 2 * (t1 - t0):
-            models.append((round_arch_ring(s0, t0, s1, t1), True))
+            models.append((round_arch_ring(s0, t0, s1, t1), round_arch(s0, s1, t1)))
         errors = [mean_boundary_distance(model, outline) for model, _ in models]
         best = int(np.argmin(errors))
         if errors[best] <= MODEL_TOLERANCE_PX * min(mx, my):
-            ring, arch = models[best]
+            ring, arc = models[best]
         else:
-            ring, arch = outline, False
+            ring, arc = outline, None
         protrusion = float(row["protrusion_m"]) if pd.notna(row["protrusion_m"]) else float("nan")
         hollow = _truthy(row["hollow"]) if "hollow" in table.columns else False
-        out.append(OpeningOutline(str(row["element"]), str(row["class"]), ring, arch, protrusion, hollow))
+        out.append(OpeningOutline(str(row["element"]), str(row["class"]), ring, arc, protrusion, hollow))
     return out
 
 
