@@ -189,6 +189,10 @@ registration:
   max_opening_share: 0.25
   # A facade whose check points' 3D RMS exceeds this (m) is not converged.
   check_tolerance_m: 0.05
+  # A facade whose model extent on a wall disagrees with the survey's outline of that wall by
+  # more than this (m) is not converged: it stops short of the outline, or reaches beyond it
+  # by more than the survey's point spacing (a wrong frame, scale or corners).
+  extent_tolerance_m: 0.25
   # The similarity method's settings:
   # Try every triple of control points and drop those disagreeing by more than inlier_m.
   robust: true

@@ -16,7 +16,7 @@ from facade3d.elements import elements_table, find_elements, with_protrusions
 from facade3d.features import FeatureSettings, identify_features
 from facade3d.gcp import GcpList, GroundControlPoint, read_gcp_list
 from facade3d.grid import FacadeGrid
-from facade3d.plane import fit_plane
+from facade3d.plane import extent_disagreement, fit_plane
 from facade3d.rectify import rectify_from_corners
 from facade3d.register import RegistrationSettings, SurveySurface, accuracy, refine, register_facade, robust_similarity, umeyama
 from facade3d.samples import oracle_depth_path, oracle_labels_path, parse_corners
@@ -278,3 +278,16 @@ def test_registration_figure(oracle_front, tmp_path):
     )
     plot_registration(record, tmp_path / "r.png", "historic_front")
     assert Image.open(tmp_path / "r.png").size == (1000, 400)
+
+
+def test_extent_disagreement_allows_the_survey_inset_and_names_the_edge():
+    s, t = np.meshgrid(np.arange(0.5, 10.0, 1.0), np.arange(0.5, 7.0, 1.0))  # a 1 m survey grid, 0.5 m inside a 10 x 7 m wall
+    survey = np.column_stack([s.ravel(), t.ravel()])
+    model = np.random.default_rng(0).uniform([0, 0], [10, 7], (2000, 2))
+    good = extent_disagreement(model, survey)
+    assert good["spacing_m"] == pytest.approx(1.0) and good["disagreement_m"] < 0.05
+    # the frame 1.6 m too low: the top stops 1.1 m short of the top survey row, the bottom reaches 2.1 m below the lowest (1 m spacing)
+    low = extent_disagreement(model - [0.0, 1.6], survey)
+    assert low["edges_m"]["top"] == pytest.approx(1.1, abs=0.05) and low["edges_m"]["bottom"] == pytest.approx(1.1, abs=0.05)
+    assert low["edges_m"]["left"] == 0.0 and low["disagreement_m"] == pytest.approx(1.1, abs=0.05)
+    assert np.isnan(extent_disagreement(model[:2], survey)["disagreement_m"])

@@ -366,3 +366,16 @@ def test_the_resections_blunders_are_named_for_the_other_stages():
     record = {"control_points": [{"name": "P2", "used": False}, {"name": "P1", "used": True}, {"name": "P0", "used": False}]}
     assert rejected_control_points(record) == ["P0", "P2"]
     assert rejected_control_points({}) == []
+
+
+def test_a_model_short_of_the_surveyed_wall_is_not_converged(demo_front):
+    """The registered wall covers only the lower half of the surveyed wall (a wrong frame or scale would do the same)."""
+    (outdir, row, grid, depth, features, elements), survey, _, _, _ = demo_front
+    lower = features[features["v"] > grid.shape[0] / 2]
+    _, record, _ = register_on_walls(lower, grid, resect_demo(demo_front), survey, None, RegistrationSettings())
+    assert not record["converged"]
+    (entry,) = record["extent"]
+    assert entry["edges_m"]["top"] > 1.0 and entry["disagreement_m"] == max(entry["edges_m"].values())
+    assert "extent on wall plane 0" in record["refinement"]["reason"] and "top edge" in record["refinement"]["reason"]
+    _, whole, _ = register_on_walls(features, grid, resect_demo(demo_front), survey, None, RegistrationSettings())
+    assert whole["converged"] and whole["extent"][0]["disagreement_m"] < RegistrationSettings().extent_tolerance_m

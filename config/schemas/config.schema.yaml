@@ -429,6 +429,11 @@ properties:
         exclusiveMinimum: 0
         description: A facade whose check points' 3D RMS exceeds this is not converged (method resection), metres.
         default: 0.05
+      extent_tolerance_m:
+        type: number
+        exclusiveMinimum: 0
+        description: A facade whose model extent on a wall stops inside the survey's outline of it, or reaches beyond it by more than the survey's point spacing, by more than this is not converged, metres.
+        default: 0.25
       robust:
         type: boolean
         description: Reject control points that disagree with the best triple (exhaustive RANSAC).

@@ -27,8 +27,10 @@ The wall comes from the survey, the relief from the depth source:
 4. Points whose cut with the wall plane falls beyond the survey's extent of that wall
    (the convex hull of its points grown by ``extent_margin_m``) are dropped; the share
    of wall points inside it is the coverage. The registration is converged when the
-   resection converged, the coverage reaches ``min_coverage`` and the check points'
-   3D RMS is within ``check_tolerance_m``; the reasons are recorded.
+   resection converged, the coverage reaches ``min_coverage``, the model's extent on each
+   wall agrees with the survey's outline of it within ``extent_tolerance_m``
+   (:func:`facade3d.plane.extent_disagreement`, recorded under ``extent``) and the check
+   points' 3D RMS is within ``check_tolerance_m``; the reasons are recorded.
 """
 
 from __future__ import annotations
@@ -44,7 +46,7 @@ from .classes import ETRIMS
 from .crs import LocalOrigin
 from .elements import back_face_depth
 from .openings import prism_relief, surveyed_openings, surveyed_raised
-from .plane import inside_hull, plane_axes, ransac_plane
+from .plane import extent_disagreement, inside_hull, plane_axes, ransac_plane
 from .resection import WallPlane, load_resection, rays_plane
 
 log = logging.getLogger(__name__)
@@ -67,6 +69,16 @@ def _inside_extent(points: np.ndarray, plane: WallPlane, outline: np.ndarray, ma
     axes = plane_axes(plane.normal)
     inside = inside_hull((points - plane.centre) @ axes.T, (outline - plane.centre) @ axes.T, margin_m)
     return np.ones(len(points), dtype=bool) if inside is None else inside
+
+
+def _extent_reason(entry: dict, tolerance_m: float) -> str:
+    """Why a wall's model extent (an :func:`facade3d.plane.extent_disagreement` entry) fails its survey outline."""
+    worst = max(entry["edges_m"], key=entry["edges_m"].get)
+    return (
+        f"the model's extent on wall plane {entry['plane']} (s, t box {entry['model_box_m']} m) disagrees with the survey's outline "
+        f"({entry['survey_box_m']} m, points {entry['spacing_m']} m apart) by {entry['disagreement_m']:.2f} m at its {worst} edge "
+        f"(tolerance {tolerance_m} m): wrong corners, scale or frame?"
+    )
 
 
 def register_on_walls(
@@ -223,6 +235,11 @@ def register_on_walls(
         extent[mine] = _inside_extent(on_wall[mine], plane, outline, settings.extent_margin_m) if outline is not None else True
     keep = np.isfinite(points).all(axis=1) & extent
     coverage = float(extent[wall].mean()) if wall.any() else 0.0
+    extents = []
+    for k, plane in enumerate(planes):
+        if len(plane_points[k]) >= 3:
+            survey_st = (plane_points[k] - plane.centre) @ plane_axes(plane.normal).T
+            extents.append({"plane": k, **extent_disagreement(flats[k][(owner == k) & wall & keep], survey_st)})
 
     reasons = []
     pose = resection["photos"][reference]
@@ -233,6 +250,9 @@ def register_on_walls(
             f"only {coverage:.0%} of the wall points lie within the survey's extent of the wall (minimum {settings.min_coverage:.0%}): "
             "the photo's wall and the survey disagree (wrong corners or segmentation?)"
         )
+    for entry in extents:
+        if entry["disagreement_m"] > settings.extent_tolerance_m:
+            reasons.append(_extent_reason(entry, settings.extent_tolerance_m))
     check_rms = resection["check_accuracy"].get("rms_3d_m")
     if check_rms is not None and check_rms > settings.check_tolerance_m:
         reasons.append(f"check points RMS {check_rms:.3f} m exceeds {settings.check_tolerance_m} m")
@@ -276,6 +296,7 @@ def register_on_walls(
         },
         "survey_points_on_facade": int(sum(len(p) for p in plane_points)),
         "survey_coverage": round(coverage, 4),
+        "extent": extents,
         "refinement": {"converged": converged, "reason": reason, "iterations": []},
         "converged": converged,
         "protrusions": openings,

@@ -68,3 +68,32 @@ def inside_hull(points: np.ndarray, outline: np.ndarray, margin: float = 0.0) ->
         return None
     with np.errstate(invalid="ignore"):
         return (np.asarray(points) @ equations[:, :2].T + equations[:, 2] <= margin).all(axis=1)
+
+
+def extent_disagreement(model_st: np.ndarray, survey_st: np.ndarray) -> dict:
+    """How far a model's extent on a wall plane disagrees with the survey's outline of the wall.
+
+    model_st : (n, 2) the model's wall points, survey_st : (k, 2) the wall's survey points, both (s, t) metres on
+    the plane. Per edge (left, bottom, right, top) of the two bounding boxes: ``short`` where the model stops
+    inside the survey's outline, ``over`` where it reaches beyond it by more than the survey's point spacing (the
+    median nearest-neighbour distance: the outermost survey points lie up to that far inside the wall's edges).
+    Returns the model and survey boxes (s0, t0, s1, t1), the spacing, the per-edge disagreement and its largest
+    (``disagreement_m``); NaNs with fewer than 3 points of either.
+    """
+    from scipy.spatial import cKDTree
+
+    model_st, survey_st = np.asarray(model_st, dtype=np.float64), np.asarray(survey_st, dtype=np.float64)
+    if len(model_st) < 3 or len(survey_st) < 3:
+        return {"model_box_m": None, "survey_box_m": None, "spacing_m": float("nan"), "edges_m": None, "disagreement_m": float("nan")}
+    model = np.concatenate([model_st.min(axis=0), model_st.max(axis=0)])
+    survey = np.concatenate([survey_st.min(axis=0), survey_st.max(axis=0)])
+    spacing = float(np.median(cKDTree(survey_st).query(survey_st, k=2)[0][:, 1]))
+    outward = np.array([-1.0, -1.0, 1.0, 1.0]) * (model - survey)  # > 0: the model reaches beyond the survey's outline
+    edges = np.maximum(-outward, outward - spacing).clip(min=0.0)
+    return {
+        "model_box_m": [round(float(v), 3) for v in model],
+        "survey_box_m": [round(float(v), 3) for v in survey],
+        "spacing_m": round(spacing, 3),
+        "edges_m": dict(zip(("left", "bottom", "right", "top"), (round(float(v), 3) for v in edges))),
+        "disagreement_m": round(float(edges.max()), 3),
+    }

@@ -17,7 +17,8 @@
    survey points is not bent towards them. The loop stops when
    the largest distance changes by less than ``tolerance`` (relative) between two
    iterations, when it grows (divergence), or after ``max_iterations``; the reason
-   and ``converged`` are recorded.
+   and ``converged`` are recorded. A refinement whose wall extent disagrees with the
+   survey's outline by more than ``extent_tolerance_m`` is not converged.
 3. Protrusions (:mod:`facade3d.protrusion`): each feature region is put on the wall
    and moved its element's protrusion into it inside the survey's outline of the
    opening; hollow openings are flagged (field ``hollow``) for the mesh to cut out.
@@ -34,7 +35,7 @@ from scipy.spatial import Delaunay
 
 from .cloud import wall_mask
 from .gcp import MIN_CONTROL_POINTS
-from .plane import fit_plane
+from .plane import extent_disagreement, fit_plane
 from .protrusion import ProtrusionSettings, protrude_features
 from .resection import accuracy
 
@@ -222,6 +223,7 @@ class RegistrationSettings:
     max_opening_share: float = 0.25
     extent_margin_m: float = 0.75
     check_tolerance_m: float = 0.05
+    extent_tolerance_m: float = 0.25
     seed: int = 0
 
 
@@ -305,8 +307,18 @@ def register_facade(
                 outcome.iterations,
             )
             log.warning("refinement not converged: %s", outcome.reason)
+        extent = extent_disagreement((refined[wall] - centre) @ axes[:2].T, (survey_local[near & ~raised] - centre) @ axes[:2].T)
+        if outcome.converged and extent["disagreement_m"] > settings.extent_tolerance_m:
+            outcome = Refinement(
+                False,
+                f"the model's extent on the wall (box {extent['model_box_m']} m) disagrees with the survey's outline "
+                f"({extent['survey_box_m']} m) by {extent['disagreement_m']:.2f} m (tolerance {settings.extent_tolerance_m} m)",
+                outcome.iterations,
+            )
+            log.warning("refinement not converged: %s", outcome.reason)
     else:
         refined = xyz
+        extent = extent_disagreement(np.zeros((0, 2)), np.zeros((0, 2)))
         outcome = Refinement(
             False,
             f"only {int(near.sum())} survey point(s) lie within {settings.survey_distance_m} m of the registered facade: no surface to refine on",
@@ -341,6 +353,7 @@ def register_facade(
         "check_accuracy": accuracy(check_errors),
         "survey_points_on_facade": int(near.sum()),
         "survey_coverage": round(coverage, 4),
+        "extent": extent,
         "raised_points": raised_points,
         "refinement": {
             "converged": outcome.converged,
