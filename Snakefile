@@ -32,6 +32,7 @@ include: "workflow/rules/register.smk"
 include: "workflow/rules/mesh.smk"
 include: "workflow/rules/heritage.smk"
 include: "workflow/rules/evaluate.smk"
+include: "workflow/rules/report.smk"
 
 
 rule all:

@@ -47,3 +47,26 @@ def unseen_campaign(tmp_path_factory):
     path.write_text(yaml.safe_dump(generator))
     generate_campaign(path, outdir, CampaignSettings(width=640, height=480, seed=7100))
     return outdir, path
+
+
+def browser_required() -> bool:
+    """Whether the headless-browser checks must run (FACADE3D_BROWSER_TEST set, as under CI)."""
+    import os
+
+    return bool(os.environ.get("FACADE3D_BROWSER_TEST"))
+
+
+def chromium(url: str, *args: str, timeout: int = 180):
+    """Headless Chromium on ``url`` with software WebGL (SwiftShader) and console logging to stderr: the finished process."""
+    import subprocess
+
+    command = ["chromium", "--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader", "--use-angle=swiftshader"]
+    command += ["--enable-logging=stderr", "--v=0", "--window-size=900,600", "--virtual-time-budget=30000", *args, url]
+    return subprocess.run(command, capture_output=True, text=True, timeout=timeout)
+
+
+def console_errors(stderr: str) -> list[str]:
+    """The page's console messages in Chromium's log (which does not tell their level): any but SwiftShader's
+    performance notes ("GPU stall due to ReadPixels") counts, uncaught exceptions included."""
+    lines = [line for line in stderr.splitlines() if ":CONSOLE" in line]
+    return [line for line in lines if "GL Driver Message (OpenGL, Performance" not in line]

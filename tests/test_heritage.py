@@ -27,6 +27,7 @@ from facade3d.heritage import (
     render_orthophoto,
     survey_outlines,
     write_cityjson,
+    write_dxf_preview,
     write_elevation_dxf,
     write_orthophoto,
     write_preview,
@@ -536,3 +537,16 @@ def test_cityjson_of_the_surveyed_outlines_passes_the_official_schema(door_seen_
     broken = json.loads(json.dumps(data))
     broken["CityObjects"]["test_facade"]["geometry"][0]["lod"] = 3  # the schema wants a string: the validator is awake
     assert any(True for _ in cityjson_validator().iter_errors(broken))
+
+
+def test_dxf_preview_shows_the_drawing(tmp_path, door_seen_as_window):
+    survey = outline_survey()
+    write_elevation_dxf(tmp_path / "elevation.dxf", true_frame(), survey_outlines(door_seen_as_window, true_frame(), survey), survey, "f")
+    write_dxf_preview(tmp_path / "elevation.dxf", tmp_path / "preview.png", dpi=100)
+    picture = np.array(Image.open(tmp_path / "preview.png").convert("RGB")).astype(int)
+    assert max(picture.shape[:2]) == 1200 and (picture == 255).all(axis=2).mean() > 0.5  # the longer side 12 in at 100 dpi, on white
+    door_green = np.array(ETRIMS.colors[ETRIMS.index("door")], dtype=int)  # the DOOR layer's colour
+    assert (np.abs(picture - door_green).max(axis=2) < 40).sum() > 50
+    (tmp_path / "broken.dxf").write_text("not a drawing")
+    with pytest.raises(InputError, match="broken.dxf.*not a readable DXF"):
+        write_dxf_preview(tmp_path / "broken.dxf", tmp_path / "broken.png")

@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
-from conftest import REPO
+from conftest import REPO, chromium, console_errors
 from PIL import Image
 
 from facade3d.synth.campaign import CampaignSettings, sample_sheet
@@ -124,8 +124,10 @@ def test_small_real_run(workdir, recipe):
             "deviation_hist.png",
             "deviation_map.png",
             "orthophoto_preview.png",
+            "elevation_preview.png",
         },
     )
+    assert "viewer.html" in html  # the 3D view, one per facade with a model
     if not shutil.which("chromium"):
         assert not os.environ.get("FACADE3D_BROWSER_TEST"), "FACADE3D_BROWSER_TEST is set but chromium is not installed"
         warnings.warn(pytest.PytestWarning("chromium is not installed: the report's headless-browser check did not run"), stacklevel=1)
@@ -145,6 +147,13 @@ def test_small_real_run(workdir, recipe):
             timeout=180,
         )
         assert dom.returncode == 0 and all(c in dom.stdout for c in ("Facades", "Registration", "Deviation", "Heritage outputs", "Table 1"))
+        viewer = (workdir / "results" / "historic_front" / "viewer.html").as_uri()
+        page = chromium(viewer, "--dump-dom")
+        assert 'data-state="drawn"' in page.stdout and not console_errors(page.stderr), console_errors(page.stderr)
+        shot = chromium(viewer, f"--screenshot={workdir / 'viewer.png'}")
+        assert shot.returncode == 0 and not console_errors(shot.stderr), console_errors(shot.stderr)
+        picture = np.array(Image.open(workdir / "viewer.png").convert("RGB")).astype(int)[60:]
+        assert (np.abs(picture - (32, 36, 42)).max(axis=2) > 30).mean() > 0.05  # the model is drawn on the background
 
 
 def check_report_images(html, expected):

@@ -266,6 +266,8 @@ FACADE_PRODUCTS = [
     "facade.city.json",
     "cloud_registered.las",
     "registration.png",
+    "elevation_preview.png",
+    "viewer.html",
 ]
 
 

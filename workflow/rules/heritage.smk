@@ -1,6 +1,6 @@
 # The facade's heritage documentation, from one elevation frame (the registered wall's
 # vertical plane): the orthophoto (RGBA, its georeferencing sidecar, a preview with a
-# scale bar), the DXF elevation drawing in facade-plane metres, and a CityJSON 2.0
+# scale bar), the DXF elevation drawing in facade-plane metres and its PNG preview, and a CityJSON 2.0
 # Building (LoD3, with Window and Door surfaces); openings take their surveyed
 # outline's fitted shape where the survey has one.
 rule heritage:
@@ -28,6 +28,13 @@ rule heritage:
             category="Heritage outputs",
             subcategory="{facade}",
             labels={"facade": "{facade}", "figure": "DXF elevation drawing"},
+        ),
+        dxf_preview=report(
+            "results/{facade}/elevation_preview.png",
+            caption="../report/elevation_preview.rst",
+            category="Heritage outputs",
+            subcategory="{facade}",
+            labels={"facade": "{facade}", "figure": "DXF elevation drawing (preview)"},
         ),
         cityjson=report(
             "results/{facade}/facade.city.json",

@@ -1,4 +1,4 @@
-"""Orthophoto, DXF elevation drawing and CityJSON of one facade, in one elevation frame (rule heritage)."""
+"""Orthophoto, DXF elevation drawing (and its preview) and CityJSON of one facade, in one elevation frame (rule heritage)."""
 
 import numpy as np
 
@@ -10,6 +10,7 @@ from facade3d.heritage import (
     render_orthophoto,
     survey_outlines,
     write_cityjson,
+    write_dxf_preview,
     write_elevation_dxf,
     write_orthophoto,
     write_preview,
@@ -49,6 +50,7 @@ write_elevation_dxf(
     survey_tolerance_m=options["survey_tolerance_m"],
     ledge_gap_m=options["ledge_gap_m"],
 )
+write_dxf_preview(snakemake.output.dxf, snakemake.output.dxf_preview)
 write_cityjson(
     snakemake.output.cityjson,
     facade_cityjson(frame, openings, facade, scale_m=options["cityjson_scale_m"], recess=options["cityjson_recess"]),

@@ -31,6 +31,7 @@ from scipy.cluster.hierarchy import fcluster, linkage
 from scipy.spatial import ConvexHull, QhullError
 
 from ..classes import ETRIMS
+from ..errors import InputError
 from ..exchange import atomic_path
 from .elevation_frame import ElevationFrame, OpeningOutline
 
@@ -179,3 +180,33 @@ def _title_block(msp, frame: ElevationFrame, facade: str, scale: int, date: date
         msp.add_text(line, height=text_h * (1.2 if k == 0 else 1.0), dxfattribs={"layer": "TITLE"}).set_placement(
             (text_h, top - (k + 1) * gap)
         )
+
+
+def write_dxf_preview(dxf_path: str | PathLike[str], png_path: str | PathLike[str], dpi: int = 150, max_size_in: float = 12.0) -> None:
+    """A PNG picture of the DXF's modelspace as ezdxf's drawing add-on renders it (matplotlib backend): browsers cannot show DXF.
+    White background, layer colours; the longer side ``max_size_in`` inches at ``dpi``. InputError for an unreadable or empty DXF."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from ezdxf.addons.drawing import Frontend, RenderContext
+    from ezdxf.addons.drawing.config import BackgroundPolicy, Configuration
+    from ezdxf.addons.drawing.matplotlib import MatplotlibBackend
+
+    try:
+        doc = ezdxf.readfile(dxf_path)
+    except (OSError, ezdxf.DXFStructureError) as exc:
+        raise InputError(dxf_path, f"not a readable DXF ({exc})") from None
+    msp = doc.modelspace()
+    box = bbox.extents(msp)
+    if not box.has_data:
+        raise InputError(dxf_path, "the drawing is empty")
+    aspect = box.size.x / max(box.size.y, 1e-9)
+    size = (max_size_in, max_size_in / aspect) if aspect >= 1 else (max_size_in * aspect, max_size_in)
+    figure = plt.figure(figsize=size)
+    axes = figure.add_axes((0, 0, 1, 1))
+    config = Configuration(background_policy=BackgroundPolicy.WHITE)
+    Frontend(RenderContext(doc), MatplotlibBackend(axes, adjust_figure=False), config=config).draw_layout(msp, finalize=True)
+    with atomic_path(png_path) as tmp:
+        figure.savefig(tmp, format="png", dpi=dpi, facecolor="white")
+    plt.close(figure)
