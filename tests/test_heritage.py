@@ -512,6 +512,8 @@ def test_without_a_survey_the_model_is_drawn_and_the_foot_decides_the_door(tmp_p
     assert arc.dxf.radius == pytest.approx(0.5, abs=0.02)  # the model's round arch, as fitted to the label blob
     with pytest.raises(ValueError, match="door_sill_m"):
         survey_outlines(door_seen_as_window, true_frame(), None, door_sill_m=-1)
+    high = outline_survey().query("code == 'wall'").iloc[[1, 3, 5]]  # the wall surveyed only 2.7 m up: where the ground is, is not known
+    assert [o.cls for o in survey_outlines(door_seen_as_window, true_frame(), high)] == ["window", "window"]
 
 
 def cityjson_validator():

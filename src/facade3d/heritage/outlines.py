@@ -158,7 +158,7 @@ def survey_outlines(
     out = []
     for opening in shaped:
         sill = opening.extent[1]
-        if opening.cls == "window" and sill - ground <= door_sill_m:
+        if opening.cls == "window" and abs(sill - ground) <= door_sill_m:  # far below the lowest survey point: the ground is not known
             name = "door_" + opening.name.rsplit("_", 1)[-1]
             log.info("%s: its sill is %.2f m above the ground, a window does not reach it: drawn as %s", opening.name, sill - ground, name)
             opening = replace(opening, cls="door", name=name)
