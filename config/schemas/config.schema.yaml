@@ -441,6 +441,11 @@ properties:
         exclusiveMinimum: 0
         description: A facade whose check points' 3D RMS exceeds this is not converged (method resection), metres.
         default: 0.05
+      extent_tolerance_m:
+        type: number
+        exclusiveMinimum: 0
+        description: A facade whose model extent on a wall stops inside the survey's outline of it, or reaches beyond it by more than the survey's point spacing, by more than this is not converged, metres.
+        default: 0.25
       robust:
         type: boolean
         description: Reject control points that disagree with the best triple (exhaustive RANSAC).
@@ -640,6 +645,11 @@ properties:
         exclusiveMinimum: 0
         description: Largest gap between survey points of one ledge, metres.
         default: 1.0
+      door_sill_m:
+        type: number
+        minimum: 0
+        description: An opening whose sill lies within this of the ground (the lowest surveyed point on the wall, else the facade's foot) is a door, metres.
+        default: 0.3
       cityjson_scale_m:
         type: number
         exclusiveMinimum: 0

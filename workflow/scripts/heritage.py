@@ -1,4 +1,4 @@
-"""Orthophoto, DXF elevation drawing and CityJSON of one facade, in one elevation frame (rule heritage)."""
+"""Orthophoto, DXF elevation drawing (and its preview) and CityJSON of one facade, in one elevation frame (rule heritage)."""
 
 import numpy as np
 
@@ -8,7 +8,9 @@ from facade3d.heritage import (
     load_frame,
     read_openings,
     render_orthophoto,
+    survey_outlines,
     write_cityjson,
+    write_dxf_preview,
     write_elevation_dxf,
     write_orthophoto,
     write_preview,
@@ -28,17 +30,27 @@ ortho = render_orthophoto(mesh.vertices, mesh.triangles, uv_top_left, read_rgb(s
 write_orthophoto(snakemake.output.orthophoto, snakemake.output.orthophoto_sidecar, ortho)
 write_preview(snakemake.output.orthophoto_preview, ortho, title=facade, max_size=options["preview_max_px"])
 
-openings = read_openings(snakemake.input.elements, (height, width), size)
+survey = read_survey(snakemake.input.survey)
+openings = survey_outlines(
+    read_openings(snakemake.input.elements, (height, width), size),
+    frame,
+    survey,
+    outline_codes=snakemake.params.outline_codes,
+    link_m=snakemake.params.outline_link_m,
+    door_sill_m=options["door_sill_m"],
+    survey_tolerance_m=options["survey_tolerance_m"],
+)
 write_elevation_dxf(
     snakemake.output.dxf,
     frame,
     openings,
-    read_survey(snakemake.input.survey),
+    survey,
     facade,
     scale=options["dxf_scale"],
     survey_tolerance_m=options["survey_tolerance_m"],
     ledge_gap_m=options["ledge_gap_m"],
 )
+write_dxf_preview(snakemake.output.dxf, snakemake.output.dxf_preview)
 write_cityjson(
     snakemake.output.cityjson,
     facade_cityjson(frame, openings, facade, scale_m=options["cityjson_scale_m"], recess=options["cityjson_recess"]),
