@@ -181,3 +181,21 @@ def test_relief_loss_weighs_openings_as_much_as_the_wall():
     assert relief_loss(flat, relief).item() == pytest.approx(1.04 / 2)  # half the recess part (berHu 1.04), none of the wall
     assert relief_loss(torch.nan_to_num(relief), relief).item() == pytest.approx(0.0)
     assert relief_loss(flat, torch.full_like(relief, float("nan"))).item() == 0.0
+
+
+def test_network_depth_of_a_relief_model_is_metric_on_the_wall_plane(tmp_path):
+    from pyproj import CRS
+
+    from facade3d.depth.facade import network_depth
+    from facade3d.gcp import GcpList
+
+    model = FCRN(18, signed=True)
+    torch.nn.init.zeros_(model.predict.weight)
+    torch.nn.init.constant_(model.predict.bias, 0.25)  # every pixel 25 cm behind the wall
+    save_checkpoint(tmp_path / "r.pt", KIND, model.config(), model.state_dict(), {}, target="relief")
+    camera, grid = oblique_view()
+    image = np.full((200, 300, 3), 128, dtype=np.uint8)
+    depth, info = network_depth(tmp_path / "r.pt", image, grid.rectification, grid, GcpList(CRS.from_epsg(2100), ()), ["p.jpg"])
+    points = grid.back_project(depth).reshape(-1, 3) @ camera.rotation + camera.center
+    np.testing.assert_allclose(points[:, 1], 0.25, atol=1e-3)
+    assert info["target"] == "relief" and info["facade_size_m"] == [WIDTH_M, HEIGHT_M]

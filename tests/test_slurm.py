@@ -103,9 +103,17 @@ def without_durations(value):
 
 
 def assert_same_output(a, b, name):
-    """Byte-equal, except JSON records, which also hold their durations."""
+    """Byte-equal, except JSON records and checkpoints, which also hold their durations."""
     if name.suffix == ".json":
         assert without_durations(json.loads(a.read_text())) == without_durations(json.loads(b.read_text())), name
+    elif name.suffix == ".pt":
+        from facade3d.checkpoint import load_checkpoint
+
+        first, second = (load_checkpoint(p, kind="fcrn-depth") for p in (a, b))
+        assert first["sha256"] == second["sha256"], f"{name}: the weights differ"
+        assert without_durations({k: v for k, v in first.items() if k != "state_dict"}) == without_durations(
+            {k: v for k, v in second.items() if k != "state_dict"}
+        ), name
     else:
         assert digest(a) == digest(b), f"{name} differs between the local and the SLURM run"
 
@@ -142,9 +150,7 @@ def test_slurm_run_equals_local_run(slurm_cluster, tmp_path, recipe):
     # The same files, byte for byte, except the records of run-specific values.
     files = sorted(p.relative_to(local / "results") for p in (local / "results").rglob("*") if p.is_file())
     assert files == sorted(p.relative_to(on_slurm / "results") for p in (on_slurm / "results").rglob("*") if p.is_file())
-    assert {"historic_front/cloud_registered.ply", "historic_front/registration.json", "historic_front/depth.npy"} <= {
-        str(f) for f in files
-    }
+    assert {"historic_front/cloud_registered.ply", "historic_front/registration.json", "models/fcrn_resnet18.pt"} <= {str(f) for f in files}
     for name in files:
         assert_same_output(local / "results" / name, on_slurm / "results" / name, name)
     for facade in FACADES:

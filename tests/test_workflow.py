@@ -68,14 +68,12 @@ def test_small_real_run(workdir, recipe):
     assert summary["survey"]["by_code"]["ledge"] > 0
     assert (workdir / "logs" / "synth_campaign" / "campaign.log").is_file()
     assert len(list((workdir / "results" / "training" / "synthetic" / "images").glob("*.png"))) == 8
-    assert not (workdir / "results" / "models" / "fcrn_resnet18.pt").exists()  # the shipped relief model: nothing trained
+    checkpoint = json.loads((workdir / "results" / "models" / "fcrn_resnet18.pt.json").read_text())
+    assert checkpoint["architecture"]["resnet_depth"] == 18 and checkpoint["training"]["history"][0]["epoch"] == 1
     segmentation = json.loads((workdir / "results" / "historic_front" / "segment.json").read_text())
     assert segmentation["source"] == "ground_truth" and segmentation["grid"] == [256, 256]
     depth_info = json.loads((workdir / "results" / "historic_front" / "depth.json").read_text())
-    assert depth_info["source"] == "network" and depth_info["target"] == "relief" and depth_info["scale_fit"]["points"] >= 4
-    assert depth_info["facade_size_source"] == "sample sheet (width_m, height_m)" and depth_info["scale_fit"]["scale"] == pytest.approx(
-        1, abs=0.05
-    )
+    assert depth_info["source"] == "network" and depth_info["target"] == "relative" and depth_info["scale_fit"]["points"] >= 4
     assert np.load(workdir / "results" / "historic_front" / "depth.npy").shape == (256, 256)
     from facade3d.cloud import read_cloud_ply
 
@@ -191,18 +189,6 @@ def test_segmentation_network_trains_and_labels(workdir, recipe):
     assert segmentation["source"] == "network" and segmentation["sha256"] and abs(sum(segmentation["class_share"].values()) - 1) < 0.01
     assert np.array(Image.open(folder / "labels.png")).shape == (256, 256)
     assert Image.open(folder / "labels_full.png").size == Image.open(folder / "rectified.png").size
-
-
-def test_depth_network_trains_and_predicts(workdir, recipe):
-    """train_depth (the quick synthetic-only relative-depth training) and depth with its model."""
-    config = small_config(workdir, recipe, depth={"weights": "results/models/fcrn_resnet18.pt", "train": {"epochs": 1, "batch_size": 2}})
-    result = snakemake(workdir, "results/historic_front/depth.npy", "--configfile", str(config))
-    assert result.returncode == 0, result.stderr[-3000:]
-    checkpoint = json.loads((workdir / "results" / "models" / "fcrn_resnet18.pt.json").read_text())
-    assert checkpoint["architecture"]["resnet_depth"] == 18 and checkpoint["training"]["history"][0]["epoch"] == 1
-    depth_info = json.loads((workdir / "results" / "historic_front" / "depth.json").read_text())
-    assert depth_info["target"] == "relative" and depth_info["scale_fit"]["points"] >= 4
-    assert np.load(workdir / "results" / "historic_front" / "depth.npy").shape == (256, 256)
 
 
 def test_sheet_from_other_settings_fails_in_the_inputs_rule(workdir, recipe):

@@ -1,13 +1,13 @@
 """The ``facade3d`` command: the library's steps outside a campaign.
 
-facade3d depth IMAGE... [--weights W] [--facade-size W_M H_M] [--out DIR] [--size H W]
+facade3d depth IMAGE... --weights W [--facade-size W_M H_M] [--out DIR] [--size H W]
 facade3d check-inputs [--samples config/samples.tsv] [--crs EPSG:2100]
 facade3d segment IMAGE... [--weights W] [--out DIR] [--reference]
 facade3d train-segmentation --data LAYOUT DIR [--data ...] --weights W [--model pix2pix|unet_ce] [--ngf N] [--epochs N]
 facade3d eval-segmentation [--weights W] [--data-root DIR] [--synthetic LAYOUT=DIR] | [--dataset DIR --layout L] [--json F]
 facade3d fetch-data [--data-root DIR] [--dataset cmp labelmefacade] [--url NAME=URL]
 facade3d ship-segmentation --weights W --out resources/models/segmentation-vN.pt [--data-root DIR] [--synthetic LAYOUT=DIR]
-facade3d eval-depth [--weights W] [--relief-set DIR] [--part test]
+facade3d eval-depth --weights W [--relief-set DIR] [--part test]
 facade3d ship-depth --weights W --out resources/models/depth-relief-vN.pt [--relief-set DIR]
 """
 
@@ -18,7 +18,7 @@ import logging
 import sys
 from pathlib import Path
 
-from .checkpoint import SHIPPED_DEPTH, SHIPPED_SEGMENTATION
+from .checkpoint import SHIPPED_SEGMENTATION
 from .errors import InputError, InputErrors
 from .segment.datasets import LAYOUTS
 
@@ -332,7 +332,7 @@ def main(argv: list[str] | None = None) -> int:
     commands = parser.add_subparsers(dest="command", required=True)
     depth = commands.add_parser("depth", help="single-image depth (FCRN) of photos")
     depth.add_argument("images", nargs="+", help="photos (ideally rectified facades)")
-    depth.add_argument("--weights", default=str(SHIPPED_DEPTH), help=f"FCRN checkpoint (default: the shipped {SHIPPED_DEPTH.name})")
+    depth.add_argument("--weights", required=True, help="FCRN checkpoint (facade3d format; depth or relief)")
     depth.add_argument(
         "--facade-size", type=float, nargs=2, metavar=("WIDTH_M", "HEIGHT_M"), help="the rectified façade's size (relief models)"
     )
@@ -435,7 +435,7 @@ def main(argv: list[str] | None = None) -> int:
         ("ship-depth", _ship_depth, "score a trained relief checkpoint on the relief set's test views and write it as a shipped model"),
     ):
         command = commands.add_parser(name, help=help_text)
-        command.add_argument("--weights", default=str(SHIPPED_DEPTH), help=f"relief checkpoint (default: the shipped {SHIPPED_DEPTH.name})")
+        command.add_argument("--weights", required=True, help="relief checkpoint (e.g. results/models/depth-relief.pt)")
         command.add_argument("--relief-set", default="results/training/relief", help="relief set (rule relief_training_set)")
         command.add_argument("--part", default="test", choices=["train", "val", "test"])
         if name == "ship-depth":
