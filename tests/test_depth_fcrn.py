@@ -138,6 +138,7 @@ def test_output_shapes():
         "resnet_depth": 18,
         "fast_upprojection": False,
         "dropout": 0.25,
+        "signed": False,
         "input_size": [228, 304],
         "output_size": [128, 160],
     }
