@@ -10,6 +10,9 @@ from PIL import Image
 
 from facade3d.crs import LocalOrigin
 from facade3d.deviation import (
+    DEGENERATE_AREA_M2,
+    LEVEL_M,
+    TIE_M,
     DeviationSettings,
     Evaluation,
     HistogramRow,
@@ -372,3 +375,66 @@ def test_distances_equal_a_brute_force_float64_search_near_edges(small_campaign)
     in_air = (d > 0) | ((s > door["s0"]) & (s < door["s0"] + door["width"]) & (d > -door["depth"]))  # in front, or in the recess
     clear = brute > 1e-3
     assert (np.sign(got[clear]) == np.where(in_air[clear], 1, -1)).all()
+
+
+def brute_signed_distance(points, faces):
+    """The module notes' signed distance of each point (n, 3) to every face (t, 3, 3), in float64 numpy:
+    closest over each face's interior and its three edges; among faces within TIE_M of the closest, the
+    one the point is most in front of gives the sign. Also how many points had tied faces of both signs."""
+    a, b, c = faces[:, 0], faces[:, 1], faces[:, 2]
+    normal = np.cross(b - a, c - a)
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    signed, mixed = [], 0
+    for p in points:
+        height = np.einsum("ij,ij->i", p - a, normal)
+        foot = p - height[:, None] * normal
+        inside = np.all([np.einsum("ij,ij->i", np.cross(v1 - v0, foot - v0), normal) >= 0 for v0, v1 in ((a, b), (b, c), (c, a))], axis=0)
+        distances, fronts = [np.where(inside, np.abs(height), np.inf)], [height]
+        for v0, v1 in ((a, b), (b, c), (c, a)):
+            edge = v1 - v0
+            along = np.clip(np.einsum("ij,ij->i", p - v0, edge) / np.einsum("ij,ij->i", edge, edge), 0.0, 1.0)
+            offset = p - (v0 + along[:, None] * edge)
+            distances.append(np.linalg.norm(offset, axis=1))
+            fronts.append(np.einsum("ij,ij->i", offset, normal))
+        best = np.argmin(distances, axis=0)
+        distance, front = np.choose(best, distances), np.choose(best, fronts)
+        tied = distance <= distance.min() + TIE_M
+        mixed += bool(front[tied].min() < -LEVEL_M <= front[tied].max())
+        signed.append(distance.min() if front[tied].max() >= -LEVEL_M else -distance.min())
+    return np.array(signed), mixed
+
+
+def knife_edges(ridges=20, period=0.02, height=0.05, length=7.0):
+    """Sawtooth ridges along y, faces (4 * ridges, 3, 3) wound out (+z): 7 m x 5 cm slivers meeting at knife
+    edges whose two faces' normals are nearly opposite."""
+    x = np.arange(ridges) * period
+
+    def vertex(dx, y, z):
+        return np.column_stack([x + dx, np.full(ridges, y), np.full(ridges, z)])
+
+    a0, a1, r0, r1 = vertex(0, 0, 0), vertex(0, length, 0), vertex(period / 2, 0, height), vertex(period / 2, length, height)
+    b0, b1 = vertex(period, 0, 0), vertex(period, length, 0)
+    return np.concatenate([np.stack(t, axis=1) for t in ((a0, r0, r1), (a0, r1, a1), (r0, b0, b1), (r0, b1, r1))])
+
+
+def test_signed_distances_equal_a_brute_force_float64_search_over_every_face(small_campaign):
+    """Knife edges (ties of faces of both signs, long slivers) and points near the demo's true-mesh vertices:
+    distances and signs equal an exhaustive float64 search, however many faces are equally close."""
+    rng = np.random.default_rng(24)
+    faces = knife_edges()
+    points = np.column_stack([rng.uniform(0, 0.4, 300), rng.uniform(0.5, 6.5, 300), rng.uniform(-0.02, 0.1, 300)])
+    got = signed_distance_to_mesh(points, faces.reshape(-1, 3) + OFFSET, np.arange(3 * len(faces)).reshape(-1, 3), ORIGIN)
+    brute, mixed = brute_signed_distance(points, faces)
+    assert mixed > 50 and (brute < 0).sum() > 50  # the test's premise: many ties whose faces disagree on the sign
+    assert np.allclose(got, brute, rtol=0, atol=1e-9)
+    outdir, _ = small_campaign
+    for name in ("historic", "modern"):
+        scene = json.loads((outdir / name / "scene.json").read_text())
+        origin = LocalOrigin(tuple(scene["local_origin"][k] for k in "ENH"))
+        truth = read_ply(outdir / name / "mesh_true.ply")
+        local = truth.vertices - np.asarray(origin.offset)
+        faces = local[truth.triangles]
+        faces = faces[np.linalg.norm(np.cross(faces[:, 1] - faces[:, 0], faces[:, 2] - faces[:, 0]), axis=1) > 2 * DEGENERATE_AREA_M2]
+        points = local[rng.choice(len(local), 300, replace=False)] + rng.normal(0, 0.03, (300, 3))
+        brute, _ = brute_signed_distance(points, faces)
+        assert np.allclose(signed_distance_to_mesh(points, truth.vertices, truth.triangles, origin), brute, rtol=0, atol=1e-9), name

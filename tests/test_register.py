@@ -40,17 +40,29 @@ def test_umeyama_recovers_a_similarity():
         umeyama(source[:2], target[:2])
 
 
+def random_rotation(rng):
+    q, r = np.linalg.qr(rng.normal(size=(3, 3)))
+    q *= np.sign(np.diag(r))
+    return q * np.sign(np.linalg.det(q))
+
+
 def test_umeyama_never_returns_a_reflection_for_coplanar_points():
-    """Facade control points are coplanar: the unguarded SVD returns det R = -1 for about half of them."""
-    rng = np.random.default_rng(5)
-    for _ in range(200):
-        source = np.column_stack([rng.uniform(0, 10, 5), rng.uniform(0, 7, 5), np.zeros(5)])
-        angle = rng.uniform(0, 2 * np.pi)
-        rotation = np.array([[np.cos(angle), -np.sin(angle), 0], [np.sin(angle), np.cos(angle), 0], [0, 0, 1]])
-        target = 1.3 * source @ rotation.T + [100.0, 50.0, 5.0] + rng.normal(0, 0.01, (5, 3))
+    """Facade control points are coplanar, on a plane of any orientation, and a photo may be seen mirrored:
+    the fit is always a rotation (det R = +1) that maps the points exactly (a mirror image of a planar set is
+    a half-turn of it); without the reflection guard the SVD returns det R = -1 for about half of them."""
+    rng = np.random.default_rng(24)
+    for trial in range(300):
+        n = rng.integers(3, 9)
+        plane = random_rotation(rng)
+        flat = np.column_stack([rng.uniform(0, 12, n), rng.uniform(0, 8, n), np.zeros(n)])
+        source = flat @ plane.T + rng.uniform(-50, 50, 3)
+        seen = flat * [-1.0, 1.0, 1.0] if trial % 2 else flat  # every other trial mirrored in the plane
+        scale, rotation, shift = rng.uniform(0.5, 2.0), random_rotation(rng), rng.uniform(-1e3, 1e3, 3)
+        target = scale * (seen @ plane.T) @ rotation.T + shift
         fit = umeyama(source, target)
-        assert np.linalg.det(fit.rotation) == pytest.approx(1.0)
-        assert np.abs(fit.apply(source) - target).max() < 0.05
+        assert np.linalg.det(fit.rotation) == pytest.approx(1.0, abs=1e-9), trial
+        assert np.allclose(fit.rotation.T @ fit.rotation, np.eye(3), atol=1e-9), trial
+        assert fit.scale == pytest.approx(scale, rel=1e-9) and np.abs(fit.apply(source) - target).max() < 1e-8, trial
 
 
 def test_robust_fit_rejects_the_wrong_point():
