@@ -46,7 +46,7 @@ def test_oracle_table1_within_5_mm(oracle):
     matched = match_elements(estimates, truth, "ground_truth")
     with_truth = matched[matched["status"] == "matched"]
     assert len(with_truth) == 4 and (matched["status"] != "not found").all()
-    assert with_truth["abs_error_m"].max() < 0.005
+    assert with_truth["abs_error_m"].between(0.0, 0.005).all()
     assert set(matched.loc[matched["class"] == "ledge", "status"]) == {"survey only"}
     assert (matched.loc[matched["description"].str.contains("hollow"), "status"] == "hollow").all()
     assert len(unmatched_estimates(estimates, matched)) == 0
@@ -55,7 +55,9 @@ def test_oracle_table1_within_5_mm(oracle):
     assert hollow_found.to_dict() == hollow_true.to_dict() and len(hollow_true) > 0
     text = table1_markdown(matched, unmatched_estimates(estimates, matched).assign(source="ground_truth"))
     assert "ground_truth: found 4 of 4 openings with a protrusion, 0 spurious" in text
-    assert "ground_truth error (m)" in text
+    table = markdown_tables(text)[0]
+    errors = table.loc[table["status"] == "matched", "ground_truth error (m)"].astype(float)
+    assert len(errors) == 4 and errors.between(0.0, 0.005).all()
 
 
 def test_the_papers_mean_is_pulled_short_by_the_reveals(oracle):
@@ -63,6 +65,18 @@ def test_the_papers_mean_is_pulled_short_by_the_reveals(oracle):
     estimates = oracle_elements(outdir, sheet.loc["historic_side"], "mean")
     door = match_elements(estimates, truth[truth["facade"] == "historic_side"], "ground_truth").set_index("element").loc["door"]
     assert door["estimate_m"] < 1.75 - 0.05
+
+
+def markdown_tables(text):
+    """The pipe tables of a markdown text, as DataFrames of the cells' text."""
+    tables, rows = [], []
+    for line in [*text.splitlines(), ""]:
+        if line.startswith("|"):
+            rows.append([cell.strip() for cell in line.strip("|").split("|")])
+        elif rows:
+            tables.append(pd.DataFrame(rows[2:], columns=rows[0]))
+            rows = []
+    return tables
 
 
 def test_errors_are_absolute_and_weak_overlaps_do_not_match():
@@ -98,6 +112,12 @@ def test_errors_are_absolute_and_weak_overlaps_do_not_match():
     )
     matched = match_elements(short, truth, "network")
     assert matched.loc[0, "abs_error_m"] == pytest.approx(0.2) and matched.loc[0, "status"] == "matched"
+    both = pd.concat([matched, match_elements(short.assign(protrusion_m=0.62), truth, "stereo")], ignore_index=True)
+    text = table1_markdown(both, unmatched_estimates(short, matched).assign(source="network"))
+    row = markdown_tables(text)[0].iloc[0]
+    assert (row["network (m)"], row["stereo (m)"], row["truth (m)"]) == ("0.3", "0.62", "0.5")
+    assert (row["network error (m)"], row["stereo error (m)"], row["status"]) == ("0.2", "0.12", "matched")
+    assert markdown_tables(text)[1]["mean"].tolist() == ["0.2", "0.12"]
     shifted = short.assign(s_min_m=1.8, s_max_m=2.8)  # IoU 0.2 / 1.8 = 0.11 < MIN_IOU
     assert match_elements(shifted, truth, "network").loc[0, "status"] == "not found"
     barely = short.assign(s_min_m=1.5, s_max_m=2.5)  # IoU 0.5 / 1.5 = 0.33 >= 0.3
