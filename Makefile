@@ -2,7 +2,7 @@
 VENV ?= .venv
 CORES ?= all
 
-.PHONY: setup demo test lint clean
+.PHONY: setup demo test lint mutation clean
 
 setup:
 	bash tools/setup.sh
@@ -14,6 +14,11 @@ demo: setup
 # Unit tests of the library and workflow tests (dry run, a small real run, lint).
 test: setup
 	$(VENV)/bin/python -m pytest
+
+# Mutation score of the geometry core per module (slow; MODULES="gcp survey" for some).
+mutation: setup
+	$(VENV)/bin/python -m pip install --quiet "$$(grep -o 'mutmut==[0-9.]*' pyproject.toml)"
+	$(VENV)/bin/python benchmarks/mutation.py $(MODULES)
 
 lint: setup
 	$(VENV)/bin/snakefmt --check Snakefile workflow/rules

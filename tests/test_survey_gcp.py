@@ -5,8 +5,8 @@ import pytest
 
 from facade3d.crs import parse_crs
 from facade3d.errors import InputError
-from facade3d.gcp import GcpList, GroundControlPoint, read_gcp_list, write_gcp_list
-from facade3d.survey import read_survey
+from facade3d.gcp import GcpList, GroundControlPoint, control_geometry_problem, read_gcp_list, write_gcp_list
+from facade3d.survey import read_survey, write_survey
 
 GOOD_SURVEY = "id,E,N,H,code\nP1,502000.1234,3931000.5,4.2,wall\nP2,502001.0,3931001.0,5.0,opening\n"
 
@@ -32,15 +32,40 @@ def test_survey_reads_double_precision(tmp_path):
         ("id,E,N,H,code\nP1,1,,3,wall\n", "line 2 (id 'P1'): missing N"),
         ("id,E,N,H,code\nP1,1,2,3,wall\nP2,abc,2,3,wall\n", "line 3 (id 'P2'): E coordinate 'abc' is not a number"),
         ("id,E,N,H,code\nP1,1,2,3,wall\nP1,1,2,3,wall\n", "duplicated point id(s): P1"),
-        ("id,E,N,H,code\nP1,1,2,inf,wall\n", "not finite"),
+        ("id,E,N,H,code\nP1,1,2,inf,wall\n", "line 2 (id 'P1'): H coordinate 'inf' is not finite"),
+        ("id,E,N\nP1,1,2\n", "missing column(s) H, code; expected header id,E,N,H,code"),
+        ("id,E,N,H,code\nP1,1,2,3,wall\n,1,2,3,wall\n", "line 3: empty point id"),
+        ("id,E,N,H,code\nP2,1,2,3,wall\nP1,1,2,3,wall\nP2,1,2,3,wall\nP1,1,2,3,wall\n", "duplicated point id(s): P1, P2"),
     ],
 )
 def test_survey_bad_input_names_file_line_problem(tmp_path, text, message):
     path = write(tmp_path, "bad.csv", text)
     with pytest.raises(InputError) as info:
         read_survey(path)
-    assert str(path) in str(info.value)
+    assert str(info.value).startswith(f"{path}")
     assert message in str(info.value)
+
+
+def test_survey_unreadable_files_are_named(tmp_path):
+    with pytest.raises(InputError, match=r"missing\.csv: survey file not found"):
+        read_survey(tmp_path / "missing.csv")
+    (tmp_path / "binary.csv").write_bytes(b"id,E,N,H,code\n\xff\xfe,1,2,3,wall\n")
+    with pytest.raises(InputError, match=r"binary\.csv: not a readable CSV"):
+        read_survey(tmp_path / "binary.csv")
+
+
+def test_survey_with_spaces_after_the_commas_reads(tmp_path):
+    table = read_survey(write(tmp_path, "s.csv", "id, E, N, H, code\nP1, 502000.5, 3931000.25, 4.0, wall\n"))
+    assert table.loc[0, ["id", "code"]].tolist() == ["P1", "wall"] and table.loc[0, "N"] == 3931000.25
+
+
+def test_survey_round_trip_to_a_tenth_of_a_millimetre(tmp_path):
+    table = read_survey(write(tmp_path, "s.csv", GOOD_SURVEY))
+    table.loc[1, "H"] = 5.00004
+    write_survey(tmp_path / "again.csv", table)
+    again = read_survey(tmp_path / "again.csv")
+    assert again[["id", "code"]].equals(table[["id", "code"]])
+    assert np.abs(again[["E", "N", "H"]].to_numpy() - table[["E", "N", "H"]].to_numpy()).max() <= 5e-5
 
 
 GCP = """EPSG:2100
@@ -59,6 +84,20 @@ def test_gcp_list_roles_and_images(tmp_path):
     assert [p.name for p in gcps.controls("front.jpg")] == ["G1", "G2", "G3"]
     assert [p.name for p in gcps.checks("front.jpg")] == ["G4"]
     assert gcps.for_image("side.jpg")[0].role == "control"
+    assert [p.name for p in gcps.controls()] == ["G1", "G2", "G3", "G4"] and [p.image for p in gcps.checks()] == ["front.jpg"]
+
+
+def test_gcp_points_without_a_name_are_named_after_their_line(tmp_path):
+    gcps = read_gcp_list(write(tmp_path, "gcp_list.txt", "EPSG:2100\n1 2 3 4 5 a.jpg\n\n2 2 3 4 5 a.jpg\n3 2 3 4 5 a.jpg G3\n"))
+    assert [p.name for p in gcps.points] == ["line2", "line4", "G3"]
+    assert gcps.points[0] == GroundControlPoint("line2", (1.0, 2.0, 3.0), (4.0, 5.0), "a.jpg", "control")
+
+
+def test_gcp_control_points_are_written_in_odms_seven_columns(tmp_path):
+    gcps = read_gcp_list(write(tmp_path, "gcp_list.txt", GCP))
+    write_gcp_list(tmp_path / "again.txt", gcps)
+    lines = (tmp_path / "again.txt").read_text().splitlines()[1:]
+    assert [len(line.split()) for line in lines] == [7, 7, 7, 8, 7] and lines[3].endswith(" check")
 
 
 def test_gcp_list_round_trip(tmp_path):
@@ -87,13 +126,13 @@ def test_gcp_names_with_spaces_are_quoted(tmp_path):
     [
         ("", "empty file"),
         ('EPSG:2100\n1 2 3 4 5 "north wall.jpg G1\n', "line 2: unbalanced quotes"),
-        ("EPSG:999999\n1 2 3 4 5 a.jpg\n", "bad header"),
+        ("# a comment\nEPSG:999999\n1 2 3 4 5 a.jpg\n", "line 2: bad header"),
         ("1 2 3 4 5 a.jpg\n", "bad header"),
         ("EPSG:2100\n1 2 3 4 5 a.jpg G1\n1 2 3 4 5 a.jpg G2\n", "2 control point(s); at least 3"),
         ("EPSG:2100\n1 2 3 4 5\n", "line 2: expected"),
         ("EPSG:2100\n1 2 x 4 5 a.jpg\n", "line 2: non-numeric"),
-        ("EPSG:2100\n1 2 3 4 5 a.jpg G1 maybe\n", "role 'maybe'"),
-        ("EPSG:2100\n1 2 3 4 5 a.jpg G1\n1 2 3 4 5 a.jpg G1\n", "listed twice"),
+        ("EPSG:2100\n1 2 3 4 5 a.jpg G1 maybe\n", "line 2: role 'maybe' is not one of control, check"),
+        ("EPSG:2100\n1 2 3 4 5 a.jpg G1\n1 2 3 4 5 a.jpg G1\n", "line 3: point 'G1' listed twice for image 'a.jpg'"),
         ("EPSG:2100\n1 2 3 4 5 a.jpg G1\n1 2 3 4 5 a.jpg G2\n1 2 3 4 5 a.jpg G3 check\n", "2 control point(s)"),
         ("EPSG:2100\n1 2 nan 4 5 a.jpg G1\n", "line 2: coordinates must be finite"),
         ("EPSG:2100\n1 inf 3 4 5 a.jpg G1\n", "line 2: coordinates must be finite"),
@@ -114,3 +153,25 @@ def test_gcp_roles_are_read_whatever_their_case(tmp_path):
     )
     gcps = read_gcp_list(write(tmp_path, "gcp_list.txt", text))
     assert [p.role for p in gcps.points] == ["control", "control", "control", "check"]
+
+
+def test_gcp_unreadable_files_are_named(tmp_path):
+    with pytest.raises(InputError, match=r"missing\.txt: control point file not found"):
+        read_gcp_list(tmp_path / "missing.txt")
+    (tmp_path / "latin1.txt").write_bytes("EPSG:2100\n1 2 3 4 5 façade.jpg\n".encode("latin-1"))
+    with pytest.raises(InputError, match=r"latin1\.txt: not a UTF-8 text file"):
+        read_gcp_list(tmp_path / "latin1.txt")
+
+
+def test_control_geometry_problems_say_what_is_wrong():
+    """Too few points, points on one line, a wall seen edge-on: each named; a good spread of points passes."""
+    world = np.array([[0.0, 0, 0], [10, 0, 0], [10, 0, 6], [0, 0, 6]])
+    pixels = np.array([[100.0, 500], [900, 500], [900, 100], [100, 100]])
+    names = ["A", "B", "C", "D"]
+    assert control_geometry_problem(world, pixels, names, 4) is None
+    assert control_geometry_problem(world[:3], pixels[:3], names[:3], 4).startswith("3 usable control point(s) (A, B, C); at least 4")
+    assert control_geometry_problem(world[:0], pixels[:0], [], 3).startswith("0 usable control point(s) (none)")
+    line = world * [1, 0, 0] + [0, 0, 1] * np.array([[0.0], [0.001], [0.0], [0.001]])
+    assert "lie on one line (5.00 m long" in control_geometry_problem(line, pixels, names, 4)
+    edge_on = pixels * [1, 0] + [0, 300]
+    assert "appear on one line in the photo" in control_geometry_problem(world, edge_on, names, 4)

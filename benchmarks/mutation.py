@@ -1,0 +1,126 @@
+"""Mutation testing of the geometry core (mutmut, pinned in pyproject's ``mutation`` extra): a score per module.
+
+Usage: .venv/bin/python benchmarks/mutation.py [MODULE ...] [--max-children 1]   (or ``make mutation``)
+
+Each module is mutated on its own in ``build/mutation/<module>`` (a copy of src/,
+tests/ and resources/) and only its own test files run against its mutants, so a
+module's score says what those tests catch. The table gives, per module, the
+mutants killed (a test failed or the CPU limit stopped it), survived, not reached
+by any test, and the equivalent ones left out (``EQUIVALENT``: mutants no input can
+tell from the original); score = killed / (all - equivalent). The survivors are listed
+by name; ``mutmut show NAME`` in the module's folder prints one's diff. Slow: minutes
+per module on two cores; not part of ``make test``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+
+REPO = Path(__file__).resolve().parents[1]
+#: module -> (its source file, the test files that run against its mutants)
+MODULES = {
+    "register": ("src/facade3d/register.py", ["tests/test_register.py"]),
+    "resection": ("src/facade3d/resection.py", ["tests/test_resection.py"]),
+    "deviation": ("src/facade3d/deviation.py", ["tests/test_deviation.py"]),
+    "protrusion": ("src/facade3d/protrusion.py", ["tests/test_register.py", "tests/test_cloud_elements.py"]),
+    "elements": ("src/facade3d/elements.py", ["tests/test_cloud_elements.py", "tests/test_table1.py"]),
+    "homography": ("src/facade3d/rectify/homography.py", ["tests/test_rectify.py"]),
+    "gcp": ("src/facade3d/gcp.py", ["tests/test_survey_gcp.py"]),
+    "survey": ("src/facade3d/survey.py", ["tests/test_survey_gcp.py"]),
+    "table1": ("src/facade3d/table1.py", ["tests/test_table1.py"]),
+}
+#: mutmut 3.8.1's names of equivalent mutants -> why no input tells them from the original.
+EQUIVALENT = {
+    "facade3d.gcp.x_read_gcp_list__mutmut_6": 'encoding "UTF-8" for "utf-8": codec names ignore case',
+    "facade3d.gcp.x_read_gcp_list__mutmut_142": "pixel values[3:6] for [3:5]: there are 5 values",
+    "facade3d.gcp.x_write_gcp_list__mutmut_21": 'newline=None for "\\n": the same on POSIX, where the workflow runs',
+    "facade3d.gcp.x_write_gcp_list__mutmut_25": 'newline left out for "\\n": the same on POSIX',
+    "facade3d.gcp.x_write_gcp_list__mutmut_29": 'encoding "UTF-8" for "utf-8": codec names ignore case',
+    "facade3d.survey.x_read_survey__mutmut_113": "astype(None) for astype(np.float64): pandas 3.1.2 makes float64 of None",
+}
+#: CPU seconds a mutant's tests may take beyond 15x their measured time: a forked test rebuilds the
+#: session's synthetic campaign (a few seconds) that the measuring run built once.
+TIMEOUT_CONSTANT_S = 30.0
+
+
+def prepare(name: str) -> Path:
+    """build/mutation/<name>: the sources, tests and resources, and a pyproject with the module's mutmut table."""
+    source, tests = MODULES[name]
+    work = REPO / "build" / "mutation" / name
+    for folder in ("src", "tests", "resources"):
+        shutil.rmtree(work / folder, ignore_errors=True)
+        shutil.copytree(REPO / folder, work / folder, ignore=shutil.ignore_patterns("__pycache__"))
+    table = {
+        "source_paths": ["src"],
+        "only_mutate": [source],
+        "also_copy": ["resources"],
+        "pytest_add_cli_args_test_selection": tests,
+        "pytest_add_cli_args": ["-p", "no:cacheprovider"],
+        "timeout_constant": TIMEOUT_CONSTANT_S,
+    }
+    lines = "\n".join(f"{key} = {json.dumps(value)}" for key, value in table.items())
+    (work / "pyproject.toml").write_text((REPO / "pyproject.toml").read_text() + f"\n[tool.mutmut]\n{lines}\n")
+    return work
+
+
+def run(name: str, max_children: int) -> dict:
+    """Mutate one module, run its tests on every mutant, and count the outcomes."""
+    from mutmut.stats import status_by_exit_code
+
+    work = prepare(name)
+    shutil.rmtree(work / "mutants", ignore_errors=True)
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}  # mutmut puts mutants/src first itself
+    subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(max_children)], cwd=work, env=env, check=True)
+    meta = json.loads((work / "mutants" / (MODULES[name][0] + ".meta")).read_text())
+    status = {key: status_by_exit_code[code] for key, code in meta["exit_code_by_key"].items()}
+    equivalent = [key for key in status if key in EQUIVALENT]
+    counted = {key: value for key, value in status.items() if key not in EQUIVALENT}
+    killed = sum(value in ("killed", "timeout", "segfault") for value in counted.values())
+    survivors = sorted((key for key, value in counted.items() if value != "killed" and value not in ("timeout", "segfault")), key=natural)
+    return {
+        "module": name,
+        "mutants": len(status),
+        "killed": killed,
+        "survived": sum(value == "survived" for value in counted.values()),
+        "no tests": sum(value == "no tests" for value in counted.values()),
+        "equivalent": len(equivalent),
+        "score %": round(100 * killed / max(len(counted), 1), 1),
+        "left": survivors,
+    }
+
+
+def natural(key: str) -> tuple:
+    return tuple(int(part) if part.isdigit() else part for part in re.split(r"(\d+)", key))
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("modules", nargs="*", metavar="MODULE", help=f"some of {', '.join(MODULES)} (default all)")
+    parser.add_argument("--max-children", type=int, default=1, help="mutants tested at once (default 1)")
+    args = parser.parse_args(argv)
+    unknown = set(args.modules) - set(MODULES)
+    if unknown:
+        parser.error(f"unknown module(s) {', '.join(sorted(unknown))}; choose from {', '.join(MODULES)}")
+    import mutmut
+
+    rows = [run(name, args.max_children) for name in args.modules or MODULES]
+    commit = subprocess.run(["git", "describe", "--always", "--dirty"], cwd=REPO, capture_output=True, text=True).stdout.strip()
+    print(f"\nmutmut {mutmut.__version__}, commit {commit}\n")
+    print(pd.DataFrame(rows).drop(columns="left").to_markdown(index=False))
+    for row in rows:
+        if row["left"]:
+            print(f"\n{row['module']}: not killed: {' '.join(row['left'])}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
