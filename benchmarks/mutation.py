@@ -1,6 +1,6 @@
 """Mutation testing of the geometry core (mutmut, pinned in pyproject's ``mutation`` extra): a score per module.
 
-Usage: .venv/bin/python benchmarks/mutation.py [MODULE ...] [--max-children 1]   (or ``make mutation``)
+Usage: .venv/bin/python benchmarks/mutation.py [MODULE ...] [--max-children 1] [--report]   (or ``make mutation``)
 
 Each module is mutated on its own in ``build/mutation/<module>`` (a copy of src/,
 tests/ and resources/) and only its own test files run against its mutants, so a
@@ -8,7 +8,8 @@ module's score says what those tests catch. The table gives, per module, the
 mutants killed (a test failed or the CPU limit stopped it), survived, not reached
 by any test, and the equivalent ones left out (``EQUIVALENT``: mutants no input can
 tell from the original); score = killed / (all - equivalent). The survivors are listed
-by name; ``mutmut show NAME`` in the module's folder prints one's diff. Slow: minutes
+by name; ``mutmut show NAME`` in the module's folder prints one's diff; ``--report`` prints
+the last run's table again without running. Slow: minutes
 per module on two cores; not part of ``make test``.
 """
 
@@ -72,15 +73,19 @@ def prepare(name: str) -> Path:
     return work
 
 
-def run(name: str, max_children: int) -> dict:
-    """Mutate one module, run its tests on every mutant, and count the outcomes."""
-    from mutmut.stats import status_by_exit_code
-
+def run(name: str, max_children: int) -> None:
+    """Mutate one module and run its tests on every mutant."""
     work = prepare(name)
     shutil.rmtree(work / "mutants", ignore_errors=True)
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}  # mutmut puts mutants/src first itself
     subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(max_children)], cwd=work, env=env, check=True)
-    meta = json.loads((work / "mutants" / (MODULES[name][0] + ".meta")).read_text())
+
+
+def score(name: str) -> dict:
+    """The outcomes of the last run on one module, counted."""
+    from mutmut.stats import status_by_exit_code
+
+    meta = json.loads((REPO / "build" / "mutation" / name / "mutants" / (MODULES[name][0] + ".meta")).read_text())
     status = {key: status_by_exit_code[code] for key, code in meta["exit_code_by_key"].items()}
     equivalent = [key for key in status if key in EQUIVALENT]
     counted = {key: value for key, value in status.items() if key not in EQUIVALENT}
@@ -106,13 +111,17 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("modules", nargs="*", metavar="MODULE", help=f"some of {', '.join(MODULES)} (default all)")
     parser.add_argument("--max-children", type=int, default=1, help="mutants tested at once (default 1)")
+    parser.add_argument("--report", action="store_true", help="only print the last run's table")
     args = parser.parse_args(argv)
     unknown = set(args.modules) - set(MODULES)
     if unknown:
         parser.error(f"unknown module(s) {', '.join(sorted(unknown))}; choose from {', '.join(MODULES)}")
     import mutmut
 
-    rows = [run(name, args.max_children) for name in args.modules or MODULES]
+    names = args.modules or list(MODULES)
+    for name in [] if args.report else names:
+        run(name, args.max_children)
+    rows = [score(name) for name in names]
     commit = subprocess.run(["git", "describe", "--always", "--dirty"], cwd=REPO, capture_output=True, text=True).stdout.strip()
     print(f"\nmutmut {mutmut.__version__}, commit {commit}\n")
     print(pd.DataFrame(rows).drop(columns="left").to_markdown(index=False))

@@ -85,6 +85,7 @@ def test_gcp_list_roles_and_images(tmp_path):
     assert [p.name for p in gcps.checks("front.jpg")] == ["G4"]
     assert gcps.for_image("side.jpg")[0].role == "control"
     assert [p.name for p in gcps.controls()] == ["G1", "G2", "G3", "G4"] and [p.image for p in gcps.checks()] == ["front.jpg"]
+    assert gcps.checks("side.jpg") == () and gcps.controls("other.jpg") == ()
 
 
 def test_gcp_points_without_a_name_are_named_after_their_line(tmp_path):
@@ -171,7 +172,7 @@ def test_control_geometry_problems_say_what_is_wrong():
     assert control_geometry_problem(world, pixels, names, 4) is None
     assert control_geometry_problem(world[:3], pixels[:3], names[:3], 4).startswith("3 usable control point(s) (A, B, C); at least 4")
     assert control_geometry_problem(world[:0], pixels[:0], [], 3).startswith("0 usable control point(s) (none)")
-    line = world * [1, 0, 0] + [0, 0, 1] * np.array([[0.0], [0.001], [0.0], [0.001]])
-    assert "lie on one line (5.00 m long" in control_geometry_problem(line, pixels, names, 4)
+    line = world * [1, 0, 0] + [0, 0, 1] * np.array([[0.0], [0.02], [0.0], [0.02]])  # 2 cm up and down: 1 cm off the line
+    assert "A, B, C, D lie on one line (5.00 m long, 1.0 cm off it)" in control_geometry_problem(line, pixels, names, 4)
     edge_on = pixels * [1, 0] + [0, 300]
     assert "appear on one line in the photo" in control_geometry_problem(world, edge_on, names, 4)

@@ -1,4 +1,4 @@
-"""Oracle mode (exact depth and labels): every protrusion within 5 mm, every opening found, nothing spurious."""
+"""Oracle mode (exact depth and labels): every protrusion within 0.1 mm, every opening found, nothing spurious."""
 
 import json
 
@@ -40,13 +40,13 @@ def oracle(small_campaign):
     return outdir, sheet, truth
 
 
-def test_oracle_table1_within_5_mm(oracle):
+def test_oracle_table1_within_a_tenth_of_a_millimetre(oracle):
     outdir, sheet, truth = oracle
     estimates = pd.concat([oracle_elements(outdir, row, "back_face") for _, row in sheet.iterrows()], ignore_index=True)
     matched = match_elements(estimates, truth, "ground_truth")
     with_truth = matched[matched["status"] == "matched"]
     assert len(with_truth) == 4 and (matched["status"] != "not found").all()
-    assert with_truth["abs_error_m"].between(0.0, 0.005).all()
+    assert with_truth["abs_error_m"].between(0.0, 1e-4).all()  # results.md: "within 0.1 mm"
     assert set(matched.loc[matched["class"] == "ledge", "status"]) == {"survey only"}
     assert (matched.loc[matched["description"].str.contains("hollow"), "status"] == "hollow").all()
     assert len(unmatched_estimates(estimates, matched)) == 0
@@ -57,7 +57,7 @@ def test_oracle_table1_within_5_mm(oracle):
     assert "ground_truth: found 4 of 4 openings with a protrusion, 0 spurious" in text
     table = markdown_tables(text)[0]
     errors = table.loc[table["status"] == "matched", "ground_truth error (m)"].astype(float)
-    assert len(errors) == 4 and errors.between(0.0, 0.005).all()
+    assert len(errors) == 4 and errors.between(0.0, 1e-4).all()
 
 
 def test_the_papers_mean_is_pulled_short_by_the_reveals(oracle):
