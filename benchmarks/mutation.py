@@ -79,6 +79,11 @@ def run(name: str, max_children: int) -> None:
     shutil.rmtree(work / "mutants", ignore_errors=True)
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}  # mutmut puts mutants/src first itself
     subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(max_children)], cwd=work, env=env, check=True)
+    (work / "commit.txt").write_text(commit())
+
+
+def commit() -> str:
+    return subprocess.run(["git", "describe", "--always", "--dirty"], cwd=REPO, capture_output=True, text=True).stdout.strip()
 
 
 def score(name: str) -> dict:
@@ -91,8 +96,10 @@ def score(name: str) -> dict:
     counted = {key: value for key, value in status.items() if key not in EQUIVALENT}
     killed = sum(value in ("killed", "timeout", "segfault") for value in counted.values())
     survivors = sorted((key for key, value in counted.items() if value != "killed" and value not in ("timeout", "segfault")), key=natural)
+    measured = REPO / "build" / "mutation" / name / "commit.txt"
     return {
         "module": name,
+        "commit": measured.read_text() if measured.exists() else "?",
         "mutants": len(status),
         "killed": killed,
         "survived": sum(value == "survived" for value in counted.values()),
@@ -122,8 +129,7 @@ def main(argv=None) -> int:
     for name in [] if args.report else names:
         run(name, args.max_children)
     rows = [score(name) for name in names]
-    commit = subprocess.run(["git", "describe", "--always", "--dirty"], cwd=REPO, capture_output=True, text=True).stdout.strip()
-    print(f"\nmutmut {mutmut.__version__}, commit {commit}\n")
+    print(f"\nmutmut {mutmut.__version__}, now at commit {commit()}\n")
     print(pd.DataFrame(rows).drop(columns="left").to_markdown(index=False))
     for row in rows:
         if row["left"]:
