@@ -89,7 +89,12 @@ def test_small_real_run(workdir, recipe):
     assert "local_origin" in (workdir / "results" / "historic_front" / "cloud_registered.ply").read_bytes()[:2000].decode(errors="replace")
     table1 = (workdir / "results" / "table1.md").read_text()
     assert "Table 1" in table1 and "historic_side" in table1
+    # Table 1's oracle column (exact depth, table1.compare_sources): every opening found, each protrusion within 3 mm.
+    oracle = pd.read_csv(workdir / "results" / "table1.csv").query("source == 'ground_truth'")
+    assert (oracle["status"] != "not found").all() and (oracle["status"] == "matched").sum() == 4
+    assert oracle.loc[oracle["status"] == "matched", "abs_error_m"].between(0.0, 0.003).all()
     for facade in ("historic_front", "historic_side", "modern_front", "modern_side"):
+        assert json.loads((workdir / "results" / facade / "registration.json").read_text())["converged"] is True, facade
         rectify = json.loads((workdir / "results" / facade / "rectify.json").read_text())
         assert rectify["method"] == "corners" and rectify["metres_per_pixel"][0] == pytest.approx(rectify["metres_per_pixel"][1], rel=0.02)
         assert Image.open(workdir / "results" / facade / "rectified.png").size == (rectify["width"], rectify["height"])
@@ -101,7 +106,7 @@ def test_small_real_run(workdir, recipe):
         assert json.loads((folder / "georef.json").read_text())["crs"] == "EPSG:2100"
         deviation = json.loads((folder / "deviation.json").read_text())
         assert deviation["model"]["to_survey"]["count"] == mesh["vertices"] and deviation["model"]["to_truth"]["rms_m"] is not None
-        assert deviation["model"]["wall_to_truth"]["p95_m"] < 0.05  # the survey's wall, whatever the (8-image) network's depth
+        assert deviation["model"]["wall_to_truth"]["p95_m"] < 0.005  # the resected wall, whatever the (8-image) network's depth
         assert (folder / "elevation.dxf").read_text(errors="replace").startswith("  0\nSECTION")
         assert json.loads((folder / "facade.city.json").read_text())["type"] == "CityJSON"
         assert json.loads((folder / "orthophoto.json").read_text())["metres_per_pixel"] > 0
