@@ -1,0 +1,19 @@
+# Training of a relief model (docs/models.md: none is shipped yet): FCRN-18 on metric façade
+# views with exact relief (results/training/relief: both synthetic recipes and the CMP /
+# LabelMeFacade photos made 3D), about 5.4 min per epoch on 2 CPU cores:
+#
+#   snakemake train_depth --configfile config/train-relief.yaml --cores 2
+#
+# then `facade3d ship-depth` (see docs/models.md) scores it on the test views and writes the
+# shipped file with its provenance. Resumable: a stopped run continues from
+# results/models/depth-relief.pt.partial (with these same settings), also on another machine.
+depth:
+  weights: results/models/depth-relief.pt
+  train:
+    target: relief
+    resnet_depth: 18
+    epochs: 30
+    batch_size: 8
+    learning_rate: 0.0001
+    decay_share: 0.5
+    threads: 2

@@ -196,6 +196,14 @@ def test_segmentation_network_trains_and_labels(workdir, recipe):
     assert Image.open(folder / "labels_full.png").size == Image.open(folder / "rectified.png").size
 
 
+def test_the_relief_training_command_plans_its_set_and_training(workdir):
+    """config/train-relief.yaml's one command: the relief views, then a relief FCRN into results/models/."""
+    result = snakemake(workdir, "-n", "train_depth", "--configfile", "config/train-relief.yaml")
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "rule relief_training_set:" in result.stdout and "rule train_depth:" in result.stdout
+    assert "results/models/depth-relief.pt" in result.stdout and "results/training/relief/index.csv" in result.stdout
+
+
 def test_sheet_from_other_settings_fails_in_the_inputs_rule(workdir, recipe):
     """The demo sheet (2048x1536 corners) with a 320x240 campaign stops with a clear message."""
     config = small_config(workdir, recipe, samples="config/samples.tsv")
