@@ -118,20 +118,14 @@ def _unseen_views(folder: Path, seeds: list[int], recipe: str) -> None:
 
 
 def relief(args) -> None:
-    from facade3d.depth.relief import score_views
-    from facade3d.depth.relief_data import load_relief_set
+    from facade3d.depth.relief import score_by_source
 
     model, checkpoint = load_fcrn(args.weights, device=torch.device("cpu"), relief=True)
-    sets = {}
     with tempfile.TemporaryDirectory() as folder:
         _unseen_views(Path(folder), args.seeds, args.recipe)
-        unseen = load_relief_set(folder, "test")
-        for source in sorted(set(unseen.rows["source"])):
-            sets[source] = score_views(model, load_relief_set(folder, "test", (source,)))
+        sets = score_by_source(model, folder, "test")
     if Path(args.relief_set, "index.csv").is_file():
-        test = load_relief_set(args.relief_set, "test")
-        for source in sorted(set(test.rows["source"])):
-            sets[f"relief set test: {source}"] = score_views(model, load_relief_set(args.relief_set, "test", (source,)))
+        sets.update({f"relief set test: {k}": v for k, v in score_by_source(model, args.relief_set, "test").items()})
     rows = []
     for name, r in sets.items():
         row = {"views": name, "n": r["views"]}

@@ -134,6 +134,7 @@ def test_relief_set_parts_and_crops(relief_set):
     small_image, small_relief = crop(ramp, np.zeros((10, 12), np.float32), (25, 40), None)
     assert small_image.shape == (25, 40, 3) and np.isnan(small_relief[15, 25]) and small_relief[5, 5] == 0
     assert small_image[0, 12, 0] == 10 and small_image[0, 22, 0] == 0  # reflected, not black
+    assert crop(np.full((1, 1, 3), 7, np.uint8), np.zeros((1, 1), np.float32), (4, 5), None)[0].min() == 7  # a single pixel too
     with pytest.raises(InputError, match="no relief training set"):
         load_relief_set(relief_set / "nothing", "train")
 

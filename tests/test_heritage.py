@@ -261,15 +261,13 @@ def survey_table() -> pd.DataFrame:
             rows += [(s0, t, 0.07, "ledge"), (s0 + 0.2, t, 0.07, "ledge")]
     rows += [(0.5, 0.5, 0.0, "wall"), (3.0, 2.8, 0.0, "wall"), (1.0, 1.0, 0.0, "opening")]
     rows += [(2.0, 1.0, 5.0, "wall")]  # another wall's point: not drawn
-    points = campaign(*np.array([r[:3] for r in rows]).T)
+    return survey_frame(campaign(*np.array([r[:3] for r in rows]).T), [r[3] for r in rows], "P")
+
+
+def survey_frame(points: np.ndarray, codes: list[str], prefix: str) -> pd.DataFrame:
+    """A survey table of campaign points (n, 3) with their codes, ids ``<prefix>000``..."""
     return pd.DataFrame(
-        {
-            "id": [f"P{i:03d}" for i in range(len(rows))],
-            "E": points[:, 0],
-            "N": points[:, 1],
-            "H": points[:, 2],
-            "code": [r[3] for r in rows],
-        }
+        {"id": [f"{prefix}{i:03d}" for i in range(len(codes))], "E": points[:, 0], "N": points[:, 1], "H": points[:, 2], "code": codes}
     )
 
 
@@ -433,16 +431,7 @@ def outline_survey(sigma: float = 0.002, seed: int = 3) -> pd.DataFrame:
             rows += [(*(a + (b - a) * k / n), 0.0, "opening") for k in range(n)]
     rows += [(s, t, 0.0, "wall") for s in (0.5, 1.5, 3.5) for t in (0.5, 2.7)]
     stn = np.array([r[:3] for r in rows]) + rng.normal(0, sigma, (len(rows), 3))
-    points = campaign(*stn.T)
-    return pd.DataFrame(
-        {
-            "id": [f"S{i:03d}" for i in range(len(rows))],
-            "E": points[:, 0],
-            "N": points[:, 1],
-            "H": points[:, 2],
-            "code": [r[3] for r in rows],
-        }
-    )
+    return survey_frame(campaign(*stn.T), [r[3] for r in rows], "S")
 
 
 @pytest.fixture

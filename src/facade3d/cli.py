@@ -249,13 +249,9 @@ def _ship_segmentation(args: argparse.Namespace) -> int:
 
 def _relief_scores(args: argparse.Namespace, model) -> dict:
     """Scores of a relief model on each source's views of the relief set's ``args.part``, printed as a table."""
-    from .depth.relief import score_views
-    from .depth.relief_data import load_relief_set
+    from .depth.relief import score_by_source
 
-    views = load_relief_set(args.relief_set, args.part)
-    results = {
-        source: score_views(model, load_relief_set(args.relief_set, args.part, (source,))) for source in sorted(set(views.rows["source"]))
-    }
+    results = score_by_source(model, args.relief_set, args.part)
     lines = [
         "| views | n | recess RMSE (flat wall) | recess MAE (flat wall) | off-wall RMSE (flat wall) | all RMSE (flat wall) |",
         "|---|---|---|---|---|---|",

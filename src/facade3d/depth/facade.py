@@ -48,6 +48,13 @@ def control_points_on_grid(
     return np.array(pixels).reshape(-1, 2), np.array(coordinates).reshape(-1, 3), names
 
 
+def ground_coordinates(gcps: GcpList, coordinates: np.ndarray) -> np.ndarray:
+    """Campaign coordinates (n, 3) as local ground metres around their centre: the projected CRS's
+    grid distances divided by its point scale factor there (pyproj)."""
+    k = grid_scale_factor(gcps.crs, *coordinates.mean(axis=0)[:2])
+    return LocalOrigin.around(coordinates).to_local(coordinates) * np.array([1 / k, 1 / k, 1.0])
+
+
 def fit_to_control_points(
     depth: np.ndarray, grid: FacadeGrid, gcps: GcpList, photos: list[str], with_shift: bool = False, rejected: Collection[str] = ()
 ) -> tuple[ScaleFit, list[str]]:
@@ -59,10 +66,7 @@ def fit_to_control_points(
     pixels, coordinates, names = pixels[keep], coordinates[keep], [n for n, k in zip(names, keep) if k]
     if len(names) < 3:
         raise ValueError(f"{len(names)} control point(s) lie on the facade; the depth scale fit needs 3")
-    origin = LocalOrigin.around(coordinates)
-    k = grid_scale_factor(gcps.crs, *coordinates.mean(axis=0)[:2])
-    ground = origin.to_local(coordinates) * np.array([1 / k, 1 / k, 1.0])
-    fit = fit_scale_along_rays(sample_depth(depth, pixels), grid.rays(pixels), ground, with_shift)
+    fit = fit_scale_along_rays(sample_depth(depth, pixels), grid.rays(pixels), ground_coordinates(gcps, coordinates), with_shift)
     return fit, names
 
 
@@ -77,9 +81,7 @@ def facade_size_m(rectification, grid: FacadeGrid, gcps: GcpList, photos: list[s
     pixels, coordinates, names = control_points_on_grid(grid, gcps, photos)
     if len(names) < 2:
         raise InputError(photos[0], no_scale_message())
-    k = grid_scale_factor(gcps.crs, *coordinates.mean(axis=0)[:2])
-    ground = LocalOrigin.around(coordinates).to_local(coordinates) * np.array([1 / k, 1 / k, 1.0])
-    mpp = scale_from_control_points(pixels, ground)
+    mpp = scale_from_control_points(pixels, ground_coordinates(gcps, coordinates))
     return (mpp[0] * grid.shape[1], mpp[1] * grid.shape[0]), f"control points ({', '.join(names)})"
 
 

@@ -24,7 +24,7 @@ from ..errors import InputError
 from ..training import PartialTraining, linear_decay
 from .datasets import TorchDepthDataset
 from .fcrn import FCRN, INPUT_SIZE, OUTPUT_SIZE, berhu_loss, normalize_image
-from .relief import OFF_WALL_M
+from .relief import OFF_WALL_M, ReliefErrors
 
 log = logging.getLogger(__name__)
 
@@ -91,22 +91,14 @@ def relief_loss(prediction: torch.Tensor, relief: torch.Tensor) -> torch.Tensor:
 
 def evaluate_relief(model: FCRN, dataset, device: torch.device, batch_size: int = 8) -> dict:
     """Relief RMSE (metres) over every valid pixel and over those off the wall (|relief| > 5 cm),
-    beside the zero-relief baseline's (a flat wall) on the same pixels."""
+    beside the zero-relief baseline's (a flat wall) on the same pixels (:class:`.relief.ReliefErrors`)."""
     model.eval()
-    sums = dict.fromkeys(("all", "off_wall", "all_zero", "off_wall_zero"), 0.0)
-    counts = {"all": 0, "off_wall": 0}
+    errors = ReliefErrors()
     with torch.no_grad():
         for images, relief in _loader(dataset, batch_size, 0, 0, shuffle=False):
-            prediction = model(normalize_image(images.to(device))).cpu()
-            valid = torch.isfinite(relief)
-            for key, mask in (("all", valid), ("off_wall", valid & (relief.abs() > OFF_WALL_M))):
-                sums[key] += float(((prediction - relief)[mask] ** 2).sum())
-                sums[key + "_zero"] += float((relief[mask] ** 2).sum())
-                counts[key] += int(mask.sum())
-    return {
-        f"relief_rmse_{key}": (sums[key] / max(counts[key.removesuffix("_zero")], 1)) ** 0.5
-        for key in ("all", "off_wall", "all_zero", "off_wall_zero")
-    }
+            errors.add(model(normalize_image(images.to(device))).cpu().numpy(), relief.numpy())
+    scores = errors.scores()
+    return {f"relief_rmse_{key}": scores[f"rmse_{key}"] for key in ("all", "off_wall", "all_zero", "off_wall_zero")}
 
 
 def evaluate_abs_rel(model: FCRN, dataset: TorchDepthDataset, device: torch.device, target: str, batch_size: int = 8) -> float:

@@ -142,26 +142,50 @@ def no_scale_message(path: str | PathLike[str] | None = None) -> str:
 OFF_WALL_M = 0.05
 
 
+class ReliefErrors:
+    """Relief errors summed over predictions: RMSE and MAE (metres) over every pixel with a target
+    (``all``), those in recesses (truth > 5 cm: openings, ``recess``) and those off the wall either
+    way (``off_wall``), beside the zero-relief baseline's (a flat wall, ``<region>_zero``) on the same pixels."""
+
+    REGIONS = ("all", "recess", "off_wall")
+
+    def __init__(self) -> None:
+        self.sums: dict[str, float] = {}
+        self.counts = dict.fromkeys(self.REGIONS, 0)
+
+    def add(self, prediction: np.ndarray, truth: np.ndarray) -> None:
+        """Add a prediction and its truth (same shape, metres; NaN truth = no target)."""
+        valid = np.isfinite(truth)
+        masks = {"all": valid, "recess": valid & (truth > OFF_WALL_M), "off_wall": valid & (np.abs(truth) > OFF_WALL_M)}
+        for region, mask in masks.items():
+            for name, values in ((region, prediction[mask] - truth[mask]), (f"{region}_zero", truth[mask])):
+                self.sums[f"{name}_sq"] = self.sums.get(f"{name}_sq", 0.0) + float(np.sum(values.astype(np.float64) ** 2))
+                self.sums[f"{name}_abs"] = self.sums.get(f"{name}_abs", 0.0) + float(np.sum(np.abs(values)))
+            self.counts[region] += int(mask.sum())
+
+    def scores(self) -> dict:
+        """``rmse_<region>[_zero]``, ``mae_<region>[_zero]`` and ``pixels_<region>``."""
+        scores = {}
+        for region, count in self.counts.items():
+            for name in (region, f"{region}_zero"):
+                scores[f"rmse_{name}"] = (self.sums.get(f"{name}_sq", 0.0) / max(count, 1)) ** 0.5
+                scores[f"mae_{name}"] = self.sums.get(f"{name}_abs", 0.0) / max(count, 1)
+            scores[f"pixels_{region}"] = count
+        return scores
+
+
 def score_views(model: FCRN, views) -> dict:
-    """Relief RMSE and MAE (metres) of ``model`` on whole views (a :class:`.relief_data.ReliefSet`), over
-    every pixel with a target, over those in recesses (relief > 5 cm: openings) and those off the wall
-    either way, beside the zero-relief baseline's (a flat wall) on the same pixels."""
-    sums: dict[str, float] = {}
-    counts: dict[str, int] = {}
+    """:class:`ReliefErrors` of ``model`` on whole views (a :class:`.relief_data.ReliefSet`), and their count."""
+    errors = ReliefErrors()
     for index in range(len(views)):
         image, truth = views.read(index)
-        prediction = predict_relief(model, image)
-        valid = np.isfinite(truth)
-        for region, mask in (("all", valid), ("recess", valid & (truth > OFF_WALL_M)), ("off_wall", valid & (np.abs(truth) > OFF_WALL_M))):
-            error, zero = prediction[mask] - truth[mask], truth[mask]
-            for name, values in ((region, error), (f"{region}_zero", zero)):
-                sums[f"{name}_sq"] = sums.get(f"{name}_sq", 0.0) + float(np.sum(values.astype(np.float64) ** 2))
-                sums[f"{name}_abs"] = sums.get(f"{name}_abs", 0.0) + float(np.sum(np.abs(values)))
-            counts[region] = counts.get(region, 0) + int(mask.sum())
-    scores = {"views": len(views)}
-    for region, count in counts.items():
-        for name in (region, f"{region}_zero"):
-            scores[f"rmse_{name}"] = (sums[f"{name}_sq"] / max(count, 1)) ** 0.5
-            scores[f"mae_{name}"] = sums[f"{name}_abs"] / max(count, 1)
-        scores[f"pixels_{region}"] = count
-    return scores
+        errors.add(predict_relief(model, image), truth)
+    return {"views": len(views), **errors.scores()}
+
+
+def score_by_source(model: FCRN, root: str | PathLike[str], part: str) -> dict[str, dict]:
+    """:func:`score_views` of each source's views in ``part`` of the relief set under ``root``."""
+    from .relief_data import load_relief_set
+
+    sources = sorted(set(load_relief_set(root, part).rows["source"]))
+    return {source: score_views(model, load_relief_set(root, part, (source,))) for source in sources}

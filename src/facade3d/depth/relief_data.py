@@ -117,12 +117,7 @@ def pad_to(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     """``image`` grown at the bottom and right to at least ``size`` (height, width) by reflection
     (a black border would be a texture no façade has; measured: it drove the decoder's ReLUs dead)."""
     rows, columns = max(0, size[0] - image.shape[0]), max(0, size[1] - image.shape[1])
-    if rows == 0 and columns == 0:
-        return image
-    while rows > image.shape[0] - 1 or columns > image.shape[1] - 1:  # reflection reaches one image length at a time
-        image = cv2.copyMakeBorder(image, 0, min(rows, image.shape[0] - 1), 0, min(columns, image.shape[1] - 1), cv2.BORDER_REFLECT_101)
-        rows, columns = max(0, size[0] - image.shape[0]), max(0, size[1] - image.shape[1])
-    return cv2.copyMakeBorder(image, 0, rows, 0, columns, cv2.BORDER_REFLECT_101)
+    return np.pad(image, ((0, rows), (0, columns), (0, 0)), mode="reflect")
 
 
 def crop(image: np.ndarray, relief: np.ndarray, size: tuple[int, int], rng: np.random.Generator | None) -> tuple[np.ndarray, np.ndarray]:

@@ -29,7 +29,7 @@ from scipy import ndimage
 
 from ..classes import ETRIMS, ClassScheme
 from ..exchange import atomic_path, write_npy, write_png
-from .render import Lighting
+from .render import SKY_HORIZON, Lighting, sunlit, to_srgb
 
 log = logging.getLogger(__name__)
 
@@ -94,13 +94,6 @@ def draw_lighting(rng: np.random.Generator) -> Lighting:
     )
 
 
-def to_srgb(linear: np.ndarray, rng: np.random.Generator, exposure: float = 1.0, noise_sigma: float = 1.5) -> np.ndarray:
-    """Linear radiance (h, w, 3) -> 8-bit sRGB with seeded sensor noise."""
-    value = np.clip(linear * exposure, 0.0, 1.0) ** (1 / 2.2) * 255.0
-    value += rng.normal(0.0, noise_sigma, value.shape)
-    return np.clip(np.rint(value), 0, 255).astype(np.uint8)
-
-
 def scene_view(scene, eye_std: np.ndarray, metres_per_pixel: float, rng: np.random.Generator) -> ReliefView:
     """The relief view of a synthetic scene's front wall from ``eye_std`` (façade s, t, d)."""
     from .render import Renderer
@@ -118,7 +111,7 @@ def scene_view(scene, eye_std: np.ndarray, metres_per_pixel: float, rng: np.rand
     points = eye + hit_t[hits, None] * directions[hits]
     relief[hits] = -wall.to_facade(points)[:, 2]
     relief[hits & ~np.isin(scene.mesh.classes[np.where(hits, ids, 0)], FACADE_CLASSES)] = np.nan
-    image = to_srgb(radiance.reshape(s.shape + (3,)), rng, scene.lighting.exposure)
+    image = to_srgb(radiance.reshape(s.shape + (3,)) * scene.lighting.exposure, rng)
     return ReliefView(image, np.clip(relief, -MAX_RELIEF_M, MAX_RELIEF_M).reshape(s.shape).astype(np.float32))
 
 
@@ -214,18 +207,12 @@ def photo_view(
     normals[np.einsum("ij,ij->i", normals, directions) > 0] *= -1
     sun = lighting.direction
     lambert = np.clip(normals @ sun, 0.0, None)
-    lit = np.zeros(len(hit_t), dtype=bool)
-    facing = hits & (lambert > 0)
-    if facing.any():
-        origins = points[facing] + 2e-3 * normals[facing]
-        shadow_rays = np.hstack([origins, np.broadcast_to(sun, origins.shape)]).astype(np.float32)
-        lit[np.flatnonzero(facing)[~scene.test_occlusions(o3d.core.Tensor(shadow_rays)).numpy().astype(bool)]] = True
+    lit = sunlit(scene, points, normals, sun, hits & (lambert > 0))
     wall_lambert = max(float(np.array([0.0, -1.0, 0.0]) @ sun), 0.05)
     shade = lighting.ambient + (1 - lighting.ambient) * lambert * lit / wall_lambert
-    sky = np.array([0.75, 0.82, 0.90])
-    linear = np.where(hits[:, None], albedo * shade[:, None], sky)
+    linear = np.where(hits[:, None], albedo * shade[:, None], SKY_HORIZON)
     relief = np.where(hits & target, points[:, 1], np.nan)  # world y = -d = relief
-    image = to_srgb(linear.reshape(s.shape + (3,)), rng, lighting.exposure / 1.25)
+    image = to_srgb(linear.reshape(s.shape + (3,)) * (lighting.exposure / 1.25), rng)
     return ReliefView(image, np.clip(relief, -MAX_RELIEF_M, MAX_RELIEF_M).reshape(s.shape).astype(np.float32))
 
 

@@ -17,6 +17,29 @@ from .geometry import LabelledMesh
 from .texture import material
 
 SKY = ETRIMS.index("sky")
+#: Linear radiance of the sky at the horizon (and of every ray that meets nothing level with it).
+SKY_HORIZON = np.array([0.75, 0.82, 0.90])
+
+
+def sunlit(scene, points: np.ndarray, normals: np.ndarray, sun: np.ndarray, facing: np.ndarray) -> np.ndarray:
+    """Which of the surface ``points`` (n, 3) facing the ``sun`` direction (mask ``facing``) see it past
+    every triangle of the open3d ``scene`` (shadow rays start 2 mm off the surface along ``normals``)."""
+    import open3d as o3d
+
+    lit = np.zeros(len(points), dtype=bool)
+    if facing.any():
+        origins = points[facing] + 2e-3 * normals[facing]
+        rays = np.hstack([origins, np.broadcast_to(sun, origins.shape)]).astype(np.float32)
+        occluded = scene.test_occlusions(o3d.core.Tensor(rays)).numpy().astype(bool)
+        lit[np.flatnonzero(facing)[~occluded]] = True
+    return lit
+
+
+def to_srgb(exposed: np.ndarray, rng: np.random.Generator, noise_sigma: float = 1.5) -> np.ndarray:
+    """Exposed linear radiance (..., 3) -> 8-bit sRGB with seeded sensor noise."""
+    value = np.clip(exposed, 0.0, 1.0) ** (1 / 2.2) * 255.0
+    value += rng.normal(0.0, noise_sigma, value.shape)
+    return np.clip(np.rint(value), 0, 255).astype(np.uint8)
 
 
 @dataclass(frozen=True)
@@ -96,7 +119,7 @@ class Renderer:
         out = np.empty((len(t), 3))
         hits = np.isfinite(t)
         elevation = np.clip(directions[~hits, 2], 0.0, 1.0)[:, None]
-        out[~hits] = (1 - elevation) * np.array([0.75, 0.82, 0.90]) + elevation * np.array([0.35, 0.52, 0.80])
+        out[~hits] = (1 - elevation) * SKY_HORIZON + elevation * np.array([0.35, 0.52, 0.80])
         if not hits.any():
             return out
         d = directions[hits]
@@ -118,13 +141,7 @@ class Renderer:
         shading /= np.linalg.norm(shading, axis=1, keepdims=True)
         sun = self.lighting.direction
         lambert = np.clip(shading @ sun, 0.0, None)
-        lit = np.zeros(len(tri), dtype=bool)
-        facing = lambert > 0
-        if facing.any():
-            origins = points[facing] + 2e-3 * n[facing]
-            rays = np.hstack([origins, np.broadcast_to(sun, origins.shape)]).astype(np.float32)
-            occluded = self.scene.test_occlusions(self._o3c.Tensor(rays)).numpy().astype(bool)
-            lit[np.flatnonzero(facing)[~occluded]] = True
+        lit = sunlit(self.scene, points, n, sun, lambert > 0)
         sky_light = self.lighting.ambient * (0.75 + 0.25 * shading[:, 2])
         out[hits] = albedo * (sky_light + self.lighting.sun * lambert * lit)[:, None]
         return out
@@ -134,7 +151,4 @@ class Renderer:
         v, u = np.mgrid[0 : camera.height, 0 : camera.width]
         r2 = ((u - camera.cx) ** 2 + (v - camera.cy) ** 2) / camera.focal_px**2
         vignette = 1.0 / (1.0 + 0.15 * r2) ** 2
-        value = np.clip(radiance * self.lighting.exposure * vignette[..., None], 0.0, 1.0) ** (1 / 2.2) * 255.0
-        rng = np.random.default_rng([self.seed, noise_seed])
-        value += rng.normal(0.0, noise_sigma, value.shape)
-        return np.clip(np.rint(value), 0, 255).astype(np.uint8)
+        return to_srgb(radiance * self.lighting.exposure * vignette[..., None], np.random.default_rng([self.seed, noise_seed]), noise_sigma)
