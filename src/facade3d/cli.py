@@ -216,8 +216,14 @@ def _training_class_weights(payload: dict, args: argparse.Namespace) -> list[flo
     return weights.tolist()[: len(scheme.names)]
 
 
-def _ship_segmentation(args: argparse.Namespace) -> int:
+def _commit() -> str | None:
+    """The checkout's commit (recorded in a shipped model's provenance), None outside git."""
     import subprocess
+
+    return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip() or None
+
+
+def _ship_segmentation(args: argparse.Namespace) -> int:
 
     from .checkpoint import ship_checkpoint
     from .segment.evaluation import evaluate
@@ -230,7 +236,7 @@ def _ship_segmentation(args: argparse.Namespace) -> int:
     args.dataset, args.split = None, "test"
     results = {name: evaluate(model, records) for name, records in _split_records(args).items()}
     print(_score_table(results, model.scheme))
-    commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip() or None
+    commit = _commit()
     provenance = {
         "version": Path(args.out).stem,
         "commit": commit,
@@ -278,14 +284,13 @@ def _eval_depth(args: argparse.Namespace) -> int:
 
 
 def _ship_depth(args: argparse.Namespace) -> int:
-    import subprocess
 
     from .checkpoint import ship_checkpoint
     from .depth.network import KIND, load_fcrn
 
     model, payload = load_fcrn(args.weights, relief=True)
     results = _relief_scores(args, model)
-    commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip() or None
+    commit = _commit()
     provenance = {
         "version": Path(args.out).stem,
         "commit": commit,
