@@ -81,6 +81,8 @@ depth:
     learning_rate: 0.0005
     # Learning rate falls linearly to 0 over this share of the epochs at the end.
     decay_share: 0
+    # Height, width of the random training crops of relief views (inference tiles: 228 x 304).
+    relief_crop: [228, 304]
     # Train on the synthetic facades warped to their wall rectangles (as the views are).
     rectified: true
     # Extra real RGB-D folders (empty = none): Make3D layout and NYU-style layout.

@@ -12,8 +12,9 @@ depth:
   train:
     target: relief
     resnet_depth: 18
-    epochs: 30
+    epochs: 18
     batch_size: 8
     learning_rate: 0.0001
-    decay_share: 0.5
+    decay_share: 0.3
     threads: 2
+    relief_crop: [128, 160]

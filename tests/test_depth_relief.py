@@ -7,7 +7,7 @@ import torch
 from facade3d.camera import PinholeCamera
 from facade3d.checkpoint import save_checkpoint
 from facade3d.classes import CMP
-from facade3d.depth.fcrn import FCRN
+from facade3d.depth.fcrn import FCRN, aligned_size
 from facade3d.depth.network import KIND, TrainingSettings, load_fcrn, predict_depth, relief_loss, train_fcrn
 from facade3d.depth.relief import depth_from_relief, predict_relief, scale_from_control_points, wall_plane
 from facade3d.depth.relief_data import ReliefCrops, crop, load_relief_set
@@ -71,6 +71,29 @@ def test_predict_relief_covers_the_image_and_refuses_a_depth_model():
         predict_depth(model, image)
 
 
+class HalfBrightness(torch.nn.Module):
+    """A stand-in relief network with FCRN's geometry: output pixel (i, j) is the mean red of input
+    pixels 2i..2i+1, 2j..2j+1, the output 16 * ceil(n / 32) per side (past the input: zeros)."""
+
+    signed = True
+
+    def __init__(self):
+        super().__init__()
+        self.unused = torch.nn.Parameter(torch.zeros(1))
+
+    def forward(self, x):
+        height, width = aligned_size(x.shape[2:])
+        return torch.nn.functional.avg_pool2d(torch.nn.functional.pad(x[:, :1], (0, width - x.shape[3], 0, height - x.shape[2])), 2)
+
+
+def test_predicted_relief_lines_up_with_the_facade_pixels():
+    image = np.zeros((228, 500, 3), np.uint8)
+    image[:, 280:] = 255  # an edge at column 280, inside the first tile and the second
+    relief = predict_relief(HalfBrightness(), image)
+    edge = np.flatnonzero(relief[100] > (relief[100].min() + relief[100].max()) / 2)[0]
+    assert abs(edge - 280) <= 1, edge  # stretching a 160-pixel output over a 304-pixel tile puts it at 266
+
+
 def test_a_relief_checkpoint_where_depth_is_needed_is_refused(tmp_path):
     model = FCRN(18, signed=True)
     save_checkpoint(tmp_path / "r.pt", KIND, model.config(), model.state_dict(), {}, target="relief")
@@ -125,10 +148,11 @@ def relief_set(tmp_path_factory):
 def test_relief_set_parts_and_crops(relief_set):
     train, val = load_relief_set(relief_set, "train"), load_relief_set(relief_set, "val")
     assert len(train) + len(val) + len(load_relief_set(relief_set, "test")) == 8 and len(train) >= 5
-    crops = ReliefCrops(train, augment=True, seed=1, size=(64, 80), target_size=(32, 48))
-    image, relief = crops[0]
-    assert image.shape == (3, 64, 80) and relief.shape == (1, 32, 48) and 0 <= image.min() and image.max() <= 1
-    again = ReliefCrops(train, augment=True, seed=1, size=(64, 80), target_size=(32, 48))[0]
+    crops = ReliefCrops(train, augment=True, seed=1, size=(64, 80))
+    image, relief = crops[0]  # the crop padded to the encoder's stride: each output pixel covers 2x2 input pixels
+    assert image.shape == (3, 64, 96) and relief.shape == (1, 32, 48) and 0 <= image.min() and image.max() <= 1
+    assert torch.isnan(relief[0, :, 40:]).all() and not torch.isnan(relief[0, :, :40]).all()
+    again = ReliefCrops(train, augment=True, seed=1, size=(64, 80))[0]
     assert torch.equal(image, again[0])
     ramp = np.broadcast_to(np.arange(12, dtype=np.uint8)[None, :, None], (10, 12, 3)).copy()
     small_image, small_relief = crop(ramp, np.zeros((10, 12), np.float32), (25, 40), None)
@@ -141,7 +165,7 @@ def test_relief_set_parts_and_crops(relief_set):
 
 def test_training_on_relief_records_its_target_and_errors(relief_set, tmp_path):
     def part(name, augment):
-        return ReliefCrops(load_relief_set(relief_set, name), augment, seed=1, size=(64, 80), target_size=(32, 48))
+        return ReliefCrops(load_relief_set(relief_set, name), augment, seed=1, size=(64, 80))
 
     settings = TrainingSettings(resnet_depth=18, target="relief", epochs=1, batch_size=2, seed=5, threads=2)
     history = train_fcrn(part("train", True), part("val", False), tmp_path / "r.pt", settings, {}, torch.device("cpu"))["history"]
@@ -149,6 +173,7 @@ def test_training_on_relief_records_its_target_and_errors(relief_set, tmp_path):
     assert record["validation_relief_rmse_all"] >= 0 and record["validation_relief_rmse_off_wall_zero"] > 0.05
     model, payload = load_fcrn(tmp_path / "r.pt", relief=True)
     assert payload["target"] == "relief" and model.signed
+    assert payload["training"]["selected_epoch"] == 1 and payload["training"]["selected_by"] == "validation off-wall relief RMSE"
 
 
 def test_facade_size_from_the_sheet_else_the_control_points_else_refused():

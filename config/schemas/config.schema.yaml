@@ -163,6 +163,16 @@ properties:
             maximum: 1
             description: The learning rate falls linearly to 0 over this share of the epochs at the end.
             default: 0
+          relief_crop:
+            type: array
+            items:
+              type: integer
+              minimum: 32
+              maximum: 4096
+            minItems: 2
+            maxItems: 2
+            description: Height and width of the random crops of relief views (target relief); inference tiles stay 228 x 304.
+            default: [228, 304]
           rectified:
             type: boolean
             description: Warp the synthetic facades to their wall rectangles before training.

@@ -18,6 +18,33 @@ from .exchange import atomic_path
 log = logging.getLogger(__name__)
 
 
+class BestEpoch:
+    """The weights of the best epoch so far by a validation score (``lower``: smaller is better).
+
+    saved : ``{"epoch", "score", "model"}`` as a partial training stored it, or None. An epoch
+    without a score (no validation data) is always taken: the last epoch is then the result.
+    """
+
+    def __init__(self, lower: bool, saved: dict | None = None) -> None:
+        self.lower = lower
+        self.saved = saved
+
+    def offer(self, epoch: int, score: float | None, model) -> None:
+        """Keep ``model``'s weights (a copy on the CPU) if ``score`` of ``epoch`` beats the best so far."""
+        if self.saved is not None and score is not None and self.saved["score"] is not None:
+            if (score >= self.saved["score"]) if self.lower else (score <= self.saved["score"]):
+                return
+        self.saved = {"epoch": epoch, "score": score, "model": {k: v.detach().cpu().clone() for k, v in model.state_dict().items()}}
+
+    @property
+    def epoch(self) -> int:
+        return self.saved["epoch"]
+
+    @property
+    def weights(self) -> dict:
+        return self.saved["model"]
+
+
 def linear_decay(learning_rate: float, epochs: int, decay_share: float, epoch: int) -> float:
     """The reference pix2pix schedule: ``learning_rate``, then a linear fall towards 0 over the last
     ``decay_share`` of ``epochs`` (``epoch`` counted from 0)."""

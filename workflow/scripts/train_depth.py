@@ -24,12 +24,13 @@ settings = TrainingSettings(
     decay_share=options["decay_share"],
     seed=seed,
     threads=snakemake.threads,
+    relief_crop=tuple(options["relief_crop"]),
 )
 if options["target"] == "relief":
     root = Path(snakemake.input.training_set).parent
     parts = {part: load_relief_set(root, part) for part in ("train", "val")}  # test views are never used here
     data = {"relief": {part: views.sizes() for part, views in parts.items()}}
-    train = ReliefCrops(parts["train"], augment=True, seed=seed)
+    train = ReliefCrops(parts["train"], augment=True, seed=seed, size=settings.relief_crop)
     validation = ReliefCrops(parts["val"], augment=False)
 else:
     datasets = [load_synthetic(Path(snakemake.input.training_set).parent, rectified=options["rectified"])]

@@ -21,7 +21,23 @@ from torch import nn
 log = logging.getLogger(__name__)
 
 INPUT_SIZE = (228, 304)
-OUTPUT_SIZE = (128, 160)
+
+
+STRIDE = 32  # the encoder's five halvings
+
+
+def aligned_size(size: tuple[int, int]) -> tuple[int, int]:
+    """``size`` (height, width) rounded up to multiples of the encoder's stride: FCRN's output for an
+    input of this size is exactly half of it, pixel for pixel."""
+    return tuple(STRIDE * -(-n // STRIDE) for n in size)
+
+
+def output_size(input_size: tuple[int, int]) -> tuple[int, int]:
+    """(height, width) of the depth FCRN predicts for an input of ``input_size``: 16 * ceil(n / 32) each."""
+    return tuple(n // 2 for n in aligned_size(input_size))
+
+
+OUTPUT_SIZE = output_size(INPUT_SIZE)
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)

@@ -21,7 +21,7 @@ import torch
 
 from ..checkpoint import load_checkpoint, pick_device, save_checkpoint
 from ..errors import InputError
-from ..training import PartialTraining, linear_decay
+from ..training import BestEpoch, PartialTraining, linear_decay
 from .datasets import TorchDepthDataset
 from .fcrn import FCRN, INPUT_SIZE, OUTPUT_SIZE, berhu_loss, normalize_image
 from .relief import OFF_WALL_M, ReliefErrors
@@ -41,6 +41,9 @@ class TrainingSettings:
         no cue to its absolute size; the control points give the scale); ``metric`` on depth
         in metres (the paper's Make3D setting).
     threads : torch threads (1 keeps a training steady on a machine that does other work).
+    relief_crop : (height, width) of the random crops of relief views (the views are façades
+        at 0.04 m/px, often smaller than the paper's 228x304: a smaller crop wastes less of each
+        step on padding); inference tiles stay 228x304.
     """
 
     resnet_depth: int = 18
@@ -51,6 +54,7 @@ class TrainingSettings:
     seed: int = 2100
     threads: int = 2
     decay_share: float = 0.0
+    relief_crop: tuple[int, int] = INPUT_SIZE
 
     def learning_rate_at(self, epoch: int) -> float:
         """:func:`facade3d.training.linear_decay` of these settings."""
@@ -126,10 +130,12 @@ def train_fcrn(
     training_data: dict,
     device: torch.device | None = None,
 ) -> dict:
-    """Train FCRN with berHu and Adam; write ``checkpoint``; return the per-epoch history.
+    """Train FCRN with berHu and Adam; write ``checkpoint`` (the best validation epoch's weights);
+    return the per-epoch history and the selected epoch.
 
-    ``train`` and ``validation`` give targets at the network's output size (128x160).
-    ``training_data`` (datasets, sizes, split) is recorded in the checkpoint.
+    ``train`` and ``validation`` give targets at the network's output size for their inputs.
+    ``training_data`` (datasets, sizes, split) is recorded in the checkpoint. The validation
+    score is the off-wall relief RMSE (relief) or AbsRel, both lower is better.
     """
     if len(train) == 0:
         raise ValueError("the training set is empty")
@@ -144,6 +150,7 @@ def train_fcrn(
     partial = PartialTraining(checkpoint, settings.__dict__, {"model": model, "optimizer": optimizer})
     resumed = partial.resume(device)
     history, start = (resumed["history"], resumed["epoch"]) if resumed else ([], 0)
+    best = BestEpoch(lower=True, saved=resumed.get("best") if resumed else None)
     if resumed is None:
         _initial_bias(model, train, settings.target)
     for epoch in range(start, settings.epochs):
@@ -184,18 +191,27 @@ def train_fcrn(
         elif validation is not None and len(validation):
             record["validation_abs_rel"] = evaluate_abs_rel(model, validation, device, settings.target)
         history.append(record)
+        best.offer(epoch + 1, record.get("validation_relief_rmse_off_wall", record.get("validation_abs_rel")), model)
         log.info("epoch %d/%d done: %s", epoch + 1, settings.epochs, record)
-        partial.save(epoch + 1, history=history)
+        partial.save(epoch + 1, history=history, best=best.saved)
+    selected_by = "validation off-wall relief RMSE" if settings.target == "relief" else "validation AbsRel"
     save_checkpoint(
         checkpoint,
         KIND,
         model.config(),
-        {k: v.cpu() for k, v in model.state_dict().items()},
-        {"data": training_data, "settings": settings.__dict__, "history": history, "device": str(device)},
+        best.weights,
+        {
+            "data": training_data,
+            "settings": settings.__dict__,
+            "history": history,
+            "selected_epoch": best.epoch,
+            "selected_by": selected_by if validation is not None and len(validation) else "last epoch",
+            "device": str(device),
+        },
         target=settings.target,
     )
     partial.finish()
-    return {"history": history}
+    return {"history": history, "selected_epoch": best.epoch}
 
 
 def _initial_bias(model: FCRN, train: TorchDepthDataset, target: str) -> None:

@@ -22,7 +22,7 @@ import torch
 
 from ..grid import FacadeGrid
 from ..synth.relief import METRES_PER_PIXEL
-from .fcrn import FCRN, INPUT_SIZE, normalize_image
+from .fcrn import FCRN, INPUT_SIZE, aligned_size, normalize_image
 from .relief_data import pad_to
 
 
@@ -91,13 +91,16 @@ def _starts(length: int, tile: int) -> list[int]:
 
 def predict_relief(model: FCRN, image: np.ndarray, batch_size: int = 8) -> np.ndarray:
     """Relief (h, w) float32 metres of a façade image (h, w, 3) uint8 at the model's metric resolution:
-    304x228 tiles (half-overlapping, a smaller façade padded by reflection as in training) blended with tent weights."""
+    304x228 tiles (half-overlapping, a smaller façade padded by reflection as in training) blended with tent weights.
+    Each tile is padded to :func:`.fcrn.aligned_size` and the output doubled, so output and façade
+    pixels line up as in training (:class:`.relief_data.ReliefCrops`)."""
     if not getattr(model, "signed", False):
         raise ValueError("this model predicts depth, not relief: use facade3d.depth.network.predict_depth")
     image = np.asarray(image)
     if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
         raise ValueError(f"image must be (h, w, 3) uint8, got {image.dtype} {image.shape}")
     tile_h, tile_w = INPUT_SIZE
+    aligned = aligned_size(INPUT_SIZE)
     height, width = image.shape[:2]
     padded = pad_to(image, INPUT_SIZE)
     offsets = [(top, left) for top in _starts(padded.shape[0], tile_h) for left in _starts(padded.shape[1], tile_w)]
@@ -109,10 +112,10 @@ def predict_relief(model: FCRN, image: np.ndarray, batch_size: int = 8) -> np.nd
     with torch.no_grad():
         for k in range(0, len(offsets), batch_size):
             chosen = offsets[k : k + batch_size]
-            tiles = np.stack([padded[t : t + tile_h, left : left + tile_w] for t, left in chosen])
+            tiles = np.stack([pad_to(padded[t : t + tile_h, left : left + tile_w], aligned) for t, left in chosen])
             output = model(normalize_image(torch.from_numpy(tiles).permute(0, 3, 1, 2).to(device)))
-            output = torch.nn.functional.interpolate(output, size=INPUT_SIZE, mode="bilinear", align_corners=False)
-            for (t, left), relief in zip(chosen, output[:, 0].cpu().numpy()):
+            output = torch.nn.functional.interpolate(output, size=aligned, mode="bilinear", align_corners=False)
+            for (t, left), relief in zip(chosen, output[:, 0, :tile_h, :tile_w].cpu().numpy()):
                 total[t : t + tile_h, left : left + tile_w] += weights * relief
                 weight[t : t + tile_h, left : left + tile_w] += weights
     return (total / weight)[:height, :width]

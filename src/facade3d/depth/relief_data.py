@@ -20,7 +20,7 @@ import torch
 from ..errors import InputError
 from ..exchange import read_rgb
 from .datasets import resize_depth_nearest
-from .fcrn import INPUT_SIZE, OUTPUT_SIZE
+from .fcrn import INPUT_SIZE, aligned_size, output_size
 
 INDEX_COLUMNS = ("id", "image", "relief", "source", "part")
 
@@ -64,13 +64,15 @@ def load_relief_set(root: str | PathLike[str], part: str, sources: tuple[str, ..
 
 
 class ReliefCrops(torch.utils.data.Dataset):
-    """A :class:`ReliefSet` as network-sized tensors: (image (3, h, w) float32 in [0, 1],
-    relief (1, h', w') float32 at the network's output size).
+    """A :class:`ReliefSet` as network-sized tensors: (image (3, H, W) float32 in [0, 1], relief
+    (1, H/2, W/2) float32 at the network's output size), where (H, W) is the crop ``size`` padded to
+    :func:`.fcrn.aligned_size` (reflected image, NaN relief) so that each output pixel covers 2x2
+    input pixels, as in :func:`.relief.predict_relief`.
 
     augment : random crops, flips, scale jitter and colour gains drawn from
         ``np.random.default_rng([seed, epoch, index])`` (same run, same crops); without it the
         top-left window of each view (evaluation).
-    size, target_size : (height, width) of the crop and of the network's output.
+    size : (height, width) of the crop.
     """
 
     def __init__(
@@ -80,10 +82,9 @@ class ReliefCrops(torch.utils.data.Dataset):
         seed: int = 0,
         scale_jitter: float = 0.08,
         size: tuple[int, int] = INPUT_SIZE,
-        target_size: tuple[int, int] = OUTPUT_SIZE,
     ) -> None:
         self.views = views
-        self.size, self.target_size = tuple(size), tuple(target_size)
+        self.size = tuple(size)
         self.augment = bool(augment)
         self.seed = int(seed)
         self.scale_jitter = float(scale_jitter)
@@ -109,7 +110,8 @@ class ReliefCrops(torch.utils.data.Dataset):
             if rng.random() < 0.5:
                 image, relief = image[:, ::-1], relief[:, ::-1]
             image = np.clip(image * rng.uniform(0.8, 1.2, 3).astype(np.float32), 0.0, 1.0)
-        target = resize_depth_nearest(np.ascontiguousarray(relief), self.target_size)
+        image, relief = crop(image, relief, aligned_size(self.size), None)
+        target = resize_depth_nearest(np.ascontiguousarray(relief), output_size(self.size))
         return torch.from_numpy(np.ascontiguousarray(image.transpose(2, 0, 1))), torch.from_numpy(target[None].copy())
 
 

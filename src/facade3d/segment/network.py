@@ -41,7 +41,7 @@ from torch import nn
 from ..checkpoint import load_checkpoint, pick_device, save_checkpoint
 from ..classes import SCHEMES, ClassScheme
 from ..errors import InputError
-from ..training import PartialTraining, linear_decay
+from ..training import BestEpoch, PartialTraining, linear_decay
 from .pix2pix import (
     INPUT_SIZE,
     NUM_DOWNS,
@@ -265,7 +265,8 @@ def train_segmentation(
         modules.update(discriminator=discriminator, optimizer_d=optimizer_d)
     partial = PartialTraining(checkpoint, asdict(settings), modules)
     resumed = partial.resume(device)
-    history, start, best = (resumed["history"], resumed["epoch"], resumed["best"]) if resumed else ([], 0, None)
+    history, start = (resumed["history"], resumed["epoch"]) if resumed else ([], 0)
+    best = BestEpoch(lower=False, saved=resumed["best"] if resumed else None)
     for epoch in range(start, settings.epochs):
         for group in optimizer.param_groups + (optimizer_d.param_groups if gan else []):
             group["lr"] = settings.learning_rate_at(epoch)
@@ -313,27 +314,25 @@ def train_segmentation(
         if validation is not None and len(validation):
             record.update({f"validation_{k}": v for k, v in validation_scores(model, validation, device).items()})
         history.append(record)
-        score = record.get("validation_mean_iou", float(epoch))
-        if best is None or score > best["score"]:
-            best = {"epoch": epoch + 1, "score": score, "model": {k: v.detach().cpu().clone() for k, v in model.state_dict().items()}}
+        best.offer(epoch + 1, record.get("validation_mean_iou"), model)
         log.info("epoch %d/%d done: %s", epoch + 1, settings.epochs, record)
-        partial.save(epoch + 1, history=history, best=best)
+        partial.save(epoch + 1, history=history, best=best.saved)
     save_checkpoint(
         checkpoint,
         KIND,
         model.config(),
-        best["model"],
+        best.weights,
         {
             "data": training_data,
             "settings": asdict(settings),
             "history": history,
-            "selected_epoch": best["epoch"],
+            "selected_epoch": best.epoch,
             "selected_by": "validation mean IoU" if validation is not None and len(validation) else "last epoch",
             "device": str(device),
         },
     )
     partial.finish()
-    return {"history": history, "selected_epoch": best["epoch"]}
+    return {"history": history, "selected_epoch": best.epoch}
 
 
 def pix2pix_step(model, discriminator, optimizer, optimizer_d, gan_loss, images, targets, lambda_l1) -> dict:
