@@ -15,6 +15,11 @@ class InputError(ValueError):
         where = self.path if row is None else f"{self.path}, {row}"
         super().__init__(f"{where}: {problem}")
 
+    def __reduce__(self):
+        # Rebuilt from its own arguments, so it crosses process boundaries (a multiprocessing pool
+        # whose worker raised one otherwise hangs: unpickling ValueError's args fails in the parent).
+        return type(self), (self.path, self.problem, self.row)
+
 
 class InputErrors(ValueError):
     """Several input problems found at once, reported together."""
@@ -23,3 +28,6 @@ class InputErrors(ValueError):
         self.errors = list(errors)
         lines = "\n".join(f"  - {e}" for e in self.errors)
         super().__init__(f"{len(self.errors)} input problem(s):\n{lines}")
+
+    def __reduce__(self):
+        return type(self), (self.errors,)
