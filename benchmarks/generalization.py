@@ -3,7 +3,7 @@
 Usage (network mode reuses the models `make demo` trained):
 
     .venv/bin/python benchmarks/generalization.py --seeds 7001 7002 [--modes oracle network] [--size 2048 1536]
-        [--facades 6] [--method resection|similarity] [--survey full|no-back-points|wall-only] [--keep DIR]
+        [--facades 6] [--method resection|similarity] [--survey full|no-back-points|wall-only] [--depth-weights PATH] [--keep DIR]
 
 For each seed a copy of the workflow renders the campaign of
 ``resources/generalization_campaign.v2.yaml`` (``--facades`` façades drawn from the seed) and
@@ -50,8 +50,18 @@ SURVEYS = {
 }
 
 
-def prepare(root: Path, seed: int, size: tuple[int, int], facades: int, mode: str, method: str, survey: str = "full") -> list[str]:
-    """A copy of the workflow in ``root`` configured for the seed's campaign; returns the façade ids."""
+def prepare(
+    root: Path,
+    seed: int,
+    size: tuple[int, int],
+    facades: int,
+    mode: str,
+    method: str,
+    survey: str = "full",
+    depth_weights: str | None = None,
+) -> list[str]:
+    """A copy of the workflow in ``root`` configured for the seed's campaign (network mode: with
+    ``depth_weights``, else the configured ones); returns the façade ids."""
     from facade3d.synth.campaign import CampaignSettings, load_recipe, sample_sheet
 
     for name in ("Snakefile", "workflow", "config", "resources", "environment.yml"):
@@ -62,10 +72,12 @@ def prepare(root: Path, seed: int, size: tuple[int, int], facades: int, mode: st
     generator.update(SURVEYS[survey])
     (root / RECIPE).write_text(yaml.safe_dump(generator, sort_keys=False))
     if mode == "network":
+        weights = depth_weights or yaml.safe_load((REPO / "config" / "config.yaml").read_text())["depth"]["weights"]
+        if weights.startswith("results/") and not (REPO / weights).is_file():
+            raise SystemExit(f"{REPO / weights} is missing: run `make demo` first (network mode reuses the models it trained)")
         for made in ("results/models", "results/training"):
-            if not (REPO / made).exists():
-                raise SystemExit(f"{REPO / made} is missing: run `make demo` first (network mode reuses its models)")
-            shutil.copytree(REPO / made, root / made, copy_function=shutil.copy2)
+            if (REPO / made).exists():
+                shutil.copytree(REPO / made, root / made, copy_function=shutil.copy2)
     recipe = load_recipe(root / RECIPE, seed, size)
     sheet = sample_sheet(recipe, "results/campaign", CampaignSettings(width=size[0], height=size[1], seed=seed))
     sheet.to_csv(root / "config" / "bench.tsv", sep="\t", index=False)
@@ -79,6 +91,8 @@ def prepare(root: Path, seed: int, size: tuple[int, int], facades: int, mode: st
     }
     if mode == "oracle":
         config.update(depth={"source": "ground_truth"}, segmentation={"source": "ground_truth"}, training_set={"enabled": False})
+    elif depth_weights:
+        config["depth"] = {"weights": depth_weights}
     (root / "config" / "bench.yaml").write_text(yaml.safe_dump(config))
     return list(sheet["facade"])
 
@@ -240,6 +254,7 @@ def main() -> None:
     parser.add_argument(
         "--survey", default="full", choices=list(SURVEYS), help="what the survey measured besides the wall (default: everything)"
     )
+    parser.add_argument("--depth-weights", help="network mode's depth checkpoint, relative to the checkout (default: the configured one)")
     parser.add_argument("--cores", type=int, default=2)
     parser.add_argument("--keep", type=Path, help="keep each run's folder under this directory")
     args = parser.parse_args()
@@ -249,7 +264,7 @@ def main() -> None:
     for mode in args.modes:
         for seed in args.seeds:
             base = Path(tempfile.mkdtemp(prefix=f"facade3d-gen-{mode}-{seed}-"))
-            facades = prepare(base, seed, tuple(args.size), args.facades, mode, args.method, args.survey)
+            facades = prepare(base, seed, tuple(args.size), args.facades, mode, args.method, args.survey, args.depth_weights)
             targets = [f"results/{f}/deviation.json" for f in facades] + ["results/table1.csv"]
             seconds, _ = run_snakemake(
                 base,

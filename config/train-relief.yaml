@@ -12,7 +12,7 @@ depth:
   train:
     target: relief
     resnet_depth: 18
-    epochs: 18
+    epochs: 14
     batch_size: 8
     learning_rate: 0.0001
     decay_share: 0.3
