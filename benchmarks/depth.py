@@ -2,7 +2,7 @@
 
 Usage:
     .venv/bin/python benchmarks/depth.py accuracy --weights results/models/fcrn_resnet18.pt [--count 40]
-    .venv/bin/python benchmarks/depth.py relief [--weights results/models/depth-relief.pt] [--seeds 7001 7002]
+    .venv/bin/python benchmarks/depth.py relief [--weights resources/models/depth-relief-v1.pt] [--seeds 7001 7002]
         [--relief-set results/training/relief]
     .venv/bin/python benchmarks/depth.py speed [--repeat 5]
 
@@ -196,7 +196,7 @@ def main(argv=None) -> int:
     acc.add_argument("--height", type=int, default=240)
     acc.set_defaults(run=accuracy)
     rel = commands.add_parser("relief")
-    rel.add_argument("--weights", default="results/models/depth-relief.pt")
+    rel.add_argument("--weights", default="resources/models/depth-relief-v1.pt")
     rel.add_argument("--seeds", type=int, nargs="+", default=[7001, 7002])
     rel.add_argument("--recipe", default="resources/generalization_campaign.v2.yaml")
     rel.add_argument("--relief-set", default="results/training/relief")

@@ -56,11 +56,11 @@ depth:
   # network (FCRN on the rectified photo), stereo (SGBM on stereo_image),
   # or ground_truth (the synthetic campaign's exact depth: the oracle).
   source: network
-  # FCRN weights: trained by the workflow when this path is results/models/... (depth.train;
-  # config/train-relief.yaml trains a relief model), or a checkpoint you bring (facade3d
-  # format), checked before any facade runs. A relief model needs the façade's size
-  # (width_m, height_m) or 2 control points on it.
-  weights: results/models/fcrn_resnet18.pt
+  # FCRN weights: the shipped relief model (docs/models.md), a checkpoint you bring (facade3d
+  # format), both checked before any facade runs, or one the workflow trains when this path
+  # is results/models/... (depth.train; e.g. results/models/fcrn_resnet18.pt). A relief model
+  # needs the façade's size (width_m, height_m) or 2 control points on it.
+  weights: resources/models/depth-relief-v1.pt
   # Fit the network depth's scale (and optionally a shift) to the control points' surveyed
   # distances (stereo depth is metric by its baseline; the oracle is exact).
   scale_fit:

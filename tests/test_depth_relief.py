@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from facade3d.camera import PinholeCamera
-from facade3d.checkpoint import save_checkpoint
+from facade3d.checkpoint import save_checkpoint, ship_checkpoint
 from facade3d.classes import CMP
 from facade3d.depth.fcrn import FCRN, aligned_size
 from facade3d.depth.network import KIND, TrainingSettings, load_fcrn, predict_depth, relief_loss, train_fcrn
@@ -174,6 +174,10 @@ def test_training_on_relief_records_its_target_and_errors(relief_set, tmp_path):
     model, payload = load_fcrn(tmp_path / "r.pt", relief=True)
     assert payload["target"] == "relief" and model.signed
     assert payload["training"]["selected_epoch"] == 1 and payload["training"]["selected_by"] == "validation off-wall relief RMSE"
+    shipped = tmp_path / "depth-relief-v9.pt"
+    ship_checkpoint(tmp_path / "r.pt", KIND, shipped, {"version": "depth-relief-v9"})
+    model, payload = load_fcrn(shipped, relief=True)  # the shipped file keeps the target its loader checks
+    assert payload["target"] == "relief" and payload["storage"] == "float16" and model.signed
 
 
 def test_facade_size_from_the_sheet_else_the_control_points_else_refused():

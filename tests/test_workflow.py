@@ -42,7 +42,7 @@ def small_config(workdir, recipe, **overrides):
         "samples": "config/small.tsv",
         "synthetic_campaign": {"width": settings.width, "height": settings.height},
         "training_set": {"count": 8, "width": 96, "height": 72},
-        "depth": {"train": {"epochs": 1, "batch_size": 2}},
+        "depth": {"weights": "results/models/fcrn_resnet18.pt", "train": {"epochs": 1, "batch_size": 2}},  # the training rule runs too
         "segmentation": {"source": "ground_truth", "train": {"epochs": 1, "ngf": 4, "ndf": 4}},
     }
     config.update(overrides)
@@ -54,8 +54,9 @@ def small_config(workdir, recipe, **overrides):
 def test_demo_dry_run(workdir):
     result = snakemake(workdir, "-n")
     assert result.returncode == 0, result.stderr
-    for rule in ("synth_campaign", "synth_training_set", "inputs"):
+    for rule in ("synth_campaign", "synth_training_set", "inputs", "check_weights"):
         assert rule in result.stdout
+    assert "rule train_depth:" not in result.stdout and "rule train_segmentation:" not in result.stdout  # both models are shipped
 
 
 def test_small_real_run(workdir, recipe):

@@ -105,8 +105,8 @@ properties:
         default: network
       weights:
         type: string
-        description: FCRN checkpoint (depth or relief); trained by the workflow (rule train_depth) when under results/models/, else brought.
-        default: results/models/fcrn_resnet18.pt
+        description: FCRN checkpoint (depth or relief); trained by the workflow (rule train_depth) when under results/models/, else brought (the shipped relief model by default).
+        default: resources/models/depth-relief-v1.pt
       scale_fit:
         type: object
         additionalProperties: false

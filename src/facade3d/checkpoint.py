@@ -149,7 +149,9 @@ def ship_checkpoint(
     payload = load_checkpoint(source, kind)
     state = {name: tensor.half() if tensor.is_floating_point() else tensor for name, tensor in payload["state_dict"].items()}
     training = {**payload["training"], "provenance": provenance, "shipped_from": {"file": str(source), "sha256": payload["sha256"]}}
-    save_checkpoint(target, kind, architecture or payload["architecture"], state, training, storage="float16")
+    own = {"format", "kind", "architecture", "training", "state_dict", "sha256", "storage"}
+    extra = {key: value for key, value in payload.items() if key not in own}  # what the network's loader reads besides (a depth model's target)
+    save_checkpoint(target, kind, architecture or payload["architecture"], state, training, storage="float16", **extra)
     sidecar = Path(str(target) + ".json")
     summary = json.loads(sidecar.read_text())
     summary.update(file_sha256=sha256_file(target), file_bytes=Path(target).stat().st_size)
