@@ -150,7 +150,8 @@ def ship_checkpoint(
     state = {name: tensor.half() if tensor.is_floating_point() else tensor for name, tensor in payload["state_dict"].items()}
     training = {**payload["training"], "provenance": provenance, "shipped_from": {"file": str(source), "sha256": payload["sha256"]}}
     own = {"format", "kind", "architecture", "training", "state_dict", "sha256", "storage"}
-    extra = {key: value for key, value in payload.items() if key not in own}  # what the network's loader reads besides (a depth model's target)
+    # what the network's loader reads besides (a depth model's target)
+    extra = {key: value for key, value in payload.items() if key not in own}
     save_checkpoint(target, kind, architecture or payload["architecture"], state, training, storage="float16", **extra)
     sidecar = Path(str(target) + ".json")
     summary = json.loads(sidecar.read_text())
