@@ -5,8 +5,8 @@ Usage: .venv/bin/python benchmarks/deviation.py [--results results]   (after `ma
 Per demo facade the model is results/<facade>/cloud_registered.ply (local coordinates, its
 local_origin in the PLY comments, checked against registration.json), the survey
 results/campaign/<scene>/survey.csv (the facade's points, chosen by
-facade3d.deviation.facade_survey_mask) and the true mesh results/campaign/<scene>/mesh_true.ply.
-facade3d.deviation is compared with
+facade3d.deviation.distances.facade_survey_mask) and the true mesh results/campaign/<scene>/mesh_true.ply.
+facade3d.deviation.distances is compared with
 
 - nearest survey point (ours: scipy cKDTree): brute force in float64 numpy over every survey point;
 - point to mesh (ours: open3d's closest face, then float64 on every face as close): MeshLab's
@@ -36,7 +36,9 @@ import trimesh
 
 from facade3d.classes import ETRIMS
 from facade3d.crs import LocalOrigin
-from facade3d.deviation import deviation_stats, distance_to_survey, evaluate_facade, facade_survey_mask, signed_distance_to_mesh
+from facade3d.deviation.distances import distance_to_survey, facade_survey_mask, signed_distance_to_mesh
+from facade3d.deviation.evaluation import evaluate_facade
+from facade3d.deviation.stats import deviation_stats
 from facade3d.exchange import read_ply
 from facade3d.survey import read_survey
 

@@ -9,31 +9,20 @@ import pytest
 from PIL import Image
 
 from facade3d.crs import LocalOrigin
-from facade3d.deviation import (
+from facade3d.deviation.distances import (
     DEGENERATE_AREA_M2,
     LEVEL_M,
     TIE_M,
-    DeviationSettings,
-    Evaluation,
-    HistogramRow,
     baseline_vertices,
-    campaign_summary,
-    comparison_markdown,
-    comparison_table,
-    deviation_grid,
-    deviation_stats,
     distance_to_survey,
-    evaluate_facade,
     facade_survey_mask,
-    scale_colours,
     signed_distance_to_mesh,
-    summary_markdown,
-    write_deviation_csv,
-    write_deviation_ply,
-    write_facade_outputs,
-    write_histogram_png,
-    write_map_png,
 )
+from facade3d.deviation.evaluation import DeviationSettings, Evaluation, evaluate_facade
+from facade3d.deviation.figures import HistogramRow, deviation_grid, scale_colours, write_histogram_png, write_map_png
+from facade3d.deviation.files import write_deviation_csv, write_deviation_ply, write_facade_outputs
+from facade3d.deviation.stats import deviation_stats
+from facade3d.deviation.summary import campaign_summary, comparison_markdown, comparison_table, summary_markdown
 from facade3d.errors import InputError
 from facade3d.exchange import read_ply
 from facade3d.survey import read_survey

@@ -28,7 +28,7 @@ of Snakemake. Modules by topic:
 - :mod:`facade3d.register` the paper's similarity and point-to-surface refinement
 - :mod:`facade3d.protrusion` protrusion refinement on the registered cloud
 - :mod:`facade3d.mesh`     Delaunay mesh, textures, OBJ / glTF / PLY export
-- :mod:`facade3d.deviation` deviation from the survey and the true mesh, summaries
+- :mod:`facade3d.deviation` deviation from the survey and the true mesh (distances, statistics, figures, files, summaries)
 - :mod:`facade3d.table1`   the paper's Table 1
 - :mod:`facade3d.heritage` elevation frame, orthophoto, DXF drawing, CityJSON
 - :mod:`facade3d.report`   figures of the HTML report

@@ -308,7 +308,8 @@ def _compare_runs(args: argparse.Namespace) -> int:
     import json
     from pathlib import Path
 
-    from .deviation import comparison_markdown, write_text
+    from .deviation.summary import comparison_markdown
+    from .exchange import write_text
 
     results = {}
     for entry in args.runs:

@@ -93,6 +93,12 @@ def write_json(path: str | PathLike[str], data: dict) -> None:
         tmp.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n", encoding="utf-8")
 
 
+def write_text(path: str | PathLike[str], text: str) -> None:
+    """A UTF-8 text file (markdown tables), written atomically."""
+    with atomic_path(path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+
+
 def read_rgb(path: str | PathLike[str]) -> np.ndarray:
     """An image file as (h, w, 3) uint8 RGB; ValueError naming the file when it is not an image.
 

@@ -5,7 +5,8 @@ import json
 import numpy as np
 
 from facade3d.classes import ETRIMS
-from facade3d.deviation import DeviationSettings, evaluate_facade, write_facade_outputs
+from facade3d.deviation.evaluation import DeviationSettings, evaluate_facade
+from facade3d.deviation.files import write_facade_outputs
 from facade3d.exchange import read_ply, write_json
 from facade3d.logs import log_to
 from facade3d.survey import read_survey

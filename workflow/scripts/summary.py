@@ -5,8 +5,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from facade3d.deviation import campaign_summary, summary_markdown, write_text
-from facade3d.exchange import write_json
+from facade3d.deviation.summary import campaign_summary, summary_markdown
+from facade3d.exchange import write_json, write_text
 from facade3d.logs import log_to
 
 log_to(snakemake.log[0])
