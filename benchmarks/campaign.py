@@ -11,7 +11,9 @@ with the demo's generated campaign and trained depth model, so only the per-faç
 stages run. ``stages`` reads the Snakemake ``benchmark:`` files every rule writes
 (``logs/benchmark/<rule>/<facade>.tsv``: wall seconds, peak RSS) and prints the
 median per façade at the paper's network sizes (304x228 depth input, 256x256
-grid) for the given rectified size. ``scaling`` runs N façades (the demo's rows
+grid) for the given rectified size, each job's time split into its imports
+(``python -X importtime`` in the job's process, Snakemake's script preamble
+included) and the rest (compute and writing), with the heavy packages it loaded. ``scaling`` runs N façades (the demo's rows
 repeated under new ids) with each core count and prints wall time and speed-up.
 ``dryrun`` times ``snakemake -n`` on a sheet of N façades, with and without Table 1's compared
 depth sources, and a generated workflow of as many empty rules per façade (Snakemake's floor).
@@ -20,6 +22,8 @@ depth sources, and a generated workflow of as many empty rules per façade (Snak
 from __future__ import annotations
 
 import argparse
+import os
+import re
 import shutil
 import statistics
 import subprocess
@@ -32,12 +36,24 @@ import pandas as pd
 import yaml
 
 REPO = Path(__file__).resolve().parents[1]
+HEAVY = ("torch", "open3d", "pymeshlab", "trimesh", "matplotlib", "ezdxf", "laspy", "shapely", "cv2", "scipy", "pandas", "pyproj")
+#: Loaded into every job process (PYTHONPATH): sends a workflow script's ``-X importtime`` report
+#: and its wall time to ``importtime/<script>.<pid>.txt``.
+SITECUSTOMIZE = """\
+import atexit, os, sys, time
+start = time.perf_counter()
+if "/.snakemake/scripts/" in sys.argv[0]:
+    script = os.path.basename(sys.argv[0]).split(".", 1)[1].removesuffix(".py")
+    report = open(os.path.join(os.environ["FACADE3D_IMPORTTIME"], f"{script}.{os.getpid()}.txt"), "w")
+    os.dup2(report.fileno(), 2)
+    atexit.register(lambda: print(f"wall {time.perf_counter() - start}", file=sys.stderr, flush=True))
+"""
 PER_FACADE_TARGETS = ["results/{facade}/" + name for name in ("deviation.json", "orthophoto.png", "elevation.dxf", "facade.city.json")]
 
 
 def workdir(root: Path, facades: int, extra: dict | None = None) -> Path:
     """A copy of the workflow with the demo campaign and model, and a sheet of ``facades`` rows."""
-    for name in ("Snakefile", "workflow", "config", "resources", "environment.yml"):
+    for name in ("Snakefile", "workflow", "config", "resources", "environment.yml", "src"):
         source = REPO / name
         (shutil.copytree if source.is_dir() else shutil.copy)(source, root / name)
     for made in ("results/campaign", "results/models", "results/training"):
@@ -54,15 +70,15 @@ def workdir(root: Path, facades: int, extra: dict | None = None) -> Path:
     return root
 
 
-def snakemake(root: Path, cores: int, *args: str) -> float:
+def snakemake(root: Path, cores: int, *args: str, env: dict | None = None) -> float:
     """Wall seconds of one Snakemake run of the benchmark sheet in ``root``."""
-    return run_snakemake(root, [*args, "--cores", str(cores), "--rerun-triggers", "mtime", "--configfile", "config/bench.yaml"])[0]
+    return run_snakemake(root, [*args, "--cores", str(cores), "--rerun-triggers", "mtime", "--configfile", "config/bench.yaml"], env)[0]
 
 
-def run_snakemake(root: Path, args: list[str]) -> tuple[float, str]:
+def run_snakemake(root: Path, args: list[str], env: dict | None = None) -> tuple[float, str]:
     """Wall seconds and output of ``snakemake ARGS`` in ``root``; stops on failure with its log tail."""
     start = time.perf_counter()
-    result = subprocess.run([sys.executable, "-m", "snakemake", *args], cwd=root, capture_output=True, text=True)
+    result = subprocess.run([sys.executable, "-m", "snakemake", *args], cwd=root, capture_output=True, text=True, env=env)
     elapsed = time.perf_counter() - start
     if result.returncode:
         raise SystemExit(f"snakemake failed in {root}:\n{result.stderr[-3000:]}")
@@ -77,25 +93,63 @@ def targets(root: Path) -> list[str]:
 def stages(args) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         root = workdir(Path(tmp), 4, {"rectify": {"max_size": args.max_size}})
-        snakemake(root, 1, *targets(root))
+        snakemake(root, 1, *targets(root), env=importtime_env(root))
+        scripts = rule_scripts(root)
         rows = []
         for folder in sorted((root / "logs" / "benchmark").iterdir()):
             runs = [pd.read_csv(f, sep="\t").iloc[0] for f in folder.glob("*.tsv")]
             if folder.name in ("synth_campaign", "synth_training_set", "train_depth") or not runs:
                 continue
+            jobs = [read_importtime(f) for f in (root / "importtime").glob(f"{scripts[folder.name]}.*.txt")]
             rows.append(
                 {
                     "stage": folder.name,
                     "facades": len(runs),
                     "time per façade (s, median)": round(statistics.median(r["s"] for r in runs), 2),
-                    "peak RSS (MB, max)": round(max(r["max_rss"] for r in runs)),
+                    "imports (s, median)": round(statistics.median(j["imports"] for j in jobs), 2),
+                    "compute (s, median)": round(statistics.median(j["wall"] - j["imports"] for j in jobs), 2),
                     "CPU time (s, median)": round(statistics.median(r["cpu_time"] for r in runs), 2),
+                    "peak RSS (MB, max)": round(max(r["max_rss"] for r in runs)),
+                    "heavy imports": " ".join(h for h in HEAVY if all(h in j["packages"] for j in jobs)),
                 }
             )
         table = pd.DataFrame(rows)
         total = table["time per façade (s, median)"].sum()
-        print(f"rectified size {args.max_size} px, grid 256x256, depth network 304x228; sum per façade {total:.1f} s\n")
+        imports = table["imports (s, median)"].sum()
+        print(
+            f"rectified size {args.max_size} px, grid 256x256, depth network 304x228; "
+            f"sum per façade {total:.1f} s, of which imports {imports:.1f} s\n"
+        )
         print(table.to_markdown(index=False))
+
+
+def importtime_env(root: Path) -> dict:
+    """The environment of a run whose job processes report their imports (:data:`SITECUSTOMIZE`)."""
+    (root / "importtime").mkdir()
+    (root / "sitecustomize").mkdir()
+    (root / "sitecustomize" / "sitecustomize.py").write_text(SITECUSTOMIZE)
+    path = os.pathsep.join(p for p in (str(root / "sitecustomize"), os.environ.get("PYTHONPATH", "")) if p)
+    return {**os.environ, "PYTHONPATH": path, "PYTHONPROFILEIMPORTTIME": "1", "FACADE3D_IMPORTTIME": str(root / "importtime")}
+
+
+def rule_scripts(root: Path) -> dict[str, str]:
+    """Rule name -> the name of its script (workflow/rules/*.smk)."""
+    text = "\n".join(p.read_text() for p in (root / "workflow" / "rules").glob("*.smk"))
+    return {rule: script for rule, script in re.findall(r'^rule (\w+):.*?"\.\./scripts/(\w+)\.py"', text, flags=re.M | re.S)}
+
+
+def read_importtime(path: Path) -> dict:
+    """A job's seconds in imports (the top-level imports' cumulative times), its wall seconds and the top-level packages it loaded."""
+    imports, packages, wall = 0.0, set(), float("nan")
+    for line in path.read_text().splitlines():
+        if line.startswith("import time:") and not line.endswith("| imported package"):
+            _, cumulative, name = line.removeprefix("import time:").split("|")
+            packages.add(name.strip().split(".")[0])
+            if not name.startswith("  ") and name.strip() != "sitecustomize":
+                imports += int(cumulative) / 1e6
+        elif line.startswith("wall "):
+            wall = float(line.split()[1])
+    return {"imports": imports, "wall": wall, "packages": packages}
 
 
 def scaling(args) -> None:

@@ -5,7 +5,7 @@ import pytest
 
 from facade3d.classes import ETRIMS
 from facade3d.cloud import VERTEX
-from facade3d.features import FeatureSettings, alpha_regions, identify_features
+from facade3d.features import FeatureSettings, alpha_regions, identify_features, statistical_inliers
 from facade3d.plane import ransac_plane
 
 BUILDING, WINDOW, SKY = ETRIMS.index("building"), ETRIMS.index("window"), ETRIMS.index("sky")
@@ -47,6 +47,21 @@ def test_planted_regions_kept_outliers_cleared():
     stray = (out["u"] == 140) & (out["v"] == 90)
     assert (out["feature"][speck | stray] == 0).all()
     assert (features["blue"] == 255).all() and (features["red"] == 0).all()
+
+
+def test_statistical_inliers_are_open3ds():
+    o3d = pytest.importorskip("open3d")
+    rng = np.random.default_rng(5)
+    v, u = np.mgrid[0:40, 0:50]
+    grid = np.column_stack([u.ravel() * 0.05, v.ravel() * 0.05, 10 + rng.normal(0, 0.01, u.size)])
+    specks = rng.uniform([0, 0, 8], [2.5, 2, 12], (60, 3))
+    points = np.vstack([grid, specks, grid[:30]])  # 30 duplicated points: their mean distance can be 0
+    for neighbours, ratio in ((20, 2.0), (4, 0.5), (1, 1.0)):
+        cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
+        expected = np.asarray(cloud.remove_statistical_outlier(neighbours, ratio)[1])
+        assert np.array_equal(statistical_inliers(points, neighbours, ratio), expected)
+    kept = statistical_inliers(points, 20, 2.0)
+    assert np.isin(np.arange(len(grid), len(grid) + 60), kept).mean() < 0.5
 
 
 def test_ransac_plane_finds_the_wall_among_outliers_and_repeats_exactly():

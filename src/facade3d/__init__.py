@@ -9,6 +9,7 @@ of Snakemake. Modules by topic:
 - :mod:`facade3d.survey`   survey CSV reader
 - :mod:`facade3d.gcp`      ODM-style ``gcp_list.txt`` reader and writer
 - :mod:`facade3d.samples`  sample sheet and campaign input checks
+- :mod:`facade3d.corners`  the facade corners of a sheet row
 - :mod:`facade3d.errors`   the errors raised for bad input
 - :mod:`facade3d.rectify`  rectification (given, automatic or survey corners; mosaics)
 - :mod:`facade3d.resection` space resection of the photos and the survey's wall planes

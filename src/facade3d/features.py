@@ -6,7 +6,8 @@
    with points lying more than ``depth_limit_m`` behind the wall plane (a seeded
    RANSAC plane through the building points, :func:`facade3d.plane.ransac_plane`)
    — depth can show an opening the labels miss.
-3. Statistical outlier removal (open3d) clears single points and specks.
+3. Statistical outlier removal (open3d's rule, :func:`statistical_inliers`) clears single points
+   and specks.
 4. Alpha shapes on the facade plane: a Delaunay triangulation of the candidates
    (grid metres), triangles with circumradius above ``alpha_radius_m`` dropped,
    connected triangles forming regions. Regions are sorted by area and those of
@@ -22,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
-from scipy.spatial import Delaunay
+from scipy.spatial import Delaunay, cKDTree
 
 from .classes import ClassScheme
 from .plane import ransac_plane
@@ -46,6 +47,22 @@ class FeatureSettings:
     max_regions: int = 50
     plane_threshold_m: float = 0.03
     seed: int = 0
+
+
+def statistical_inliers(points: np.ndarray, neighbours: int, std_ratio: float) -> np.ndarray:
+    """Indices (k,) of the points (n, 3) whose mean distance to their ``neighbours`` nearest (itself
+    among them) is positive and below the mean of those distances plus ``std_ratio`` standard
+    deviations: open3d's ``remove_statistical_outlier``, its statistics included (points of mean 0
+    count in n but not in the sums), on scipy's kd-tree."""
+    points = np.asarray(points, dtype=np.float64)
+    if not 1 <= neighbours <= len(points):
+        raise ValueError(f"neighbours must be 1..{len(points)} (the points), got {neighbours}")
+    distance, _ = cKDTree(points).query(points, k=list(range(1, neighbours + 1)))
+    spread = distance.mean(axis=1)
+    positive = spread > 0
+    centre = spread[positive].sum() / len(points)
+    deviation = np.sqrt(((spread[positive] - centre) ** 2).sum() / (len(points) - 1)) if len(points) > 1 else 0.0
+    return np.flatnonzero(positive & (spread < centre + std_ratio * deviation))
 
 
 def alpha_regions(points_2d: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
@@ -86,7 +103,6 @@ def identify_features(
 ) -> tuple[np.ndarray, dict]:
     """The cleared cloud (building and feature points) with a ``feature`` property (0 = none,
     1.. = feature region by decreasing area), feature points coloured blue; and a summary."""
-    import open3d as o3d
     from numpy.lib import recfunctions
 
     dropped = np.isin(cloud["class"], [scheme.index(c) for c in settings.drop_classes])
@@ -101,9 +117,7 @@ def identify_features(
     candidate = np.isin(kept["class"], [scheme.index(c) for c in settings.feature_classes]) | behind
     index = np.flatnonzero(candidate)
     if len(index) > settings.outlier_neighbours:
-        candidates = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(xyz[index]))
-        _, inliers = candidates.remove_statistical_outlier(settings.outlier_neighbours, settings.outlier_std_ratio)
-        index = index[np.asarray(inliers, dtype=int)]
+        index = index[statistical_inliers(xyz[index], settings.outlier_neighbours, settings.outlier_std_ratio)]
     mx, my = metres_per_pixel
     plane_2d = np.column_stack([kept["u"][index] * mx, kept["v"][index] * my])
     region, areas = alpha_regions(plane_2d, settings.alpha_radius_m)

@@ -13,7 +13,7 @@ import logging
 from collections.abc import Collection
 from pathlib import Path
 
-import matplotlib
+import cv2
 import numpy as np
 
 from ..crs import LocalOrigin, grid_scale_factor
@@ -116,5 +116,6 @@ def preview(depth: np.ndarray) -> np.ndarray:
     if finite.any():
         low, high = np.percentile(depth[finite], [1, 99])
         scaled = np.clip((depth - low) / max(high - low, 1e-6), 0, 1)
-        out[finite] = (matplotlib.colormaps["viridis"](scaled[finite])[:, :3] * 255).astype(np.uint8)
+        level = np.minimum(scaled[finite] * 256, 255).astype(np.uint8)
+        out[finite] = cv2.applyColorMap(level[:, None], cv2.COLORMAP_VIRIDIS)[:, 0, ::-1]
     return out

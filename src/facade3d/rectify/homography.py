@@ -15,8 +15,8 @@ from os import PathLike
 import cv2
 import numpy as np
 
+from ..corners import parse_corners
 from ..exchange import write_json
-from ..samples import parse_corners
 
 
 @dataclass(frozen=True)
