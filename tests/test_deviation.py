@@ -14,6 +14,7 @@ from facade3d.deviation.distances import (
     LEVEL_M,
     TIE_M,
     baseline_vertices,
+    closest_points_on_triangles,
     distance_to_survey,
     facade_survey_mask,
     signed_distance_to_mesh,
@@ -194,6 +195,21 @@ def test_evaluate_facade_records_model_and_baseline():
 def test_colour_scale_runs_blue_green_yellow_red():
     colours = scale_colours([0.0, 0.1 / 3, 0.2 / 3, 0.1, -0.1, 5.0], 0.1)
     assert colours.tolist() == [[0, 0, 255], [0, 255, 0], [255, 255, 0], [255, 0, 0], [255, 0, 0], [255, 0, 0]]
+
+
+def test_closest_points_on_triangles_are_trimeshs():
+    trimesh = pytest.importorskip("trimesh")
+    rng = np.random.default_rng(11)
+    triangles = rng.normal(0, 1, (5000, 3, 3))
+    triangles[:1000, 2] = (
+        triangles[:1000, 0] + rng.normal(0, 1e-3, (1000, 3)) + 7.0 * (triangles[:1000, 1] - triangles[:1000, 0])
+    )  # slivers
+    points = rng.normal(0, 2, (5000, 3))
+    points[1000:2000] = triangles[1000:2000].mean(axis=1)  # on the face
+    ours = closest_points_on_triangles(triangles, points)
+    assert np.abs(ours - trimesh.triangles.closest_point(triangles, points)).max() < 1e-9
+    with pytest.raises(ValueError, match="triangles must be"):
+        closest_points_on_triangles(triangles, points[:10])
 
 
 def test_ply_round_trip_with_plyfile_and_open3d(tmp_path):

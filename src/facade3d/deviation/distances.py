@@ -21,7 +21,7 @@ Per model vertex (metres):
   used. open3d's ``RaycastingScene.compute_closest_points`` (float32) gives a
   first closest face; as it is millimetres off on long, thin faces (4.9 mm on
   the demo's 7 m x 1 cm arch fan triangles), every face that can be as close
-  is then measured in float64 (``trimesh.triangles.closest_point``).
+  is then measured in float64 (:func:`closest_points_on_triangles`).
 
 Coordinates: model vertices are local (campaign CRS minus a
 :class:`~facade3d.crs.LocalOrigin`, float32 or float64); survey points and the
@@ -110,7 +110,6 @@ def signed_distance_to_mesh(vertices: np.ndarray, mesh_vertices: np.ndarray, tri
     triangles : (t, 3) int indices into mesh_vertices, wound with normals pointing out of the building.
     """
     import open3d as o3d
-    import trimesh
 
     vertices = as_points(vertices, "model vertices")
     mesh_local = origin.to_local(as_points(mesh_vertices, "mesh vertices"))
@@ -135,11 +134,11 @@ def signed_distance_to_mesh(vertices: np.ndarray, mesh_vertices: np.ndarray, tri
     scene = o3d.t.geometry.RaycastingScene()
     scene.add_triangles(mesh)
     first = scene.compute_closest_points(o3d.core.Tensor((vertices - centre).astype(np.float32)))["primitive_ids"].numpy()
-    bound = np.linalg.norm(vertices - trimesh.triangles.closest_point(faces[first.astype(np.int64)], vertices), axis=1)
+    bound = np.linalg.norm(vertices - closest_points_on_triangles(faces[first.astype(np.int64)], vertices), axis=1)
     # 2. Every face that can come as close, measured in float64; the closest wins, and among
     #    equally close faces (an edge or a corner) the one the vertex is most in front of.
     point_id, face_id = _faces_within(vertices, faces, bound + TIE_M)
-    offset = vertices[point_id] - trimesh.triangles.closest_point(faces[face_id], vertices[point_id])
+    offset = vertices[point_id] - closest_points_on_triangles(faces[face_id], vertices[point_id])
     distance = np.linalg.norm(offset, axis=1)
     closest = np.full(len(vertices), np.inf)
     np.minimum.at(closest, point_id, distance)
@@ -147,6 +146,37 @@ def signed_distance_to_mesh(vertices: np.ndarray, mesh_vertices: np.ndarray, tri
     side = np.full(len(vertices), -np.inf)
     np.maximum.at(side, point_id[tied], np.einsum("ij,ij->i", offset[tied], normals[face_id[tied]]))
     return np.where(side >= -LEVEL_M, closest, -closest)
+
+
+def closest_points_on_triangles(triangles: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """The closest point (n, 3) float64 on each triangle (n, 3, 3) to its point (n, 3): Ericson's
+    ClosestPtPointTriangle (Real-Time Collision Detection, 5.1.5) on every pair at once."""
+    triangles = np.asarray(triangles, dtype=np.float64)
+    points = np.asarray(points, dtype=np.float64)
+    if triangles.shape[1:] != (3, 3) or points.shape != (len(triangles), 3):
+        raise ValueError(f"triangles must be (n, 3, 3) and points (n, 3), got {triangles.shape} and {points.shape}")
+    a, b, c = triangles[:, 0], triangles[:, 1], triangles[:, 2]
+    ab, ac = b - a, c - a
+    d1, d2 = np.einsum("ij,ij->i", ab, points - a), np.einsum("ij,ij->i", ac, points - a)
+    d3, d4 = np.einsum("ij,ij->i", ab, points - b), np.einsum("ij,ij->i", ac, points - b)
+    d5, d6 = np.einsum("ij,ij->i", ab, points - c), np.einsum("ij,ij->i", ac, points - c)
+    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        on_ab, on_ac = d1 / (d1 - d3), d2 / (d2 - d6)
+        on_bc = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        inside = 1.0 / (va + vb + vc)
+    # Voronoi regions in the book's order, the first that holds wins: vertex a, b, edge ab, vertex c, edge ac, edge bc.
+    regions = [
+        (d1 <= 0) & (d2 <= 0),
+        (d3 >= 0) & (d4 <= d3),
+        (vc <= 0) & (d1 >= 0) & (d3 <= 0),
+        (d6 >= 0) & (d5 <= d6),
+        (vb <= 0) & (d2 >= 0) & (d6 <= 0),
+        (va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0),
+    ]
+    v = np.select(regions, [0.0, 1.0, on_ab, 0.0, 0.0, 1.0 - on_bc], vb * inside)
+    w = np.select(regions, [0.0, 0.0, 0.0, 1.0, on_ac, on_bc], vc * inside)
+    return a + v[:, None] * ab + w[:, None] * ac
 
 
 def _faces_within(points: np.ndarray, faces: np.ndarray, radius: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
