@@ -12,12 +12,10 @@ from .exchange import atomic_path
 def plot_registration(record: dict, path: str | PathLike[str], title: str = "") -> None:
     """Registration at a glance (PNG): control and check point errors, and the refinement's
     largest and RMS distance per iteration with its stopping reason (``registration.json``)."""
-    import matplotlib
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    figure, (points, iterations) = plt.subplots(1, 2, figsize=(10, 4), dpi=100)
+    figure = Figure(figsize=(10, 4), dpi=100)
+    points, iterations = figure.subplots(1, 2)
     controls = [(p["name"], np.linalg.norm(p["residual_m"]), p["used"]) for p in record["control_points"]]
     checks = [(p["name"], np.linalg.norm(p["error_m"]), True) for p in record["check_points"]]
     names = [n for n, _, _ in controls + checks]
@@ -45,4 +43,3 @@ def plot_registration(record: dict, path: str | PathLike[str], title: str = "") 
     figure.tight_layout()
     with atomic_path(path) as tmp:
         figure.savefig(tmp, format="png")
-    plt.close(figure)

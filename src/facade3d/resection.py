@@ -33,7 +33,9 @@ import cv2
 import numpy as np
 
 from .camera import PinholeCamera
+from .crs import transform_points
 from .gcp import RESECTION_MIN_POINTS, control_geometry_problem
+from .plane import fit_plane, inside_hull, plane_axes, ransac_plane
 
 log = logging.getLogger(__name__)
 
@@ -347,8 +349,6 @@ def fit_wall_planes(points: np.ndarray, ids: list[str], camera_centre: np.ndarra
     facade's wall hides most of their points from the camera (a side wall behind it).
     ValueError when no plane is found.
     """
-    from .plane import fit_plane, ransac_plane
-
     points = np.asarray(points, dtype=np.float64)
     if len(points) < 3:
         raise ValueError(f"{len(points)} wall point(s) on the facade; a wall plane needs 3")
@@ -393,8 +393,6 @@ def fit_wall_planes(points: np.ndarray, ids: list[str], camera_centre: np.ndarra
 def _hidden_behind(points: np.ndarray, plane: WallPlane, outline: np.ndarray, camera_centre: np.ndarray, grow_m: float = 0.3) -> np.ndarray:
     """Which points (n, 3) behind ``plane`` the wall spanned by ``outline`` (k, 3) on it hides from the camera
     (their sight line crosses the plane inside the outline's convex hull grown by ``grow_m``)."""
-    from .plane import inside_hull, plane_axes
-
     axes = plane_axes(plane.normal)
     behind = plane.signed_distance(points) < -grow_m
     towards = camera_centre - points
@@ -489,8 +487,6 @@ def resect_facade(
     survey points on the facade; None: every survey point in the photo, and the facade's outline comes from the survey.
     ResectionError naming the file and the points when the reference photo cannot be resected.
     """
-    from .crs import transform_points
-
     names = [photo_name(p) for p in photos]
     reference = names[0]
 
@@ -647,20 +643,14 @@ def facade_points(camera: PinholeCamera, corners: np.ndarray | None, points: np.
             (pixels[:, 0] >= -0.5) & (pixels[:, 0] <= camera.width - 0.5) & (pixels[:, 1] >= -0.5) & (pixels[:, 1] <= camera.height - 0.5)
         )
         return (depth > 0) & inside
-    from matplotlib.path import Path as Polygon
-
     corners = np.asarray(corners, dtype=np.float64)
     centre = corners.mean(axis=0)
-    grown = centre + (1 + margin) * (corners - centre)
-    with np.errstate(invalid="ignore"):
-        return (depth > 0) & Polygon(grown).contains_points(np.nan_to_num(pixels, nan=-1e9))
+    return (depth > 0) & inside_hull(np.nan_to_num(pixels, nan=-1e9), centre + (1 + margin) * (corners - centre))
 
 
 def wall_outline(plane: WallPlane, points: np.ndarray) -> tuple[np.ndarray, tuple[float, float]]:
     """The wall rectangle on ``plane`` that the points (n, 3) span: its corners (4, 3) TL, TR, BR, BL as seen
     from outside (sides horizontal and vertical) and its width and height in metres."""
-    from .plane import plane_axes
-
     right, up = plane_axes(plane.normal)
     relative = np.asarray(points, dtype=np.float64) - plane.centre
     s, t = relative @ right, relative @ up

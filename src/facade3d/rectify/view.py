@@ -6,6 +6,7 @@ import logging
 
 import numpy as np
 
+from ..plane import inside_hull
 from .homography import Rectification, rectify_from_corners
 
 log = logging.getLogger(__name__)
@@ -80,7 +81,6 @@ def rectify_view(
 
 def _inside_quadrilateral(corners: np.ndarray, pixel: np.ndarray, margin: float = 0.02) -> bool:
     """Whether ``pixel`` lies in the quadrilateral ``corners`` (4, 2) grown by ``margin`` of its size about its centre."""
-    from matplotlib.path import Path
-
-    centre = np.asarray(corners, dtype=np.float64).mean(axis=0)
-    return bool(Path(centre + (1 + margin) * (np.asarray(corners) - centre)).contains_point(tuple(pixel)))
+    corners = np.asarray(corners, dtype=np.float64)
+    centre = corners.mean(axis=0)
+    return bool(inside_hull(np.asarray(pixel, dtype=np.float64).reshape(1, 2), centre + (1 + margin) * (corners - centre))[0])
