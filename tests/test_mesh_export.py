@@ -12,6 +12,7 @@ from test_mesh import grid_cloud
 
 from facade3d.crs import LocalOrigin
 from facade3d.mesh import GLTF_FROM_LOCAL, MeshFiles, build_mesh, export_mesh, georeference
+from facade3d.mesh.export import vertex_normals
 
 REPO = Path(__file__).resolve().parents[1]
 ORIGIN = LocalOrigin((502000.0, 3931000.0, 0.0))
@@ -56,6 +57,19 @@ def sample(image, uv_bottom_left):
     cols = np.clip((uv_bottom_left[:, 0] * width).astype(int), 0, width - 1)
     rows = np.clip(((1.0 - uv_bottom_left[:, 1]) * height).astype(int), 0, height - 1)
     return array[rows, cols]
+
+
+def test_vertex_normals_are_trimeshs_angle_weighted_ones():
+    trimesh = pytest.importorskip("trimesh")
+    rng = np.random.default_rng(4)
+    vertices = rng.normal(0, 1, (400, 3))
+    faces = rng.integers(0, 400, (900, 3))
+    faces[:20, 2] = faces[:20, 1]  # no area
+    expected = trimesh.Trimesh(vertices, faces, process=False).vertex_normals
+    ours = vertex_normals(vertices, faces, np.array([0.0, 0.0, 1.0]))
+    used = np.isin(np.arange(400), faces[20:])
+    assert np.abs(ours[used] - expected[used]).max() < 1e-12
+    assert np.allclose(ours[~used], [0, 0, 1])
 
 
 def test_every_file_is_written_and_no_temporary_is_left(exported):

@@ -110,7 +110,6 @@ def export_mesh(
     rectified : (h, w, 3) uint8 rectified photo of the facade (``rectified.png``);
     origin : the registration's local origin; crs : the campaign CRS (``EPSG:2100``, PROJ, WKT).
     """
-    import trimesh
     from PIL import Image
 
     if not len(mesh.faces):
@@ -123,10 +122,7 @@ def export_mesh(
         buffer = io.BytesIO()
         Image.fromarray(image).save(buffer, format="PNG")
         pngs[key] = buffer.getvalue()
-    normals = trimesh.Trimesh(mesh.vertices, mesh.faces, process=False).vertex_normals.astype(np.float64)
-    length = np.linalg.norm(normals, axis=1)
-    normals[length < 1e-12] = mesh.outward
-    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    normals = vertex_normals(mesh.vertices, mesh.faces, mesh.outward)
     st_top = texture_coordinates(mesh.grid_uv, mesh.grid_shape, "top-left")
     st_bottom = texture_coordinates(mesh.grid_uv, mesh.grid_shape, "bottom-left")
     colours = vertex_colours(rectified, mesh.grid_uv, mesh.grid_shape)
@@ -272,6 +268,27 @@ def _ply(mesh: FacadeMesh, normals: np.ndarray, colours: np.ndarray, st: np.ndar
     packed = np.empty(len(mesh.faces), dtype=[("count", "u1"), ("index", "<i4", (3,))])
     packed["count"], packed["index"] = 3, mesh.faces
     return data.header.encode("ascii") + b"\n" + vertex.tobytes() + packed.tobytes()
+
+
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray, outward: np.ndarray) -> np.ndarray:
+    """Unit normal (n, 3) of each vertex: the unit normals of its faces weighted by their angle at
+    the vertex (Thürrner and Wüthrich 1998, as trimesh computes them), ``outward`` (3,) where no
+    face gives one. Faces without area, or with an angle below 1e-8 rad, do not count."""
+    vertices = np.asarray(vertices, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    a, b, c = (vertices[faces[:, k]] for k in range(3))
+    face_normals = _unit(np.cross(b - a, c - a))
+    u, v, w = _unit(b - a), _unit(c - a), _unit(c - b)
+    angles = np.zeros((len(faces), 3))
+    angles[:, 0] = np.arccos(np.clip(np.einsum("ij,ij->i", u, v), -1, 1))
+    angles[:, 1] = np.arccos(np.clip(np.einsum("ij,ij->i", -u, w), -1, 1))
+    angles[:, 2] = np.pi - angles[:, 0] - angles[:, 1]
+    angles[(angles < 1e-8).any(axis=1)] = 0.0
+    summed = np.zeros_like(vertices)
+    np.add.at(summed, faces.ravel(), (angles[:, :, None] * face_normals[:, None, :]).reshape(-1, 3))
+    length = np.linalg.norm(summed, axis=1)
+    summed[length < 1e-12] = outward
+    return summed / np.linalg.norm(summed, axis=1, keepdims=True)
 
 
 def _tangents(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray, st_up: np.ndarray) -> np.ndarray:
