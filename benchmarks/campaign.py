@@ -11,9 +11,9 @@ with the demo's generated campaign and trained depth model, so only the per-faç
 stages run. ``stages`` reads the Snakemake ``benchmark:`` files every rule writes
 (``logs/benchmark/<rule>/<facade>.tsv``: wall seconds, peak RSS) and prints the
 median per façade at the paper's network sizes (304x228 depth input, 256x256
-grid) for the given rectified size, each job's time split into its imports
-(``python -X importtime`` in the job's process, Snakemake's script preamble
-included) and the rest (compute and writing), with the heavy packages it loaded. ``scaling`` runs N façades (the demo's rows
+grid) for the given rectified size, each job's time (wall and CPU) split into its
+top-level imports (timed in the job's process, Snakemake's script preamble included)
+and the rest (compute and writing), with the heavy packages it loaded. ``scaling`` runs N façades (the demo's rows
 repeated under new ids) with each core count and prints wall time and speed-up.
 ``dryrun`` times ``snakemake -n`` on a sheet of N façades, with and without Table 1's compared
 depth sources, and a generated workflow of as many empty rules per façade (Snakemake's floor).
@@ -22,6 +22,7 @@ depth sources, and a generated workflow of as many empty rules per façade (Snak
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import re
 import shutil
@@ -37,16 +38,41 @@ import yaml
 
 REPO = Path(__file__).resolve().parents[1]
 HEAVY = ("torch", "open3d", "pymeshlab", "trimesh", "matplotlib", "ezdxf", "laspy", "shapely", "cv2", "scipy", "pandas", "pyproj")
-#: Loaded into every job process (PYTHONPATH): sends a workflow script's ``-X importtime`` report
-#: and its wall time to ``importtime/<script>.<pid>.txt``.
+#: Loaded into every job process (PYTHONPATH): times each top-level import (wall and CPU) and writes,
+#: as a workflow script's process ends, ``importtime/<script>.<pid>.json``.
 SITECUSTOMIZE = """\
-import atexit, os, sys, time
-start = time.perf_counter()
-if "/.snakemake/scripts/" in sys.argv[0]:
-    script = os.path.basename(sys.argv[0]).split(".", 1)[1].removesuffix(".py")
-    report = open(os.path.join(os.environ["FACADE3D_IMPORTTIME"], f"{script}.{os.getpid()}.txt"), "w")
-    os.dup2(report.fileno(), 2)
-    atexit.register(lambda: print(f"wall {time.perf_counter() - start}", file=sys.stderr, flush=True))
+import atexit, importlib._bootstrap as bootstrap, json, os, sys, time
+
+if ".snakemake/scripts/" in sys.argv[0]:
+    start = (time.perf_counter(), time.process_time())
+    spent, nested, find_and_load = [0.0, 0.0], [0], bootstrap._find_and_load
+
+    def timed(name, import_):
+        if nested[0]:
+            return find_and_load(name, import_)
+        nested[0] += 1
+        wall, cpu = time.perf_counter(), time.process_time()
+        try:
+            return find_and_load(name, import_)
+        finally:
+            spent[0] += time.perf_counter() - wall
+            spent[1] += time.process_time() - cpu
+            nested[0] -= 1
+
+    def report():
+        script = os.path.basename(sys.argv[0]).split(".", 1)[1].removesuffix(".py")
+        record = {
+            "imports_s": spent[0],
+            "imports_cpu_s": spent[1],
+            "wall_s": time.perf_counter() - start[0],
+            "cpu_s": time.process_time() - start[1],
+            "packages": sorted({name.split(".")[0] for name in sys.modules}),
+        }
+        with open(os.path.join(os.environ["FACADE3D_IMPORTTIME"], f"{script}.{os.getpid()}.json"), "w") as out:
+            json.dump(record, out)
+
+    bootstrap._find_and_load = timed
+    atexit.register(report)
 """
 PER_FACADE_TARGETS = ["results/{facade}/" + name for name in ("deviation.json", "orthophoto.png", "elevation.dxf", "facade.city.json")]
 
@@ -100,25 +126,27 @@ def stages(args) -> None:
             runs = [pd.read_csv(f, sep="\t").iloc[0] for f in folder.glob("*.tsv")]
             if folder.name in ("synth_campaign", "synth_training_set", "train_depth") or not runs:
                 continue
-            jobs = [read_importtime(f) for f in (root / "importtime").glob(f"{scripts[folder.name]}.*.txt")]
+            jobs = [json.loads(f.read_text()) for f in (root / "importtime").glob(f"{scripts[folder.name]}.*.json")]
             rows.append(
                 {
                     "stage": folder.name,
                     "facades": len(runs),
                     "time per façade (s, median)": round(statistics.median(r["s"] for r in runs), 2),
-                    "imports (s, median)": round(statistics.median(j["imports"] for j in jobs), 2),
-                    "compute (s, median)": round(statistics.median(j["wall"] - j["imports"] for j in jobs), 2),
+                    "imports (s)": round(statistics.median(j["imports_s"] for j in jobs), 2),
+                    "compute (s)": round(statistics.median(j["wall_s"] - j["imports_s"] for j in jobs), 2),
                     "CPU time (s, median)": round(statistics.median(r["cpu_time"] for r in runs), 2),
+                    "imports (CPU s)": round(statistics.median(j["imports_cpu_s"] for j in jobs), 2),
+                    "compute (CPU s)": round(statistics.median(j["cpu_s"] - j["imports_cpu_s"] for j in jobs), 2),
                     "peak RSS (MB, max)": round(max(r["max_rss"] for r in runs)),
                     "heavy imports": " ".join(h for h in HEAVY if all(h in j["packages"] for j in jobs)),
                 }
             )
         table = pd.DataFrame(rows)
         total = table["time per façade (s, median)"].sum()
-        imports = table["imports (s, median)"].sum()
+        cpu, imports = table["CPU time (s, median)"].sum(), table["imports (CPU s)"].sum()
         print(
-            f"rectified size {args.max_size} px, grid 256x256, depth network 304x228; "
-            f"sum per façade {total:.1f} s, of which imports {imports:.1f} s\n"
+            f"rectified size {args.max_size} px, grid 256x256, depth network 304x228; sum per façade {total:.1f} s, "
+            f"CPU {cpu:.1f} s of which imports {imports:.1f} s\n"
         )
         print(table.to_markdown(index=False))
 
@@ -129,27 +157,13 @@ def importtime_env(root: Path) -> dict:
     (root / "sitecustomize").mkdir()
     (root / "sitecustomize" / "sitecustomize.py").write_text(SITECUSTOMIZE)
     path = os.pathsep.join(p for p in (str(root / "sitecustomize"), os.environ.get("PYTHONPATH", "")) if p)
-    return {**os.environ, "PYTHONPATH": path, "PYTHONPROFILEIMPORTTIME": "1", "FACADE3D_IMPORTTIME": str(root / "importtime")}
+    return {**os.environ, "PYTHONPATH": path, "FACADE3D_IMPORTTIME": str(root / "importtime")}
 
 
 def rule_scripts(root: Path) -> dict[str, str]:
     """Rule name -> the name of its script (workflow/rules/*.smk)."""
     text = "\n".join(p.read_text() for p in (root / "workflow" / "rules").glob("*.smk"))
     return {rule: script for rule, script in re.findall(r'^rule (\w+):.*?"\.\./scripts/(\w+)\.py"', text, flags=re.M | re.S)}
-
-
-def read_importtime(path: Path) -> dict:
-    """A job's seconds in imports (the top-level imports' cumulative times), its wall seconds and the top-level packages it loaded."""
-    imports, packages, wall = 0.0, set(), float("nan")
-    for line in path.read_text().splitlines():
-        if line.startswith("import time:") and not line.endswith("| imported package"):
-            _, cumulative, name = line.removeprefix("import time:").split("|")
-            packages.add(name.strip().split(".")[0])
-            if not name.startswith("  ") and name.strip() != "sitecustomize":
-                imports += int(cumulative) / 1e6
-        elif line.startswith("wall "):
-            wall = float(line.split()[1])
-    return {"imports": imports, "wall": wall, "packages": packages}
 
 
 def scaling(args) -> None:
