@@ -11,7 +11,9 @@ with the demo's generated campaign and trained depth model, so only the per-faç
 stages run. ``stages`` reads the Snakemake ``benchmark:`` files every rule writes
 (``logs/benchmark/<rule>/<facade>.tsv``: wall seconds, peak RSS) and prints the
 median per façade at the paper's network sizes (304x228 depth input, 256x256
-grid) for the given rectified size. ``scaling`` runs N façades (the demo's rows
+grid) for the given rectified size, each job's time (wall and CPU) split into its
+top-level imports (timed in the job's process, Snakemake's script preamble included)
+and the rest (compute and writing), with the heavy packages it loaded. ``scaling`` runs N façades (the demo's rows
 repeated under new ids) with each core count and prints wall time and speed-up.
 ``dryrun`` times ``snakemake -n`` on a sheet of N façades, with and without Table 1's compared
 depth sources, and a generated workflow of as many empty rules per façade (Snakemake's floor).
@@ -20,6 +22,9 @@ depth sources, and a generated workflow of as many empty rules per façade (Snak
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import re
 import shutil
 import statistics
 import subprocess
@@ -32,12 +37,49 @@ import pandas as pd
 import yaml
 
 REPO = Path(__file__).resolve().parents[1]
+HEAVY = ("torch", "open3d", "pymeshlab", "trimesh", "matplotlib", "ezdxf", "laspy", "shapely", "cv2", "scipy", "pandas", "pyproj")
+#: Loaded into every job process (PYTHONPATH): times each top-level import (wall and CPU) and writes,
+#: as a workflow script's process ends, ``importtime/<script>.<pid>.json``.
+SITECUSTOMIZE = """\
+import atexit, importlib._bootstrap as bootstrap, json, os, sys, time
+
+if ".snakemake/scripts/" in sys.argv[0]:
+    start = (time.perf_counter(), time.process_time())
+    spent, nested, find_and_load = [0.0, 0.0], [0], bootstrap._find_and_load
+
+    def timed(name, import_):
+        if nested[0]:
+            return find_and_load(name, import_)
+        nested[0] += 1
+        wall, cpu = time.perf_counter(), time.process_time()
+        try:
+            return find_and_load(name, import_)
+        finally:
+            spent[0] += time.perf_counter() - wall
+            spent[1] += time.process_time() - cpu
+            nested[0] -= 1
+
+    def report():
+        script = os.path.basename(sys.argv[0]).split(".", 1)[1].removesuffix(".py")
+        record = {
+            "imports_s": spent[0],
+            "imports_cpu_s": spent[1],
+            "wall_s": time.perf_counter() - start[0],
+            "cpu_s": time.process_time() - start[1],
+            "packages": sorted({name.split(".")[0] for name in sys.modules}),
+        }
+        with open(os.path.join(os.environ["FACADE3D_IMPORTTIME"], f"{script}.{os.getpid()}.json"), "w") as out:
+            json.dump(record, out)
+
+    bootstrap._find_and_load = timed
+    atexit.register(report)
+"""
 PER_FACADE_TARGETS = ["results/{facade}/" + name for name in ("deviation.json", "orthophoto.png", "elevation.dxf", "facade.city.json")]
 
 
 def workdir(root: Path, facades: int, extra: dict | None = None) -> Path:
     """A copy of the workflow with the demo campaign and model, and a sheet of ``facades`` rows."""
-    for name in ("Snakefile", "workflow", "config", "resources", "environment.yml"):
+    for name in ("Snakefile", "workflow", "config", "resources", "environment.yml", "src"):
         source = REPO / name
         (shutil.copytree if source.is_dir() else shutil.copy)(source, root / name)
     for made in ("results/campaign", "results/models", "results/training"):
@@ -54,15 +96,15 @@ def workdir(root: Path, facades: int, extra: dict | None = None) -> Path:
     return root
 
 
-def snakemake(root: Path, cores: int, *args: str) -> float:
+def snakemake(root: Path, cores: int, *args: str, env: dict | None = None) -> float:
     """Wall seconds of one Snakemake run of the benchmark sheet in ``root``."""
-    return run_snakemake(root, [*args, "--cores", str(cores), "--rerun-triggers", "mtime", "--configfile", "config/bench.yaml"])[0]
+    return run_snakemake(root, [*args, "--cores", str(cores), "--rerun-triggers", "mtime", "--configfile", "config/bench.yaml"], env)[0]
 
 
-def run_snakemake(root: Path, args: list[str]) -> tuple[float, str]:
+def run_snakemake(root: Path, args: list[str], env: dict | None = None) -> tuple[float, str]:
     """Wall seconds and output of ``snakemake ARGS`` in ``root``; stops on failure with its log tail."""
     start = time.perf_counter()
-    result = subprocess.run([sys.executable, "-m", "snakemake", *args], cwd=root, capture_output=True, text=True)
+    result = subprocess.run([sys.executable, "-m", "snakemake", *args], cwd=root, capture_output=True, text=True, env=env)
     elapsed = time.perf_counter() - start
     if result.returncode:
         raise SystemExit(f"snakemake failed in {root}:\n{result.stderr[-3000:]}")
@@ -77,25 +119,51 @@ def targets(root: Path) -> list[str]:
 def stages(args) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         root = workdir(Path(tmp), 4, {"rectify": {"max_size": args.max_size}})
-        snakemake(root, 1, *targets(root))
+        snakemake(root, 1, *targets(root), env=importtime_env(root))
+        scripts = rule_scripts(root)
         rows = []
         for folder in sorted((root / "logs" / "benchmark").iterdir()):
             runs = [pd.read_csv(f, sep="\t").iloc[0] for f in folder.glob("*.tsv")]
             if folder.name in ("synth_campaign", "synth_training_set", "train_depth") or not runs:
                 continue
+            jobs = [json.loads(f.read_text()) for f in (root / "importtime").glob(f"{scripts[folder.name]}.*.json")]
             rows.append(
                 {
                     "stage": folder.name,
                     "facades": len(runs),
                     "time per façade (s, median)": round(statistics.median(r["s"] for r in runs), 2),
-                    "peak RSS (MB, max)": round(max(r["max_rss"] for r in runs)),
+                    "imports (s)": round(statistics.median(j["imports_s"] for j in jobs), 2),
+                    "compute (s)": round(statistics.median(j["wall_s"] - j["imports_s"] for j in jobs), 2),
                     "CPU time (s, median)": round(statistics.median(r["cpu_time"] for r in runs), 2),
+                    "imports (CPU s)": round(statistics.median(j["imports_cpu_s"] for j in jobs), 2),
+                    "compute (CPU s)": round(statistics.median(j["cpu_s"] - j["imports_cpu_s"] for j in jobs), 2),
+                    "peak RSS (MB, max)": round(max(r["max_rss"] for r in runs)),
+                    "heavy imports": " ".join(h for h in HEAVY if all(h in j["packages"] for j in jobs)),
                 }
             )
         table = pd.DataFrame(rows)
         total = table["time per façade (s, median)"].sum()
-        print(f"rectified size {args.max_size} px, grid 256x256, depth network 304x228; sum per façade {total:.1f} s\n")
+        cpu, imports = table["CPU time (s, median)"].sum(), table["imports (CPU s)"].sum()
+        print(
+            f"rectified size {args.max_size} px, grid 256x256, depth network 304x228; sum per façade {total:.1f} s, "
+            f"CPU {cpu:.1f} s of which imports {imports:.1f} s\n"
+        )
         print(table.to_markdown(index=False))
+
+
+def importtime_env(root: Path) -> dict:
+    """The environment of a run whose job processes report their imports (:data:`SITECUSTOMIZE`)."""
+    (root / "importtime").mkdir()
+    (root / "sitecustomize").mkdir()
+    (root / "sitecustomize" / "sitecustomize.py").write_text(SITECUSTOMIZE)
+    path = os.pathsep.join(p for p in (str(root / "sitecustomize"), os.environ.get("PYTHONPATH", "")) if p)
+    return {**os.environ, "PYTHONPATH": path, "FACADE3D_IMPORTTIME": str(root / "importtime")}
+
+
+def rule_scripts(root: Path) -> dict[str, str]:
+    """Rule name -> the name of its script (workflow/rules/*.smk)."""
+    text = "\n".join(p.read_text() for p in (root / "workflow" / "rules").glob("*.smk"))
+    return {rule: script for rule, script in re.findall(r'^rule (\w+):.*?"\.\./scripts/(\w+)\.py"', text, flags=re.M | re.S)}
 
 
 def scaling(args) -> None:

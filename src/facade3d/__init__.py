@@ -9,6 +9,7 @@ of Snakemake. Modules by topic:
 - :mod:`facade3d.survey`   survey CSV reader
 - :mod:`facade3d.gcp`      ODM-style ``gcp_list.txt`` reader and writer
 - :mod:`facade3d.samples`  sample sheet and campaign input checks
+- :mod:`facade3d.corners`  the facade corners of a sheet row
 - :mod:`facade3d.errors`   the errors raised for bad input
 - :mod:`facade3d.rectify`  rectification (given, automatic or survey corners; mosaics)
 - :mod:`facade3d.resection` space resection of the photos and the survey's wall planes
@@ -28,7 +29,7 @@ of Snakemake. Modules by topic:
 - :mod:`facade3d.register` the paper's similarity and point-to-surface refinement
 - :mod:`facade3d.protrusion` protrusion refinement on the registered cloud
 - :mod:`facade3d.mesh`     Delaunay mesh, textures, OBJ / glTF / PLY export
-- :mod:`facade3d.deviation` deviation from the survey and the true mesh, summaries
+- :mod:`facade3d.deviation` deviation from the survey and the true mesh (distances, statistics, figures, files, summaries)
 - :mod:`facade3d.table1`   the paper's Table 1
 - :mod:`facade3d.heritage` elevation frame, orthophoto, DXF drawing, CityJSON
 - :mod:`facade3d.report`   figures of the HTML report
