@@ -38,9 +38,4 @@ include: "workflow/rules/report.smk"
 rule all:
     default_target: True
     input:
-        campaign_outputs(),
-        training_set_outputs(),
-        expand("results/{facade}/inputs.json", facade=samples.index),
-        facade_outputs(),
-        table1_outputs(),
-        summary_outputs(),
+        PLAN.all_outputs(),

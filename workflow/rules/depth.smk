@@ -1,20 +1,16 @@
 # FCRN-Depth trained on the synthetic facades (and real RGB-D sets when configured).
 rule train_depth:
     input:
-        training_set=(
-            f"{RELIEF_TRAINING_DIR}/index.csv"
-            if config["depth"]["train"]["target"] == "relief"
-            else f"{TRAINING_DIR}/index.csv"
-        ),
+        training_set=PLAN.depth_training_set(),
     output:
-        weights=DEPTH_TRAINING_OUTPUT,
+        weights=PLAN.depth_training_output,
     log:
         "logs/train_depth/train_depth.log",
     conda:
         "../../environment.yml"
     threads: config["depth"]["train"]["threads"]
     resources:
-        mem_mb=train_depth_mem_mb,
+        mem_mb=PLAN.train_depth_mem_mb(),
         runtime=240,
         gpu=0,
     params:
@@ -28,6 +24,8 @@ rule train_depth:
 rule depth:
     input:
         unpack(depth_inputs),
+        rectified=rules.rectify.output.image,
+        transform=rules.rectify.output.transform,
     output:
         depth="results/{facade}/depth.npy",
         preview=report(
@@ -49,7 +47,7 @@ rule depth:
         mem_mb=1500,
         runtime=10,
     params:
-        row=lambda wildcards: ROWS[wildcards.facade],
+        row=of_facade(PLAN.row),
         source=depth_source,
         grid=config["grid"],
         scale_fit=config["depth"]["scale_fit"],

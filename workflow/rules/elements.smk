@@ -1,7 +1,7 @@
 # Element instances (blobs, fitted rectangles, polygons) and their protrusions: elements.csv.
 rule elements:
     input:
-        unpack(survey_geometry_inputs),
+        unpack(of_facade(PLAN.survey_geometry_inputs)),
         labels=rules.segment.output.labels,
         depth=rules.depth.output.depth,
         depth_info=rules.depth.output.info,
@@ -53,7 +53,7 @@ rule cloud:
 # Elements measured on the depth of each compared source.
 use rule elements as elements_compare with:
     input:
-        unpack(survey_geometry_inputs),
+        unpack(of_facade(PLAN.survey_geometry_inputs)),
         labels=rules.segment.output.labels,
         depth=rules.depth_compare.output.depth,
         depth_info=rules.depth_compare.output.info,
@@ -70,7 +70,7 @@ use rule elements as elements_compare with:
 # The paper's Table 1: every facade's protrusions against the ground truth, per depth source.
 rule table1:
     input:
-        unpack(table1_inputs),
+        unpack(lambda wildcards: PLAN.table1_inputs()),
     output:
         table="results/table1.csv",
         markdown=report(
@@ -87,7 +87,7 @@ rule table1:
         mem_mb=500,
         runtime=5,
     params:
-        sources=table1_sources(),
+        sources=PLAN.table1_sources,
     script:
         "../scripts/table1.py"
 

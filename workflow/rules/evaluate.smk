@@ -2,7 +2,9 @@
 # where a reference mesh is known, the signed distance to it; the survey-only baseline beside it.
 rule evaluate:
     input:
-        unpack(evaluate_inputs),
+        unpack(of_facade(PLAN.evaluate_inputs)),
+        mesh=rules.mesh.output.ply,
+        transform=rules.rectify.output.transform,
     output:
         csv="results/{facade}/deviation.csv",
         ply="results/{facade}/deviation.ply",
@@ -41,13 +43,7 @@ rule evaluate:
 # The campaign at a glance: every facade's deviation and registration outcome, and Table 1.
 rule summary:
     input:
-        deviations=lambda wildcards: [
-            f"results/{f}/deviation.json" for f in samples.index if has_labels(f)
-        ],
-        registrations=lambda wildcards: [
-            f"results/{f}/registration.json" for f in samples.index if has_labels(f)
-        ],
-        table1=table1_outputs(),
+        unpack(lambda wildcards: PLAN.summary_inputs()),
     output:
         summary="results/summary.json",
         markdown=report(
@@ -64,6 +60,6 @@ rule summary:
         mem_mb=500,
         runtime=5,
     params:
-        facades=[f for f in samples.index if has_labels(f)],
+        facades=PLAN.labelled,
     script:
         "../scripts/summary.py"

@@ -11,7 +11,7 @@ rule heritage:
         cloud=rules.register.output.cloud,
         registration=rules.register.output.record,
         transform=rules.rectify.output.transform,
-        survey=lambda wildcards: ROWS[wildcards.facade]["survey"],
+        survey=of_facade(PLAN.survey),
     output:
         orthophoto="results/{facade}/orthophoto.png",
         orthophoto_sidecar="results/{facade}/orthophoto.json",

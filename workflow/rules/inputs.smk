@@ -2,7 +2,7 @@
 # architecture (a depth model given as segmentation weights stops the run here).
 rule check_weights:
     input:
-        **BROUGHT_WEIGHTS,
+        **PLAN.brought_weights,
     output:
         report=BROUGHT_WEIGHTS_CHECK,
     log:
@@ -22,7 +22,7 @@ rule check_weights:
 # Per facade: the checked inputs and what they hold (image size, corners, survey and control points).
 rule inputs:
     input:
-        unpack(facade_inputs),
+        unpack(of_facade(PLAN.facade_inputs)),
     output:
         summary="results/{facade}/inputs.json",
     log:
@@ -39,6 +39,6 @@ rule inputs:
         row=lambda wildcards: samples.loc[[wildcards.facade]],
         sheet=config["samples"],
         crs=config["crs"],
-        min_control_points=RESECTION_MIN_POINTS if RESECTION else MIN_CONTROL_POINTS,
+        min_control_points=PLAN.min_control_points,
     script:
         "../scripts/check_inputs.py"

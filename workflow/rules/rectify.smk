@@ -1,7 +1,7 @@
 # Several overlapping photos of one facade stitched into one view (rows listing photos with ';').
 rule mosaic:
     input:
-        images=lambda wildcards: row_images(ROWS[wildcards.facade]),
+        images=of_facade(PLAN.photos),
     output:
         image="results/{facade}/mosaic.png",
         transforms="results/{facade}/mosaic.json",
@@ -10,7 +10,7 @@ rule mosaic:
     benchmark:
         "logs/benchmark/mosaic/{facade}.tsv"
     wildcard_constraints:
-        facade=mosaic_pattern(),
+        facade=PLAN.mosaic_pattern(),
     conda:
         "../../environment.yml"
     threads: 1
@@ -28,8 +28,7 @@ rule mosaic:
 # The facade side isolated and perspective-corrected: rectified.png and its homography.
 rule rectify:
     input:
-        unpack(rectify_inputs),
-        unpack(corner_inputs),
+        unpack(of_facade(PLAN.rectify_inputs)),
     output:
         image=report(
             "results/{facade}/rectified.png",
@@ -50,7 +49,7 @@ rule rectify:
         mem_mb=lambda wildcards, input: photo_memory_mb([input.image]),
         runtime=5,
     params:
-        row=lambda wildcards: ROWS[wildcards.facade],
+        row=of_facade(PLAN.row),
         max_size=config["rectify"]["max_size"],
         min_confidence=config["rectify"]["auto_min_confidence"],
         seed=config["seed"],

@@ -2,7 +2,7 @@
 # resection.json (poses, planes, every control point's errors or the reason it is unused).
 rule resect:
     input:
-        unpack(resect_inputs),
+        unpack(of_facade(PLAN.resect_inputs)),
     output:
         record="results/{facade}/resection.json",
     log:
@@ -16,7 +16,7 @@ rule resect:
         mem_mb=500,
         runtime=5,
     params:
-        row=lambda wildcards: ROWS[wildcards.facade],
+        row=of_facade(PLAN.row),
         crs=config["crs"],
         options=config["registration"]["resection"],
         seed=config["seed"],
@@ -31,7 +31,13 @@ rule resect:
 # registration.json.
 rule register:
     input:
-        unpack(register_inputs),
+        unpack(of_facade(PLAN.register_inputs)),
+        cloud=rules.features.output.cloud,
+        elements=rules.elements.output.table,
+        depth=rules.depth.output.depth,
+        depth_info=rules.depth.output.info,
+        transform=rules.rectify.output.transform,
+        rectified=rules.rectify.output.image,
     output:
         cloud="results/{facade}/cloud_registered.ply",
         las="results/{facade}/cloud_registered.las",
@@ -58,7 +64,7 @@ rule register:
         mem_mb=1000,
         runtime=10,
     params:
-        row=lambda wildcards: ROWS[wildcards.facade],
+        row=of_facade(PLAN.row),
         crs=config["crs"],
         options={k: v for k, v in config["registration"].items() if k != "resection"},
         seed=config["seed"],

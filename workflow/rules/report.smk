@@ -4,7 +4,7 @@ rule viewer:
     input:
         glb=rules.mesh.output.glb,
         deviation=rules.evaluate.output.ply,
-        survey=lambda wildcards: ROWS[wildcards.facade]["survey"],
+        survey=of_facade(PLAN.survey),
     output:
         html=report(
             "results/{facade}/viewer.html",

@@ -2,9 +2,9 @@
 # the synthetic facades and the configured real labelled sets (their train/validation parts).
 rule train_segmentation:
     input:
-        unpack(segmentation_training_inputs),
+        **PLAN.segmentation_training_inputs(),
     output:
-        weights=SEGMENTATION_TRAINING_OUTPUT,
+        weights=PLAN.segmentation_training_output,
     log:
         "logs/train_segmentation/train_segmentation.log",
     benchmark:
@@ -17,7 +17,7 @@ rule train_segmentation:
         runtime=240,
         gpu=0,
     params:
-        data=segmentation_training_data(),
+        data=PLAN.segmentation_training_data(),
         training=config["segmentation"]["train"],
         seed=config["seed"],
     script:
@@ -28,7 +28,10 @@ rule train_segmentation:
 # labels_full.png at the rectified photo's size.
 rule segment:
     input:
-        unpack(segment_inputs),
+        unpack(of_facade(PLAN.segment_inputs)),
+        rectified=rules.rectify.output.image,
+        transform=rules.rectify.output.transform,
+        depth_info=rules.depth.output.info,
     output:
         labels="results/{facade}/labels.png",
         preview=report(
