@@ -20,6 +20,7 @@ depth sources, and a generated workflow of as many empty rules per façade (Snak
 from __future__ import annotations
 
 import argparse
+import resource
 import shutil
 import statistics
 import subprocess
@@ -59,14 +60,18 @@ def snakemake(root: Path, cores: int, *args: str) -> float:
     return run_snakemake(root, [*args, "--cores", str(cores), "--rerun-triggers", "mtime", "--configfile", "config/bench.yaml"])[0]
 
 
-def run_snakemake(root: Path, args: list[str]) -> tuple[float, str]:
-    """Wall seconds and output of ``snakemake ARGS`` in ``root``; stops on failure with its log tail."""
+def run_snakemake(root: Path, args: list[str]) -> tuple[float, str, float]:
+    """Wall seconds, output and CPU seconds (user + system: what a machine shared with other jobs
+    does not inflate) of ``snakemake ARGS`` in ``root``; stops on failure with its log tail."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     result = subprocess.run([sys.executable, "-m", "snakemake", *args], cwd=root, capture_output=True, text=True)
     elapsed = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if result.returncode:
         raise SystemExit(f"snakemake failed in {root}:\n{result.stderr[-3000:]}")
-    return elapsed, result.stdout + result.stderr
+    cpu = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
+    return elapsed, result.stdout + result.stderr, cpu
 
 
 def targets(root: Path) -> list[str]:
@@ -138,20 +143,21 @@ def dryrun(args) -> None:
     print(pd.DataFrame(rows).to_markdown(index=False))
 
 
-def dry_run(root: Path, config_args: list[str]) -> tuple[float, int]:
-    """Wall seconds and job count of ``snakemake all -n`` in ``root``."""
-    elapsed, output = run_snakemake(root, ["all", "-n", "--quiet", "rules", "--cores", "1", "--rerun-triggers", "mtime", *config_args])
-    return elapsed, int([line.split()[1] for line in output.splitlines() if line.startswith("total ")][-1])
+def dry_run(root: Path, config_args: list[str]) -> tuple[float, float, int]:
+    """Wall seconds, CPU seconds and job count of ``snakemake all -n`` in ``root``."""
+    elapsed, output, cpu = run_snakemake(root, ["all", "-n", "--quiet", "rules", "--cores", "1", "--rerun-triggers", "mtime", *config_args])
+    return elapsed, cpu, int([line.split()[1] for line in output.splitlines() if line.startswith("total ")][-1])
 
 
-def dry_run_row(facades: int, variant: str, runs: list[tuple[float, int]]) -> dict:
-    seconds, jobs = statistics.median(r[0] for r in runs), runs[0][1]
+def dry_run_row(facades: int, variant: str, runs: list[tuple[float, float, int]]) -> dict:
+    seconds, cpu, jobs = statistics.median(r[0] for r in runs), statistics.median(r[1] for r in runs), runs[0][2]
     return {
         "façades": facades,
         "workflow": variant,
         "jobs": jobs,
         "dry run (s, median)": round(seconds, 2),
-        "ms per job": round(1000 * seconds / jobs, 2),
+        "CPU (s, median)": round(cpu, 2),
+        "CPU ms per job": round(1000 * cpu / jobs, 2),
     }
 
 

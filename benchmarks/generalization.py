@@ -251,7 +251,7 @@ def main() -> None:
             base = Path(tempfile.mkdtemp(prefix=f"facade3d-gen-{mode}-{seed}-"))
             facades = prepare(base, seed, tuple(args.size), args.facades, mode, args.method, args.survey)
             targets = [f"results/{f}/deviation.json" for f in facades] + ["results/table1.csv"]
-            seconds, _ = run_snakemake(
+            seconds, _, _ = run_snakemake(
                 base,
                 ["--cores", str(args.cores), "--rerun-triggers", "mtime", "--configfile", "config/bench.yaml", "--keep-going", *targets],
             )

@@ -7,6 +7,7 @@ import pandas as pd
 import pytest
 from PIL import Image
 
+from facade3d import samples
 from facade3d.errors import InputErrors
 from facade3d.samples import (
     RESERVED_IDS,
@@ -145,6 +146,19 @@ def test_control_points_on_one_line_are_refused_before_the_run(campaign):
     message = problems(sheet(row(tmp, gcp="line.txt")))
     assert "line.txt, row 1 (facade 'f1'): image photo.jpg: the control points G1, G2, G3, G4, G5 lie on one line" in message
     assert "add points above or below that line" in message
+
+
+def test_rows_sharing_files_are_read_once_and_each_row_keeps_its_problems(campaign, monkeypatch):
+    """A campaign's rows share photos, surveys and control points: each file is read once, and a
+    problem of a shared file is still reported for every row naming it."""
+    tmp, sheet = campaign
+    path = sheet(*(row(tmp, facade=f"f{i}") for i in range(3)))
+    read = []
+    monkeypatch.setattr(samples, "image_size", lambda image, decode: read.append(image) or (200, 100))
+    check_campaign(read_sample_sheet(path), path, "EPSG:2100")
+    assert len(read) == 1
+    message = problems(path, min_control_points=5)
+    assert all(f"row {i + 1} (facade 'f{i}')" in message for i in range(3))
 
 
 def test_a_resection_needs_four_control_points(campaign):

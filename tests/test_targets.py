@@ -125,6 +125,7 @@ def test_rows_without_corners_and_mosaics(demo):
     }
     assert plan.rectify_inputs("historic_side")["image"] == "results/historic_side/mosaic.png"
     assert plan.photos("historic_side") == ["a.jpg", "b.jpg"] and plan.mosaic_facades == ["historic_side"]
+    assert plan.sheet_row("historic_side").equals(sheet.loc[["historic_side"]])
     pattern = re.compile(plan.mosaic_pattern())
     assert pattern.fullmatch("historic_side") and not pattern.fullmatch("historic_front")
     assert not re.compile(Plan(DEFAULTS, samples, (), nothing_there).mosaic_pattern()).fullmatch("historic_side")

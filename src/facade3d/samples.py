@@ -107,7 +107,7 @@ def read_sample_sheet(path: str | PathLike[str]) -> pd.DataFrame:
             sheet[column] = ""
     sheet = sheet.apply(lambda col: col.str.strip())
     seen: dict[str, int] = {}
-    for i, row in sheet.iterrows():
+    for i, row in enumerate(sheet.to_dict("records")):
         where = f"row {i + 1}"
         facade = row["facade"]
         if not FACADE_ID.match(facade):
@@ -156,7 +156,7 @@ def row_files(row: pd.Series) -> dict[str, str | list[str]]:
 def sheet_files(sheet: pd.DataFrame) -> list[str]:
     """Every file a sample sheet names (photos, surveys, control points, stereo partners, reference meshes)."""
     files = []
-    for _, row in sheet.iterrows():
+    for row in sheet.to_dict("records"):
         for named in row_files(row).values():
             files += named if isinstance(named, list) else [named]
     return files
@@ -246,9 +246,17 @@ def check_campaign(
     except ValueError as exc:
         problems.append(InputError("config", f"crs: {exc}"))
     checked: dict[Path, Exception | object] = {}
+    # Rows share photos, surveys and control points: each path is resolved, each photo's size,
+    # each photo's control geometry and each survey's distance to its control points found once.
+    resolved_paths: dict[str, Path] = {}
+    sizes: dict[Path, tuple[int, int] | ValueError] = {}
+    geometry: dict[tuple[Path, str], str | None] = {}
+    distances: dict[tuple[Path, Path], float] = {}
 
     def existing(path: str, row: str, what: str) -> Path | None:
-        resolved = Path(path).resolve()
+        if path not in resolved_paths:
+            resolved_paths[path] = Path(path).resolve()
+        resolved = resolved_paths[path]
         if resolved in pending_paths:
             return None
         if not resolved.is_file():
@@ -266,18 +274,22 @@ def check_campaign(
         result = checked[resolved]
         return None if isinstance(result, Exception) else result
 
-    for number, (facade, row) in enumerate(sheet.iterrows(), start=1):
+    for number, (facade, row) in enumerate(zip(sheet.index, sheet.to_dict("records")), start=1):
         where = f"row {number} (facade {facade!r})"
         photos = row_images(row)
         for photo in photos:
             image = existing(photo, where, "image")
             if image is None:
                 continue
-            try:
-                width, height = image_size(image, decode)
-            except ValueError as exc:
-                problems.append(InputError(photo, str(exc)))
+            if image not in sizes:
+                try:
+                    sizes[image] = image_size(image, decode)
+                except ValueError as exc:
+                    sizes[image] = exc
+            if isinstance(sizes[image], ValueError):
+                problems.append(InputError(photo, str(sizes[image])))
                 continue
+            width, height = sizes[image]
             corners = parse_corners(row["corners"])
             # A mosaic's corners are in its first photo's frame and may lie beyond it.
             if corners is not None and len(photos) == 1:
@@ -311,14 +323,21 @@ def check_campaign(
                         )
                     )
                 else:
-                    points = gcps.controls(names[0])
-                    problem = control_geometry_problem(
-                        np.array([p.geo for p in points]), np.array([p.pixel for p in points]), [p.name for p in points], min_control_points
-                    )
+                    if (gcp, names[0]) not in geometry:
+                        points = gcps.controls(names[0])
+                        geometry[gcp, names[0]] = control_geometry_problem(
+                            np.array([p.geo for p in points]),
+                            np.array([p.pixel for p in points]),
+                            [p.name for p in points],
+                            min_control_points,
+                        )
+                    problem = geometry[gcp, names[0]]
                     if problem:
                         problems.append(InputError(row["gcp"], f"image {names[0]}: {problem}", row=where))
                 if table is not None and gcps.points and campaign_crs is not None:
-                    apart = survey_distance_km(table, gcps, campaign_crs)
+                    if (survey, gcp) not in distances:
+                        distances[survey, gcp] = survey_distance_km(table, gcps, campaign_crs)
+                    apart = distances[survey, gcp]
                     if apart > SURVEY_REACH_KM:
                         how_far = (
                             f"{apart:.1f} km apart"

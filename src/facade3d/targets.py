@@ -76,6 +76,7 @@ class Plan:
         self.samples = samples
         self.facades = list(samples.index)
         self.rows = {facade: row for facade, row in samples.iterrows()}
+        self._position = {facade: i for i, facade in enumerate(self.facades)}
         self.campaign = list(campaign)
         self.resection = config["registration"]["method"] == "resection"
         self.min_control_points = RESECTION_MIN_POINTS if self.resection else MIN_CONTROL_POINTS
@@ -192,6 +193,11 @@ class Plan:
     def row(self, facade: str) -> pd.Series:
         """The façade's sheet row."""
         return self.rows[facade]
+
+    def sheet_row(self, facade: str) -> pd.DataFrame:
+        """The façade's row as a sheet of one row (what :func:`facade3d.samples.check_campaign` reads)."""
+        i = self._position[facade]
+        return self.samples.iloc[i : i + 1]
 
     def photos(self, facade: str) -> list[str]:
         """The façade's photos (several for a mosaic)."""

@@ -36,7 +36,7 @@ rule inputs:
         mem_mb=500,
         runtime=5,
     params:
-        row=lambda wildcards: samples.loc[[wildcards.facade]],
+        row=of_facade(PLAN.sheet_row),
         sheet=config["samples"],
         crs=config["crs"],
         min_control_points=PLAN.min_control_points,
