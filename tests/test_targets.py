@@ -99,7 +99,7 @@ def test_depth_inputs_by_source(demo):
     common = {"gcp": "results/campaign/modern/gcp_list.txt", "photos": ["results/campaign/modern/oblique.jpg"]}
     assert plan.depth_inputs("modern_side", "network") == {
         **common,
-        "weights": "results/models/fcrn_resnet18.pt",
+        "weights": DEFAULTS["depth"]["weights"],
         "resection": "results/modern_side/resection.json",
     }
     assert plan.depth_inputs("modern_side", "stereo") == {**common, "stereo_image": "results/campaign/modern/oblique_right.jpg"}
@@ -143,8 +143,10 @@ def test_brought_weights_are_inputs_checked_before_any_facade(demo, tmp_path):
     inputs = plan.facade_inputs("historic_front")
     assert inputs["weights_checked"] == BROUGHT_WEIGHTS_CHECK and inputs["campaign_sheet"] == "results/campaign/samples.tsv"
     assert "campaign_sheet" not in Plan(DEFAULTS, samples, (), nothing_there).facade_inputs("historic_front")
-    oracle = configured(segmentation={"source": "ground_truth"}, table1={"compare_sources": []})
+    oracle = configured(depth={"source": "ground_truth"}, segmentation={"source": "ground_truth"}, table1={"compare_sources": []})
     assert Plan(oracle, samples, (), nothing_there).brought_weights == {}
+    shipped = Plan(DEFAULTS, samples, (), nothing_there).brought_weights  # the shipped models are checked like brought ones
+    assert shipped == {"segmentation": "resources/models/segmentation-v1.pt", "depth": "resources/models/depth-relief-v1.pt"}
 
 
 def test_per_facade_checks_leave_every_sheet_file_to_the_jobs(demo):
