@@ -313,7 +313,8 @@ def test_campaign_summary_and_tables():
     assert summary["facades"]["a"]["registration"]["check_rms_3d_m"] == 0.01 and summary["facades"]["b"]["baseline"] is None
     json.dumps(summary)
     text = summary_markdown(summary)
-    assert "| a " in text and "**no**" in text and "did not converge for: b" in text
+    assert "| a " in text and "**no**" in text and "did not converge for: b (max_iterations)" in text
+    assert list(summary)[:2] == ["all_converged", "not_converged"] and text.index("did not converge") < text.index("| a ")  # said first
     with pytest.raises(ValueError, match="no registration record for facade b"):
         campaign_summary({"b": second.record}, {})
     stats = {

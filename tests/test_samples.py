@@ -150,7 +150,7 @@ def test_control_points_on_one_line_are_refused_before_the_run(campaign):
 def test_a_resection_needs_four_control_points(campaign):
     tmp, sheet = campaign
     (tmp / "three.txt").write_text(
-        "EPSG:2100\n" + "".join(f"50200{i} 3931000 {4 + i * i} {20 * i} {50 - 10 * i * i} photo.jpg G{i}\n" for i in range(1, 4))
+        "EPSG:2100\n" + "".join(f"50200{i} 3931000 {4 + i * i} {20 * i} {90 - 10 * i * i} photo.jpg G{i}\n" for i in range(1, 4))
     )
     path = sheet(row(tmp, gcp="three.txt"))
     check_campaign(read_sample_sheet(path), path, "EPSG:2100")  # the similarity's 3 are enough for it
@@ -158,7 +158,8 @@ def test_a_resection_needs_four_control_points(campaign):
 
 
 @pytest.mark.parametrize(
-    "header, shift, expected", [("EPSG:2100", 6000.0, "6.0 km apart: different CRS?"), ("EPSG:4326", 0.0, "not in one place")]
+    "header, shift, expected",
+    [("EPSG:2100", 6000.0, "6.0 km apart: different CRS?"), ("EPSG:4326", 0.0, "do not lie on the Earth in EPSG:4326")],
 )
 def test_a_survey_and_control_points_in_different_crs_are_refused(campaign, header, shift, expected):
     tmp, sheet = campaign

@@ -439,7 +439,7 @@ properties:
       check_tolerance_m:
         type: number
         exclusiveMinimum: 0
-        description: A facade whose check points' 3D RMS exceeds this is not converged (method resection), metres.
+        description: A facade whose check points' 3D RMS exceeds this is not converged (both methods), metres.
         default: 0.05
       extent_tolerance_m:
         type: number

@@ -1,7 +1,7 @@
 """The ``facade3d`` command: the library's steps outside a campaign.
 
 facade3d depth IMAGE... --weights W [--facade-size W_M H_M] [--out DIR] [--size H W]
-facade3d check-inputs [--samples config/samples.tsv] [--crs EPSG:2100]
+facade3d check-inputs [--samples config/samples.tsv] [--crs EPSG:2100] [--method resection|similarity]
 facade3d segment IMAGE... [--weights W] [--out DIR] [--reference]
 facade3d train-segmentation --data LAYOUT DIR [--data ...] --weights W [--model pix2pix|unet_ce] [--ngf N] [--epochs N]
 facade3d eval-segmentation [--weights W] [--data-root DIR] [--synthetic LAYOUT=DIR] | [--dataset DIR --layout L] [--json F]
@@ -66,10 +66,12 @@ def _depth(args: argparse.Namespace) -> int:
 
 
 def _check_inputs(args: argparse.Namespace) -> int:
+    from .gcp import MIN_CONTROL_POINTS, RESECTION_MIN_POINTS
     from .samples import check_campaign, read_sample_sheet
 
     sheet = read_sample_sheet(args.samples)
-    check_campaign(sheet, args.samples, args.crs, decode=True)
+    minimum = RESECTION_MIN_POINTS if args.method == "resection" else MIN_CONTROL_POINTS
+    check_campaign(sheet, args.samples, args.crs, min_control_points=minimum, decode=True)
     print(f"{args.samples}: {len(sheet)} facade(s), inputs ok")
     return 0
 
@@ -344,6 +346,12 @@ def main(argv: list[str] | None = None) -> int:
     check = commands.add_parser("check-inputs", help="check a sample sheet and every file it names")
     check.add_argument("--samples", default="config/samples.tsv")
     check.add_argument("--crs", default="EPSG:2100")
+    check.add_argument(
+        "--method",
+        choices=("resection", "similarity"),
+        default="resection",
+        help="registration.method: how many control points each photo needs",
+    )
     check.set_defaults(run=_check_inputs)
     segment = commands.add_parser("segment", help="facade segmentation (Pix2Pix / U-Net) of photos")
     segment.add_argument("images", nargs="+", help="photos (ideally rectified facades)")

@@ -50,6 +50,29 @@ def transform_points(points: np.ndarray, source: CRS, target: CRS) -> np.ndarray
     return np.column_stack([x, y, z])
 
 
+def outside_area_of_use(crs: CRS, points: np.ndarray, margin_deg: float = 1.0) -> str | None:
+    """Why points (n, 2+) given in ``crs`` lie outside its area of use (pyproj's, widened by ``margin_deg``), or None:
+    numbers of another CRS (lon/lat given as metres, or metres given as degrees) are found here."""
+    area = crs.area_of_use
+    if area is None:
+        return None
+    points = np.asarray(points, dtype=np.float64).reshape(len(points), -1)
+    centre = np.median(points[:, :2], axis=0)
+    # x, y as everywhere here (always_xy): longitude first in a geographic CRS
+    lon, lat = centre if crs.is_geographic else Transformer.from_crs(crs, "EPSG:4326", always_xy=True).transform(*centre)
+    west, south, east, north = area.bounds
+    where = f"{crs_label(crs)}'s area of use ({area.name.split('.')[0]}: longitude {west:g} to {east:g}, latitude {south:g} to {north:g})"
+    if not (np.isfinite(lon) and np.isfinite(lat) and abs(lat) <= 90):
+        return f"do not lie on the Earth in {crs_label(crs)} (their centre is {centre[0]:.6g}, {centre[1]:.6g}), far outside {where}"
+    inside_lon = west - margin_deg <= lon <= east + margin_deg if west <= east else not east + margin_deg < lon < west - margin_deg
+    if inside_lon and south - margin_deg <= lat <= north + margin_deg:
+        return None
+    degrees = not crs.is_geographic and abs(centre[0]) <= 180 and abs(centre[1]) <= 90
+    return f"lie at longitude {lon:.3f}, latitude {lat:.3f}, outside {where}" + (
+        f"; their numbers ({centre[0]:.6g}, {centre[1]:.6g}) look like degrees" if degrees else ""
+    )
+
+
 def grid_scale_factor(crs: CRS, easting: float, northing: float) -> float:
     """Point scale factor k of projected ``crs`` at a point: ground distance = grid distance / k.
 

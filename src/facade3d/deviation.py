@@ -706,11 +706,11 @@ def campaign_summary(deviations: dict[str, dict], registrations: dict[str, dict]
                 "check_rms_3d_m": registration.get("check_accuracy", {}).get("rms_3d_m"),
             }
         facades[facade] = entry
-    summary = {"facades": facades, "count": len(facades)}
-    if registrations is not None:
-        summary["not_converged"] = [f for f, e in facades.items() if not e["registration"]["converged"]]
-        summary["all_converged"] = not summary["not_converged"]
-    return summary
+    summary = {}
+    if registrations is not None:  # first: a wrong georeference is the first thing a reader must see
+        not_converged = [f for f, e in facades.items() if not e["registration"]["converged"]]
+        summary.update(all_converged=not not_converged, not_converged=not_converged)
+    return {**summary, "facades": facades, "count": len(facades)}
 
 
 def _number(value) -> str:
@@ -744,15 +744,19 @@ def summary_markdown(summary: dict) -> str:
         if "registration" in entry:
             row["converged"] = "yes" if entry["registration"]["converged"] else "**no**"
         rows.append(row)
-    lines = [
-        "# Deviation of the facade models (metres)\n",
+    lines = ["# Deviation of the facade models (metres)\n"]
+    if summary.get("not_converged"):
+        lines.append(
+            "**Registration did not converge for: "
+            + ", ".join(f"{f} ({summary['facades'][f]['registration']['reason']})" for f in summary["not_converged"])
+            + ".** Their models are not georeferenced to the survey's accuracy.\n"
+        )
+    lines += [
         "Distance of every model vertex to its nearest survey point of the facade (the paper's measure); "
         "signed distance to the true mesh where it is known (positive outside). Baseline: the surface "
         "interpolated from the survey points alone (the paper's previous workflow).\n",
         _markdown(pd.DataFrame(rows)),
     ]
-    if summary.get("not_converged"):
-        lines.append(f"\nRegistration did not converge for: {', '.join(summary['not_converged'])}.")
     return "\n".join(lines) + "\n"
 
 

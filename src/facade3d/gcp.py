@@ -99,7 +99,8 @@ def read_gcp_list(path: str | PathLike[str]) -> GcpList:
         name = fields[6] if len(fields) > 6 else f"line{number}"
         role = fields[7].lower() if len(fields) > 7 else "control"
         if role not in ROLES:
-            raise InputError(path, f"role {fields[7]!r} is not one of {', '.join(ROLES)}", row=where)
+            hint = f' (a photo name with spaces is quoted: "{" ".join(fields[5:7])}")' if "." not in fields[5] else ""
+            raise InputError(path, f"role {fields[7]!r} is not one of {', '.join(ROLES)}{hint}", row=where)
         key = (name, fields[5])
         if key in seen:
             raise InputError(path, f"point {name!r} listed twice for image {fields[5]!r}", row=where)
@@ -153,3 +154,26 @@ def control_geometry_problem(world: np.ndarray, pixels: np.ndarray, names: list[
             "lie in one plane with the camera): use a photo taken from in front of the wall"
         )
     return None
+
+
+def sort_by_use(
+    gcps: GcpList, sizes: dict[str, tuple[int, int] | None]
+) -> tuple[dict[str, dict[str, list[GroundControlPoint]]], list[dict]]:
+    """The points of a row's photos by photo and role, and every other point of the file with the reason it is not used.
+
+    sizes : photo file name -> (width, height), or None where the photo is not known yet (its points are kept).
+    A point of another photo, or at a pixel outside its photo, is unused: ``{name, photo, role, reason}``.
+    """
+    observed: dict[str, dict[str, list[GroundControlPoint]]] = {name: {role: [] for role in ROLES} for name in sizes}
+    unused: list[dict] = []
+    for point in gcps.points:
+        entry = {"name": point.name, "photo": point.image, "role": point.role}
+        if point.image not in sizes:
+            unused.append({**entry, "reason": f"photo {point.image} is not one of this facade's ({', '.join(sizes)})"})
+            continue
+        size, (x, y) = sizes[point.image], point.pixel
+        if size is not None and not (-0.5 <= x <= size[0] - 0.5 and -0.5 <= y <= size[1] - 0.5):
+            unused.append({**entry, "reason": f"pixel ({x:.1f}, {y:.1f}) outside the photo ({size[0]}x{size[1]})"})
+            continue
+        observed[point.image][point.role].append(point)
+    return observed, unused

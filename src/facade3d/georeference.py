@@ -47,7 +47,7 @@ from .crs import LocalOrigin
 from .elements import back_face_depth
 from .openings import prism_relief, surveyed_openings, surveyed_raised
 from .plane import extent_disagreement, inside_hull, plane_axes, ransac_plane
-from .resection import WallPlane, load_resection, rays_plane
+from .resection import WallPlane, check_points_problem, load_resection, rays_plane
 
 log = logging.getLogger(__name__)
 
@@ -253,9 +253,9 @@ def register_on_walls(
     for entry in extents:
         if entry["disagreement_m"] > settings.extent_tolerance_m:
             reasons.append(_extent_reason(entry, settings.extent_tolerance_m))
-    check_rms = resection["check_accuracy"].get("rms_3d_m")
-    if check_rms is not None and check_rms > settings.check_tolerance_m:
-        reasons.append(f"check points RMS {check_rms:.3f} m exceeds {settings.check_tolerance_m} m")
+    check_problem = check_points_problem(resection["check_accuracy"], settings.check_tolerance_m)
+    if check_problem:
+        reasons.append(check_problem)
     converged = not reasons
     reason = "; ".join(reasons) or (
         f"resected from {pose['points_used']} control points ({pose['rms_px']:.2f} px RMS); "

@@ -37,7 +37,7 @@ from .cloud import wall_mask
 from .gcp import MIN_CONTROL_POINTS
 from .plane import extent_disagreement, fit_plane
 from .protrusion import ProtrusionSettings, protrude_features
-from .resection import accuracy
+from .resection import accuracy, check_points_problem
 
 log = logging.getLogger(__name__)
 
@@ -324,6 +324,10 @@ def register_facade(
             f"only {int(near.sum())} survey point(s) lie within {settings.survey_distance_m} m of the registered facade: no surface to refine on",
         )
         log.warning("refinement skipped: %s", outcome.reason)
+    check_problem = check_points_problem(accuracy(check_errors), settings.check_tolerance_m)
+    if outcome.converged and check_problem:
+        outcome = Refinement(False, check_problem, outcome.iterations)
+        log.warning("registration not converged: %s", check_problem)
     if not outcome.converged and settings.on_no_convergence == "fail":
         raise RuntimeError(f"registration refinement did not converge: {outcome.reason}")
     keep, hollow, protrusions = np.ones(len(cloud), dtype=bool), np.zeros(len(cloud), dtype=bool), []

@@ -33,7 +33,7 @@ import cv2
 import numpy as np
 
 from .camera import PinholeCamera
-from .gcp import RESECTION_MIN_POINTS, control_geometry_problem
+from .gcp import RESECTION_MIN_POINTS, control_geometry_problem, sort_by_use
 
 log = logging.getLogger(__name__)
 
@@ -63,6 +63,14 @@ def accuracy(errors: np.ndarray) -> dict:
         "ce90_m": float(2.1460 * np.sqrt((rmse[0] ** 2 + rmse[1] ** 2) / 2)),
         "le90_m": float(1.6449 * rmse[2]),
     }
+
+
+def check_points_problem(check_accuracy: dict, tolerance_m: float) -> str | None:
+    """Why a registration whose check points have ``check_accuracy`` (:func:`accuracy`) is not converged, or None."""
+    rms = check_accuracy.get("rms_3d_m")
+    if rms is None or rms <= tolerance_m:
+        return None
+    return f"check points RMS {rms:.3f} m exceeds {tolerance_m} m (registration.check_tolerance_m): the georeference is wrong there"
 
 
 class ResectionError(ValueError):
@@ -498,42 +506,10 @@ def resect_facade(
         """Local metres (n, 3) of control points, through pyproj from the control file's CRS."""
         return origin.to_local(transform_points(np.array([p.geo for p in points]).reshape(-1, 3), gcps.crs, campaign_crs))
 
-    unused: list[dict] = []
-    observed: dict[str, dict[str, list]] = {n: {"control": [], "check": []} for n in names}
-    for point in gcps.points:
-        if point.image not in names:
-            unused.append(
-                {
-                    "name": point.name,
-                    "photo": point.image,
-                    "role": point.role,
-                    "reason": f"photo {point.image} is not one of this facade's ({', '.join(names)})",
-                }
-            )
-            continue
-        width, height = sizes[point.image]
-        x, y = point.pixel
-        if not (-0.5 <= x <= width - 0.5 and -0.5 <= y <= height - 0.5):
-            unused.append(
-                {
-                    "name": point.name,
-                    "photo": point.image,
-                    "role": point.role,
-                    "reason": f"pixel ({x:.1f}, {y:.1f}) outside the photo ({width}x{height})",
-                }
-            )
-            log.warning(
-                "%s: control point %s in %s: pixel (%.1f, %.1f) outside the photo (%dx%d)",
-                gcp_path,
-                point.name,
-                point.image,
-                x,
-                y,
-                width,
-                height,
-            )
-            continue
-        observed[point.image][point.role].append(point)
+    observed, unused = sort_by_use(gcps, {name: sizes[name] for name in names})
+    for point in unused:
+        if point["photo"] in names:  # points of other photos are expected in a campaign-wide file
+            log.warning("%s: %s point %s in %s not used: %s", gcp_path, point["role"], point["name"], point["photo"], point["reason"])
     world_of = {name: {role: local(chosen) for role, chosen in roles.items()} for name, roles in observed.items()}
     resections: dict[str, PhotoResection] = {}
     for name in names:

@@ -15,9 +15,9 @@ import numpy as np
 import pandas as pd
 from PIL import Image, UnidentifiedImageError
 
-from .crs import parse_crs
+from .crs import crs_label, outside_area_of_use, parse_crs
 from .errors import InputError, InputErrors
-from .gcp import MIN_CONTROL_POINTS, control_geometry_problem, read_gcp_list
+from .gcp import MIN_CONTROL_POINTS, ROLES, control_geometry_problem, read_gcp_list, sort_by_use
 from .survey import read_survey
 
 REQUIRED_COLUMNS = ("facade", "image", "corners", "survey", "gcp")
@@ -63,10 +63,10 @@ def parse_corners(text: str) -> np.ndarray | None:
     edges = np.roll(corners, -1, axis=0) - corners
     turns = edges[:, 0] * np.roll(edges, -1, axis=0)[:, 1] - edges[:, 1] * np.roll(edges, -1, axis=0)[:, 0]
     area = 0.5 * np.sum(corners[:, 0] * np.roll(corners[:, 1], -1) - np.roll(corners[:, 0], -1) * corners[:, 1])
+    if (turns > 0).any() and (turns < 0).any():  # first: a crossed rectangle's signed area is zero too
+        raise ValueError("corners form a self-intersecting or non-convex quadrilateral; list them clockwise from top-left")
     if abs(area) < 1.0:
         raise ValueError("corners are degenerate (the quadrilateral has no area)")
-    if (turns > 0).any() and (turns < 0).any():
-        raise ValueError("corners form a self-intersecting or non-convex quadrilateral; list them clockwise from top-left")
     if area < 0:
         raise ValueError("corners are counter-clockwise; list them clockwise from top-left (TL;TR;BR;BL)")
     top_left = np.argmin(corners.sum(axis=1))
@@ -245,7 +245,20 @@ def check_campaign(
         campaign_crs = parse_crs(crs)
     except ValueError as exc:
         problems.append(InputError("config", f"crs: {exc}"))
+    if campaign_crs is not None and not campaign_crs.is_projected:
+        problems.append(InputError("config", f"crs: {crs} is not a projected CRS; the survey is in metres (a national grid or UTM)"))
+        campaign_crs = None
     checked: dict[Path, Exception | object] = {}
+    located: dict[Path, bool] = {}
+
+    def in_area(resolved: Path, path: str, points_crs, points: np.ndarray, what: str) -> bool:
+        """Whether a file's points lie in their CRS's area of use (the problem recorded once per file)."""
+        if resolved not in located:
+            problem = outside_area_of_use(points_crs, points)
+            located[resolved] = problem is None
+            if problem:
+                problems.append(InputError(path, f"{what} {problem}: numbers of another CRS?"))
+        return located[resolved]
 
     def existing(path: str, row: str, what: str) -> Path | None:
         resolved = Path(path).resolve()
@@ -269,12 +282,13 @@ def check_campaign(
     for number, (facade, row) in enumerate(sheet.iterrows(), start=1):
         where = f"row {number} (facade {facade!r})"
         photos = row_images(row)
+        sizes: dict[str, tuple[int, int] | None] = {Path(p).name: None for p in photos}
         for photo in photos:
             image = existing(photo, where, "image")
             if image is None:
                 continue
             try:
-                width, height = image_size(image, decode)
+                width, height = sizes[Path(photo).name] = image_size(image, decode)
             except ValueError as exc:
                 problems.append(InputError(photo, str(exc)))
                 continue
@@ -296,28 +310,43 @@ def check_campaign(
             existing(row["reference_mesh"], where, "reference_mesh")
         survey = existing(row["survey"], where, "survey")
         table = parsed(survey, read_survey) if survey is not None else None
+        if table is not None and campaign_crs is not None:
+            points = table[["E", "N"]].to_numpy()
+            if not in_area(survey, row["survey"], campaign_crs, points, f"the survey's points (in the config's crs {crs})"):
+                table = None
         gcp = existing(row["gcp"], where, "gcp")
         if gcp is not None:
             gcps = parsed(gcp, read_gcp_list)
             if gcps is not None:
-                names = [Path(p).name for p in photos]
-                controls = sum(len(gcps.controls(name)) for name in names)
+                # numbers of another CRS: their geometry and distance would only repeat the problem, less plainly
+                gcps_located = in_area(
+                    gcp,
+                    row["gcp"],
+                    gcps.crs,
+                    np.array([p.geo for p in gcps.points]),
+                    f"the control points (in {crs_label(gcps.crs)}, the file's first line)",
+                )
+                names = list(sizes)
+                observed, unused = sort_by_use(gcps, sizes)
+                controls = sum(len(observed[name]["control"]) for name in names)
                 if controls < MIN_CONTROL_POINTS:
+                    outside = [f"{p['name']} ({p['reason']})" for p in unused if p["photo"] in sizes and p["role"] == "control"]
                     problems.append(
                         InputError(
                             row["gcp"],
-                            f"{controls} control point(s) for image {', '.join(names)}; at least {MIN_CONTROL_POINTS} are needed",
+                            f"{controls} control point(s) for image {', '.join(names)}; at least {MIN_CONTROL_POINTS} are needed"
+                            + (f"; not used: {', '.join(outside)}" if outside else ""),
                             row=where,
                         )
                     )
-                else:
-                    points = gcps.controls(names[0])
+                elif gcps_located:
+                    points = observed[names[0]]["control"]
                     problem = control_geometry_problem(
                         np.array([p.geo for p in points]), np.array([p.pixel for p in points]), [p.name for p in points], min_control_points
                     )
                     if problem:
                         problems.append(InputError(row["gcp"], f"image {names[0]}: {problem}", row=where))
-                if table is not None and gcps.points and campaign_crs is not None:
+                if gcps_located and table is not None and campaign_crs is not None:
                     apart = survey_distance_km(table, gcps, campaign_crs)
                     if apart > SURVEY_REACH_KM:
                         how_far = (
@@ -352,18 +381,20 @@ def survey_distance_km(survey: pd.DataFrame, gcps, crs) -> float:
 
 
 def input_summary(row: pd.Series, crs: str) -> dict:
-    """What a checked sample row holds: image size, corners, survey and control points."""
-    from .gcp import read_gcp_list
+    """What a checked sample row holds: image size, corners, survey, and every control point: used by the row's
+    photos, or unused with the reason (``gcp.unused``; the registration may still reject blunders among the used)."""
 
     photos = row_images(row)
     survey = read_survey(row["survey"])
     gcps = read_gcp_list(row["gcp"])
-    names = [Path(p).name for p in photos]
+    sizes = {Path(p).name: image_size(p) for p in photos}
+    names = list(sizes)
+    observed, unused = sort_by_use(gcps, sizes)
     corners = parse_corners(row["corners"])
     return {
         "facade": row["facade"],
         "crs": crs,
-        "images": [dict(zip(("path", "width", "height"), (p, *image_size(p)))) for p in photos],
+        "images": [{"path": p, "width": sizes[Path(p).name][0], "height": sizes[Path(p).name][1]} for p in photos],
         "corners": None if corners is None else corners.tolist(),
         "size_m": None if pd.isna(row["width_m"]) else [float(row["width_m"]), float(row["height_m"])],
         "focal_px": None if pd.isna(row["focal_px"]) else float(row["focal_px"]),
@@ -377,8 +408,10 @@ def input_summary(row: pd.Series, crs: str) -> dict:
         "gcp": {
             "path": row["gcp"],
             "crs": gcps.crs.to_string(),
-            "control": sum(len(gcps.controls(name)) for name in names),
-            "check": sum(len(gcps.checks(name)) for name in names),
+            "control": sum(len(observed[name]["control"]) for name in names),
+            "check": sum(len(observed[name]["check"]) for name in names),
+            "used": [{"name": p.name, "photo": p.image, "role": p.role} for name in names for role in ROLES for p in observed[name][role]],
+            "unused": unused,
         },
         "stereo": None if not row["stereo_image"] else {"image": row["stereo_image"], "baseline_m": float(row["stereo_baseline_m"])},
     }

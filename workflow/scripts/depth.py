@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from facade3d.camera import intrinsics_for
-from facade3d.depth.facade import fit_to_control_points, preview
+from facade3d.depth.facade import fit_to_control_points, preview, scale_fit_record
 from facade3d.exchange import read_exif_focal_px, read_rgb, write_json, write_npy, write_png
 from facade3d.gcp import read_gcp_list
 from facade3d.grid import FacadeGrid
@@ -60,11 +60,10 @@ if snakemake.params.scale_fit["enabled"] and source == "network":  # stereo is m
     rejected = (
         rejected_control_points(json.loads(Path(snakemake.input.resection).read_text())) if "resection" in snakemake.input.keys() else []
     )
-    fit, names = fit_to_control_points(
-        depth, grid, read_gcp_list(snakemake.input.gcp), photos, snakemake.params.scale_fit["with_shift"], rejected
-    )
+    gcps = read_gcp_list(snakemake.input.gcp)
+    fit, names = fit_to_control_points(depth, grid, gcps, photos, snakemake.params.scale_fit["with_shift"], rejected)
     depth = fit.apply(depth).astype(np.float32)
-    info["scale_fit"] = {**fit.as_dict(), "control_points": names, "rejected_by_resection": rejected}
+    info["scale_fit"] = scale_fit_record(fit, gcps, photos, names, rejected)
 write_npy(snakemake.output.depth, depth)
 write_png(snakemake.output.preview, preview(depth))
 write_json(snakemake.output.info, info)
