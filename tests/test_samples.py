@@ -150,7 +150,7 @@ def test_control_points_on_one_line_are_refused_before_the_run(campaign):
 def test_a_resection_needs_four_control_points(campaign):
     tmp, sheet = campaign
     (tmp / "three.txt").write_text(
-        "EPSG:2100\n" + "".join(f"50200{i} 3931000 {4 + i * i} {20 * i} {90 - 10 * i * i} photo.jpg G{i}\n" for i in range(1, 4))
+        "EPSG:2100\n" + "".join(f"50200{i} 3931000 {4 + i * i} {60 * i - 10} {90 - 10 * i * i} photo.jpg G{i}\n" for i in range(1, 4))
     )
     path = sheet(row(tmp, gcp="three.txt"))
     check_campaign(read_sample_sheet(path), path, "EPSG:2100")  # the similarity's 3 are enough for it

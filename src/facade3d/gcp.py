@@ -132,9 +132,16 @@ def write_gcp_list(path: str | PathLike[str], gcps: GcpList) -> None:
         handle.write("\n".join(lines) + "\n")
 
 
-def control_geometry_problem(world: np.ndarray, pixels: np.ndarray, names: list[str], minimum: int) -> str | None:
-    """Why control points (n, 3) seen at pixels (n, 2) cannot fix a camera, or None: too few,
-    on one line, or seen on one line (the wall edge-on). Each reason says what to add."""
+#: The least share of the facade's width and height in the photo that its control points must span.
+MIN_SPREAD = 0.25
+
+
+def control_geometry_problem(
+    world: np.ndarray, pixels: np.ndarray, names: list[str], minimum: int, facade_px: tuple[float, float] | None = None
+) -> str | None:
+    """Why control points (n, 3) seen at pixels (n, 2) cannot fix a camera, or None: too few, on one line,
+    seen on one line (the wall edge-on), or, given the facade's (width, height) in the photo ``facade_px``,
+    bunched in a part of it (under ``MIN_SPREAD`` of either). Each reason says what to add."""
     world, pixels = np.asarray(world, dtype=np.float64).reshape(-1, 3), np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
     if len(world) < minimum:
         return (
@@ -153,6 +160,13 @@ def control_geometry_problem(world: np.ndarray, pixels: np.ndarray, names: list[
             f"the control points {', '.join(names)} appear on one line in the photo (the wall is seen edge-on, or the points "
             "lie in one plane with the camera): use a photo taken from in front of the wall"
         )
+    if facade_px is not None:
+        share = np.ptp(pixels, axis=0) / np.asarray(facade_px, dtype=np.float64)
+        if share.min() < MIN_SPREAD:
+            return (
+                f"the control points {', '.join(names)} span {share[0]:.0%} of the facade's width and {share[1]:.0%} of its "
+                f"height in the photo (at least {MIN_SPREAD:.0%} of each): add points near its other corners"
+            )
     return None
 
 

@@ -341,8 +341,13 @@ def check_campaign(
                     )
                 elif gcps_located:
                     points = observed[names[0]]["control"]
+                    corners = parse_corners(row["corners"]) if len(photos) == 1 else None  # a mosaic's may lie beyond its photo
                     problem = control_geometry_problem(
-                        np.array([p.geo for p in points]), np.array([p.pixel for p in points]), [p.name for p in points], min_control_points
+                        np.array([p.geo for p in points]),
+                        np.array([p.pixel for p in points]),
+                        [p.name for p in points],
+                        min_control_points,
+                        None if corners is None else tuple(np.ptp(corners, axis=0)),
                     )
                     if problem:
                         problems.append(InputError(row["gcp"], f"image {names[0]}: {problem}", row=where))
