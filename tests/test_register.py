@@ -146,6 +146,8 @@ def test_oracle_cloud_lands_on_the_true_mesh(oracle_front):
     assert np.sqrt(np.mean(distance**2)) <= 0.01
     assert record["converged"] and record["control_rms_m"] < 0.02 and record["check_accuracy"]["points"] >= 1
     assert record["check_accuracy"]["rms_3d_m"] < 0.03 and not record["rejected_control_points"]
+    listed = [p["name"] for p in record["control_points"] + record["check_points"] + record["unused_control_points"]]
+    assert sorted(listed) == sorted(p.name for p in read_gcp_list(row["gcp"]).for_image("front.jpg"))  # none vanishes
 
 
 def test_oracle_openings_are_protruded_inside_the_survey_outline(oracle_front):

@@ -29,6 +29,7 @@ from __future__ import annotations
 import itertools
 import logging
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 from scipy.spatial import Delaunay
@@ -240,12 +241,21 @@ def register_facade(
     from .depth.facade import control_points_on_grid
     from .depth.scale import sample_depth
 
-    pairs = {}
+    pairs, unused = {}, []
     for role in ("control", "check"):
         pixels, geo, names = control_points_on_grid(grid, gcps, photos, role)
         camera = sample_depth(depth, pixels)[:, None] * grid.rays(pixels) if len(names) else np.zeros((0, 3))
         usable = np.isfinite(camera).all(axis=1)
         pairs[role] = (camera[usable], transform_points(geo[usable], gcps.crs, campaign_crs), [n for n, u in zip(names, usable) if u])
+        unused += [
+            {"name": n, "role": role, "reason": "no depth at its pixel (sky, or a hole in depth.npy)"}
+            for n, u in zip(names, usable)
+            if not u
+        ]
+        in_photos = [p.name for photo in photos for p in gcps.points if p.image == Path(photo).name and p.role == role]
+        unused += [
+            {"name": n, "role": role, "reason": "outside the facade's grid (beyond its corners)"} for n in in_photos if n not in names
+        ]
     source, target_campaign, names = pairs["control"]
     origin = LocalOrigin.around(survey[["E", "N", "H"]].to_numpy())
     target = origin.to_local(target_campaign)
@@ -352,6 +362,7 @@ def register_facade(
         "control_points": [{"name": n, "residual_m": r.tolist(), "used": bool(k)} for n, r, k in zip(names, residuals, inliers)],
         "control_rms_m": float(np.sqrt((residuals[inliers] ** 2).sum(axis=1).mean())),
         "rejected_control_points": rejected,
+        "unused_control_points": unused,
         "robust_fit": robust_note or ("used" if settings.robust else "off"),
         "check_points": [{"name": n, "error_m": e.tolist()} for n, e in zip(check_names, check_errors)],
         "check_accuracy": accuracy(check_errors),
