@@ -73,8 +73,8 @@ def fit_to_control_points(
 def scale_fit_record(fit: ScaleFit, gcps: GcpList, photos: list[str], names: list[str], rejected: Collection[str]) -> dict:
     """``depth.json``'s ``scale_fit``: the fit, the control points it used, those another stage rejected, and
     those of the row's photos off the façade grid (a corner point, another façade's), so none vanishes unnamed."""
-    seen = [p.name for photo in photos for p in gcps.controls(Path(photo).name)]
-    off = [n for n in seen if n not in set(names) | set(rejected)]
+    accounted = set(names) | set(rejected)
+    off = [p.name for photo in photos for p in gcps.controls(Path(photo).name) if p.name not in accounted]
     return {**fit.as_dict(), "control_points": names, "rejected_by_resection": list(rejected), "off_the_facade": off}
 
 
