@@ -29,10 +29,10 @@ def parse_corners(text: str) -> np.ndarray | None:
     edges = np.roll(corners, -1, axis=0) - corners
     turns = edges[:, 0] * np.roll(edges, -1, axis=0)[:, 1] - edges[:, 1] * np.roll(edges, -1, axis=0)[:, 0]
     area = 0.5 * np.sum(corners[:, 0] * np.roll(corners[:, 1], -1) - np.roll(corners[:, 0], -1) * corners[:, 1])
+    if (turns > 0).any() and (turns < 0).any():  # first: a crossed rectangle's signed area is zero too
+        raise ValueError("corners form a self-intersecting or non-convex quadrilateral; list them clockwise from top-left")
     if abs(area) < 1.0:
         raise ValueError("corners are degenerate (the quadrilateral has no area)")
-    if (turns > 0).any() and (turns < 0).any():
-        raise ValueError("corners form a self-intersecting or non-convex quadrilateral; list them clockwise from top-left")
     if area < 0:
         raise ValueError("corners are counter-clockwise; list them clockwise from top-left (TL;TR;BR;BL)")
     top_left = np.argmin(corners.sum(axis=1))

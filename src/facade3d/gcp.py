@@ -99,7 +99,8 @@ def read_gcp_list(path: str | PathLike[str]) -> GcpList:
         name = fields[6] if len(fields) > 6 else f"line{number}"
         role = fields[7].lower() if len(fields) > 7 else "control"
         if role not in ROLES:
-            raise InputError(path, f"role {fields[7]!r} is not one of {', '.join(ROLES)}", row=where)
+            hint = f' (a photo name with spaces is quoted: "{" ".join(fields[5:7])}")' if "." not in fields[5] else ""
+            raise InputError(path, f"role {fields[7]!r} is not one of {', '.join(ROLES)}{hint}", row=where)
         key = (name, fields[5])
         if key in seen:
             raise InputError(path, f"point {name!r} listed twice for image {fields[5]!r}", row=where)
@@ -131,9 +132,16 @@ def write_gcp_list(path: str | PathLike[str], gcps: GcpList) -> None:
         handle.write("\n".join(lines) + "\n")
 
 
-def control_geometry_problem(world: np.ndarray, pixels: np.ndarray, names: list[str], minimum: int) -> str | None:
-    """Why control points (n, 3) seen at pixels (n, 2) cannot fix a camera, or None: too few,
-    on one line, or seen on one line (the wall edge-on). Each reason says what to add."""
+#: The least share of the facade's width and height in the photo that its control points must span.
+MIN_SPREAD = 0.25
+
+
+def control_geometry_problem(
+    world: np.ndarray, pixels: np.ndarray, names: list[str], minimum: int, facade_px: tuple[float, float] | None = None
+) -> str | None:
+    """Why control points (n, 3) seen at pixels (n, 2) cannot fix a camera, or None: too few, on one line,
+    seen on one line (the wall edge-on), or, given the facade's (width, height) in the photo ``facade_px``,
+    bunched in a part of it (under ``MIN_SPREAD`` of either). Each reason says what to add."""
     world, pixels = np.asarray(world, dtype=np.float64).reshape(-1, 3), np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
     if len(world) < minimum:
         return (
@@ -152,4 +160,34 @@ def control_geometry_problem(world: np.ndarray, pixels: np.ndarray, names: list[
             f"the control points {', '.join(names)} appear on one line in the photo (the wall is seen edge-on, or the points "
             "lie in one plane with the camera): use a photo taken from in front of the wall"
         )
+    if facade_px is not None:
+        share = np.ptp(pixels, axis=0) / np.asarray(facade_px, dtype=np.float64)
+        if share.min() < MIN_SPREAD:
+            return (
+                f"the control points {', '.join(names)} span {share[0]:.0%} of the facade's width and {share[1]:.0%} of its "
+                f"height in the photo (at least {MIN_SPREAD:.0%} of each): add points near its other corners"
+            )
     return None
+
+
+def sort_by_use(
+    gcps: GcpList, sizes: dict[str, tuple[int, int] | None]
+) -> tuple[dict[str, dict[str, list[GroundControlPoint]]], list[dict]]:
+    """The points of a row's photos by photo and role, and every other point of the file with the reason it is not used.
+
+    sizes : photo file name -> (width, height), or None where the photo is not known yet (its points are kept).
+    A point of another photo, or at a pixel outside its photo, is unused: ``{name, photo, role, reason}``.
+    """
+    observed: dict[str, dict[str, list[GroundControlPoint]]] = {name: {role: [] for role in ROLES} for name in sizes}
+    unused: list[dict] = []
+    for point in gcps.points:
+        entry = {"name": point.name, "photo": point.image, "role": point.role}
+        if point.image not in sizes:
+            unused.append({**entry, "reason": f"photo {point.image} is not one of this facade's ({', '.join(sizes)})"})
+            continue
+        size, (x, y) = sizes[point.image], point.pixel
+        if size is not None and not (-0.5 <= x <= size[0] - 0.5 and -0.5 <= y <= size[1] - 0.5):
+            unused.append({**entry, "reason": f"pixel ({x:.1f}, {y:.1f}) outside the photo ({size[0]}x{size[1]})"})
+            continue
+        observed[point.image][point.role].append(point)
+    return observed, unused

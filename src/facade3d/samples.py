@@ -16,9 +16,9 @@ import pandas as pd
 from PIL import Image, UnidentifiedImageError
 
 from .corners import parse_corners
-from .crs import parse_crs
+from .crs import crs_label, outside_area_of_use, parse_crs
 from .errors import InputError, InputErrors
-from .gcp import MIN_CONTROL_POINTS, control_geometry_problem, read_gcp_list
+from .gcp import MIN_CONTROL_POINTS, ROLES, control_geometry_problem, read_gcp_list, sort_by_use
 from .survey import read_survey
 
 REQUIRED_COLUMNS = ("facade", "image", "corners", "survey", "gcp")
@@ -72,7 +72,7 @@ def read_sample_sheet(path: str | PathLike[str]) -> pd.DataFrame:
             sheet[column] = ""
     sheet = sheet.apply(lambda col: col.str.strip())
     seen: dict[str, int] = {}
-    for i, row in enumerate(sheet.to_dict("records")):
+    for i, row in sheet.iterrows():
         where = f"row {i + 1}"
         facade = row["facade"]
         if not FACADE_ID.match(facade):
@@ -121,7 +121,7 @@ def row_files(row: pd.Series) -> dict[str, str | list[str]]:
 def sheet_files(sheet: pd.DataFrame) -> list[str]:
     """Every file a sample sheet names (photos, surveys, control points, stereo partners, reference meshes)."""
     files = []
-    for row in sheet.to_dict("records"):
+    for _, row in sheet.iterrows():
         for named in row_files(row).values():
             files += named if isinstance(named, list) else [named]
     return files
@@ -210,18 +210,23 @@ def check_campaign(
         campaign_crs = parse_crs(crs)
     except ValueError as exc:
         problems.append(InputError("config", f"crs: {exc}"))
+    if campaign_crs is not None and not campaign_crs.is_projected:
+        problems.append(InputError("config", f"crs: {crs} is not a projected CRS; the survey is in metres (a national grid or UTM)"))
+        campaign_crs = None
     checked: dict[Path, Exception | object] = {}
-    # Rows share photos, surveys and control points: each path is resolved, each photo's size,
-    # each photo's control geometry and each survey's distance to its control points found once.
-    resolved_paths: dict[str, Path] = {}
-    sizes: dict[Path, tuple[int, int] | ValueError] = {}
-    geometry: dict[tuple[Path, str], str | None] = {}
-    distances: dict[tuple[Path, Path], float] = {}
+    located: dict[Path, bool] = {}
+
+    def in_area(resolved: Path, path: str, points_crs, points: np.ndarray, what: str) -> bool:
+        """Whether a file's points lie in their CRS's area of use (the problem recorded once per file)."""
+        if resolved not in located:
+            problem = outside_area_of_use(points_crs, points)
+            located[resolved] = problem is None
+            if problem:
+                problems.append(InputError(path, f"{what} {problem}: numbers of another CRS?"))
+        return located[resolved]
 
     def existing(path: str, row: str, what: str) -> Path | None:
-        if path not in resolved_paths:
-            resolved_paths[path] = Path(path).resolve()
-        resolved = resolved_paths[path]
+        resolved = Path(path).resolve()
         if resolved in pending_paths:
             return None
         if not resolved.is_file():
@@ -239,22 +244,19 @@ def check_campaign(
         result = checked[resolved]
         return None if isinstance(result, Exception) else result
 
-    for number, (facade, row) in enumerate(zip(sheet.index, sheet.to_dict("records")), start=1):
+    for number, (facade, row) in enumerate(sheet.iterrows(), start=1):
         where = f"row {number} (facade {facade!r})"
         photos = row_images(row)
+        sizes: dict[str, tuple[int, int] | None] = {Path(p).name: None for p in photos}
         for photo in photos:
             image = existing(photo, where, "image")
             if image is None:
                 continue
-            if image not in sizes:
-                try:
-                    sizes[image] = image_size(image, decode)
-                except ValueError as exc:
-                    sizes[image] = exc
-            if isinstance(sizes[image], ValueError):
-                problems.append(InputError(photo, str(sizes[image])))
+            try:
+                width, height = sizes[Path(photo).name] = image_size(image, decode)
+            except ValueError as exc:
+                problems.append(InputError(photo, str(exc)))
                 continue
-            width, height = sizes[image]
             corners = parse_corners(row["corners"])
             # A mosaic's corners are in its first photo's frame and may lie beyond it.
             if corners is not None and len(photos) == 1:
@@ -273,36 +275,49 @@ def check_campaign(
             existing(row["reference_mesh"], where, "reference_mesh")
         survey = existing(row["survey"], where, "survey")
         table = parsed(survey, read_survey) if survey is not None else None
+        if table is not None and campaign_crs is not None:
+            points = table[["E", "N"]].to_numpy()
+            if not in_area(survey, row["survey"], campaign_crs, points, f"the survey's points (in the config's crs {crs})"):
+                table = None
         gcp = existing(row["gcp"], where, "gcp")
         if gcp is not None:
             gcps = parsed(gcp, read_gcp_list)
             if gcps is not None:
-                names = [Path(p).name for p in photos]
-                controls = sum(len(gcps.controls(name)) for name in names)
+                # numbers of another CRS: their geometry and distance would only repeat the problem, less plainly
+                gcps_located = in_area(
+                    gcp,
+                    row["gcp"],
+                    gcps.crs,
+                    np.array([p.geo for p in gcps.points]),
+                    f"the control points (in {crs_label(gcps.crs)}, the file's first line)",
+                )
+                names = list(sizes)
+                observed, unused = sort_by_use(gcps, sizes)
+                controls = sum(len(observed[name]["control"]) for name in names)
                 if controls < MIN_CONTROL_POINTS:
+                    outside = [f"{p['name']} ({p['reason']})" for p in unused if p["photo"] in sizes and p["role"] == "control"]
                     problems.append(
                         InputError(
                             row["gcp"],
-                            f"{controls} control point(s) for image {', '.join(names)}; at least {MIN_CONTROL_POINTS} are needed",
+                            f"{controls} control point(s) for image {', '.join(names)}; at least {MIN_CONTROL_POINTS} are needed"
+                            + (f"; not used: {', '.join(outside)}" if outside else ""),
                             row=where,
                         )
                     )
-                else:
-                    if (gcp, names[0]) not in geometry:
-                        points = gcps.controls(names[0])
-                        geometry[gcp, names[0]] = control_geometry_problem(
-                            np.array([p.geo for p in points]),
-                            np.array([p.pixel for p in points]),
-                            [p.name for p in points],
-                            min_control_points,
-                        )
-                    problem = geometry[gcp, names[0]]
+                elif gcps_located:
+                    points = observed[names[0]]["control"]
+                    corners = parse_corners(row["corners"]) if len(photos) == 1 else None  # a mosaic's may lie beyond its photo
+                    problem = control_geometry_problem(
+                        np.array([p.geo for p in points]),
+                        np.array([p.pixel for p in points]),
+                        [p.name for p in points],
+                        min_control_points,
+                        None if corners is None else tuple(np.ptp(corners, axis=0)),
+                    )
                     if problem:
                         problems.append(InputError(row["gcp"], f"image {names[0]}: {problem}", row=where))
-                if table is not None and gcps.points and campaign_crs is not None:
-                    if (survey, gcp) not in distances:
-                        distances[survey, gcp] = survey_distance_km(table, gcps, campaign_crs)
-                    apart = distances[survey, gcp]
+                if gcps_located and table is not None and campaign_crs is not None:
+                    apart = survey_distance_km(table, gcps, campaign_crs)
                     if apart > SURVEY_REACH_KM:
                         how_far = (
                             f"{apart:.1f} km apart"
@@ -336,18 +351,20 @@ def survey_distance_km(survey: pd.DataFrame, gcps, crs) -> float:
 
 
 def input_summary(row: pd.Series, crs: str) -> dict:
-    """What a checked sample row holds: image size, corners, survey and control points."""
-    from .gcp import read_gcp_list
+    """What a checked sample row holds: image size, corners, survey, and every control point: used by the row's
+    photos, or unused with the reason (``gcp.unused``; the registration may still reject blunders among the used)."""
 
     photos = row_images(row)
     survey = read_survey(row["survey"])
     gcps = read_gcp_list(row["gcp"])
-    names = [Path(p).name for p in photos]
+    sizes = {Path(p).name: image_size(p) for p in photos}
+    names = list(sizes)
+    observed, unused = sort_by_use(gcps, sizes)
     corners = parse_corners(row["corners"])
     return {
         "facade": row["facade"],
         "crs": crs,
-        "images": [dict(zip(("path", "width", "height"), (p, *image_size(p)))) for p in photos],
+        "images": [{"path": p, "width": sizes[Path(p).name][0], "height": sizes[Path(p).name][1]} for p in photos],
         "corners": None if corners is None else corners.tolist(),
         "size_m": None if pd.isna(row["width_m"]) else [float(row["width_m"]), float(row["height_m"])],
         "focal_px": None if pd.isna(row["focal_px"]) else float(row["focal_px"]),
@@ -361,8 +378,10 @@ def input_summary(row: pd.Series, crs: str) -> dict:
         "gcp": {
             "path": row["gcp"],
             "crs": gcps.crs.to_string(),
-            "control": sum(len(gcps.controls(name)) for name in names),
-            "check": sum(len(gcps.checks(name)) for name in names),
+            "control": sum(len(observed[name]["control"]) for name in names),
+            "check": sum(len(observed[name]["check"]) for name in names),
+            "used": [{"name": p.name, "photo": p.image, "role": p.role} for name in names for role in ROLES for p in observed[name][role]],
+            "unused": unused,
         },
         "stereo": None if not row["stereo_image"] else {"image": row["stereo_image"], "baseline_m": float(row["stereo_baseline_m"])},
     }
