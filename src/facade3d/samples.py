@@ -215,6 +215,12 @@ def check_campaign(
         campaign_crs = None
     checked: dict[Path, Exception | object] = {}
     located: dict[Path, bool] = {}
+    # Rows share photos, surveys and control points: each path is resolved, each photo's size,
+    # each photo's control geometry and each survey's distance to its control points found once.
+    resolved_paths: dict[str, Path] = {}
+    image_sizes: dict[Path, tuple[int, int] | ValueError] = {}
+    geometry: dict[tuple, str | None] = {}
+    distances: dict[tuple[Path, Path], float] = {}
 
     def in_area(resolved: Path, path: str, points_crs, points: np.ndarray, what: str) -> bool:
         """Whether a file's points lie in their CRS's area of use (the problem recorded once per file)."""
@@ -226,7 +232,9 @@ def check_campaign(
         return located[resolved]
 
     def existing(path: str, row: str, what: str) -> Path | None:
-        resolved = Path(path).resolve()
+        if path not in resolved_paths:
+            resolved_paths[path] = Path(path).resolve()
+        resolved = resolved_paths[path]
         if resolved in pending_paths:
             return None
         if not resolved.is_file():
@@ -244,7 +252,7 @@ def check_campaign(
         result = checked[resolved]
         return None if isinstance(result, Exception) else result
 
-    for number, (facade, row) in enumerate(sheet.iterrows(), start=1):
+    for number, (facade, row) in enumerate(zip(sheet.index, sheet.to_dict("records")), start=1):
         where = f"row {number} (facade {facade!r})"
         photos = row_images(row)
         sizes: dict[str, tuple[int, int] | None] = {Path(p).name: None for p in photos}
@@ -252,11 +260,15 @@ def check_campaign(
             image = existing(photo, where, "image")
             if image is None:
                 continue
-            try:
-                width, height = sizes[Path(photo).name] = image_size(image, decode)
-            except ValueError as exc:
-                problems.append(InputError(photo, str(exc)))
+            if image not in image_sizes:
+                try:
+                    image_sizes[image] = image_size(image, decode)
+                except ValueError as exc:
+                    image_sizes[image] = exc
+            if isinstance(image_sizes[image], ValueError):
+                problems.append(InputError(photo, str(image_sizes[image])))
                 continue
+            width, height = sizes[Path(photo).name] = image_sizes[image]
             corners = parse_corners(row["corners"])
             # A mosaic's corners are in its first photo's frame and may lie beyond it.
             if corners is not None and len(photos) == 1:
@@ -305,19 +317,25 @@ def check_campaign(
                         )
                     )
                 elif gcps_located:
-                    points = observed[names[0]]["control"]
-                    corners = parse_corners(row["corners"]) if len(photos) == 1 else None  # a mosaic's may lie beyond its photo
-                    problem = control_geometry_problem(
-                        np.array([p.geo for p in points]),
-                        np.array([p.pixel for p in points]),
-                        [p.name for p in points],
-                        min_control_points,
-                        None if corners is None else tuple(np.ptp(corners, axis=0)),
-                    )
+                    corners_text = row["corners"] if len(photos) == 1 else ""  # a mosaic's corners may lie beyond its photo
+                    key = (gcp, names[0], corners_text, sizes[names[0]])
+                    if key not in geometry:
+                        points = observed[names[0]]["control"]
+                        corners = parse_corners(corners_text)
+                        geometry[key] = control_geometry_problem(
+                            np.array([p.geo for p in points]),
+                            np.array([p.pixel for p in points]),
+                            [p.name for p in points],
+                            min_control_points,
+                            None if corners is None else tuple(np.ptp(corners, axis=0)),
+                        )
+                    problem = geometry[key]
                     if problem:
                         problems.append(InputError(row["gcp"], f"image {names[0]}: {problem}", row=where))
                 if gcps_located and table is not None and campaign_crs is not None:
-                    apart = survey_distance_km(table, gcps, campaign_crs)
+                    if (survey, gcp) not in distances:
+                        distances[survey, gcp] = survey_distance_km(table, gcps, campaign_crs)
+                    apart = distances[survey, gcp]
                     if apart > SURVEY_REACH_KM:
                         how_far = (
                             f"{apart:.1f} km apart"
