@@ -22,6 +22,7 @@ def test_best_epoch_keeps_the_weights_of_the_best_score(lower, scores, kept):
         model.weight.data.fill_(epoch)
         best.offer(epoch, score, model)
     assert best.epoch == kept and best.weights["weight"].item() == kept
+    assert best.selected_by("validation score") == ("last epoch" if scores[0] is None else "validation score")
     resumed = BestEpoch(lower, saved=best.saved)  # as a partial training stores it
     model.weight.data.fill_(9)
     resumed.offer(9, None if scores[0] is None else (10.0 if lower else -10.0), model)

@@ -31,9 +31,9 @@ class BestEpoch:
 
     def offer(self, epoch: int, score: float | None, model) -> None:
         """Keep ``model``'s weights (a copy on the CPU) if ``score`` of ``epoch`` beats the best so far."""
-        if self.saved is not None and score is not None and self.saved["score"] is not None:
-            if (score >= self.saved["score"]) if self.lower else (score <= self.saved["score"]):
-                return
+        best = None if self.saved is None else self.saved["score"]
+        if best is not None and score is not None and ((score >= best) if self.lower else (score <= best)):
+            return
         self.saved = {"epoch": epoch, "score": score, "model": {k: v.detach().cpu().clone() for k, v in model.state_dict().items()}}
 
     @property
@@ -43,6 +43,10 @@ class BestEpoch:
     @property
     def weights(self) -> dict:
         return self.saved["model"]
+
+    def selected_by(self, score_name: str) -> str:
+        """How the kept epoch was chosen: by ``score_name``, or as the last epoch when there were no scores."""
+        return score_name if self.saved["score"] is not None else "last epoch"
 
 
 def linear_decay(learning_rate: float, epochs: int, decay_share: float, epoch: int) -> float:

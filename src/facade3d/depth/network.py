@@ -194,7 +194,6 @@ def train_fcrn(
         best.offer(epoch + 1, record.get("validation_relief_rmse_off_wall", record.get("validation_abs_rel")), model)
         log.info("epoch %d/%d done: %s", epoch + 1, settings.epochs, record)
         partial.save(epoch + 1, history=history, best=best.saved)
-    selected_by = "validation off-wall relief RMSE" if settings.target == "relief" else "validation AbsRel"
     save_checkpoint(
         checkpoint,
         KIND,
@@ -205,7 +204,7 @@ def train_fcrn(
             "settings": settings.__dict__,
             "history": history,
             "selected_epoch": best.epoch,
-            "selected_by": selected_by if validation is not None and len(validation) else "last epoch",
+            "selected_by": best.selected_by("validation off-wall relief RMSE" if settings.target == "relief" else "validation AbsRel"),
             "device": str(device),
         },
         target=settings.target,

@@ -327,7 +327,7 @@ def train_segmentation(
             "settings": asdict(settings),
             "history": history,
             "selected_epoch": best.epoch,
-            "selected_by": "validation mean IoU" if validation is not None and len(validation) else "last epoch",
+            "selected_by": best.selected_by("validation mean IoU"),
             "device": str(device),
         },
     )
