@@ -7,7 +7,7 @@ import pytest
 
 from facade3d.classes import CMP, ETRIMS, FACADE, RUEMONGE, labels_from_colours, to_facade_classes
 from facade3d.errors import InputError
-from facade3d.segment.datasets import load_cmp, load_labelmefacade, load_ruemonge, read_sample
+from facade3d.segment.datasets import load_cmp, load_labelmefacade, load_ruemonge, read_sample, training_records
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 needs_data = pytest.mark.skipif(not DATA.is_dir(), reason=f"{DATA} not present")
@@ -61,3 +61,14 @@ def test_ruemonge_toy():
 def test_missing_folder_is_named(tmp_path):
     with pytest.raises(InputError, match="dataset folder not found"):
         load_cmp(tmp_path)
+
+
+def test_training_records_repeat_a_dataset():
+    parts = {
+        "cmp": {"train": ["c1", "c2"], "val": ["cv"], "test": []},
+        "labelmefacade": {"train": ["l1"], "val": [], "test": ["lt"]},
+    }
+    assert training_records(parts, {}) == ["c1", "c2", "l1"]
+    assert training_records(parts, {"labelmefacade": 3}) == ["c1", "c2", "l1", "l1", "l1"]
+    with pytest.raises(ValueError, match="ruemonge"):
+        training_records(parts, {"ruemonge": 2})

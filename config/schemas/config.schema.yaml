@@ -279,6 +279,11 @@ properties:
             items: {enum: [synthetic, synthetic_variety, labelmefacade, cmp, ruemonge]}
             description: Datasets to train on (synthetic = results/training/synthetic, synthetic_variety = results/training/variety; the others under data_root).
             default: [synthetic]
+          repeat:
+            type: object
+            additionalProperties: {type: integer, minimum: 1}
+            description: "Times each epoch sees a dataset's training images, by dataset name (1 when not named), e.g. {labelmefacade: 3}."
+            default: {}
           device:
             type: string
             description: auto (GPU when torch sees one), cpu, cuda, cuda:N.

@@ -155,3 +155,12 @@ def load_split(layout: str, root: str | PathLike[str], seed: int = 2100) -> dict
     if unknown:
         raise InputError(Path(root), f"split lists name(s) without files: {unknown[:5]}")
     return {part: [by_name[n] for n in part_names] for part, part_names in names.items()}
+
+
+def training_records(parts: dict[str, dict[str, list[SegmentationRecord]]], repeat: dict[str, int]) -> list[SegmentationRecord]:
+    """The training parts of ``parts`` (``{layout: load_split(...)}``) in one list, each dataset's
+    records ``repeat[layout]`` times (once when not named). ValueError for a repeat of a dataset not given."""
+    unknown = sorted(set(repeat) - set(parts))
+    if unknown:
+        raise ValueError(f"repeat names dataset(s) not trained on: {', '.join(unknown)} (trained on: {', '.join(parts)})")
+    return [record for layout, split_parts in parts.items() for record in split_parts["train"] * repeat.get(layout, 1)]

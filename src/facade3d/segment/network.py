@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from os import PathLike
 from pathlib import Path
 
@@ -74,6 +74,8 @@ class SegmentationSettings:
         scheme : class scheme of the outputs (``etrims`` for the workflow).
         class_weighting : ``none`` or ``median_frequency`` (unet_ce). short_side : None (square
         input) or the shorter side (pixels) of the native-aspect façade the 256x256 crops and tiles cut.
+        repeat : times each epoch sees a dataset's training images (``{layout: n}``; 1 when not named),
+        to give a small dataset of the photos users bring its weight beside larger ones.
     """
 
     model: str = "pix2pix"
@@ -91,6 +93,7 @@ class SegmentationSettings:
     class_weighting: str = "none"
     short_side: int | None = None
     decay_share: float = 0.0
+    repeat: dict[str, int] = field(default_factory=dict)
 
     def learning_rate_at(self, epoch: int) -> float:
         """:func:`facade3d.training.linear_decay` of these settings."""
@@ -109,6 +112,8 @@ class SegmentationSettings:
             raise ValueError(f"scheme must be one of {', '.join(SCHEMES)}, got {self.scheme!r}")
         if self.gan_mode not in ("vanilla", "lsgan"):
             raise ValueError(f"gan_mode must be vanilla or lsgan, got {self.gan_mode!r}")
+        if any(not isinstance(times, int) or times < 1 for times in self.repeat.values()):
+            raise ValueError(f"repeat must give each dataset a whole number of times >= 1, got {self.repeat}")
         if min(self.ngf, self.ndf, self.epochs, self.batch_size, self.threads) < 1 or self.learning_rate <= 0:
             raise ValueError(f"ngf, ndf, epochs, batch_size, threads must be >= 1 and learning_rate > 0: {self}")
 
