@@ -289,7 +289,8 @@ heritage:
   cityjson_scale_m: 0.001
   cityjson_recess: true
 
-# Ground truth for Table 1 (facade,element,protrusion_m,...); "" when there is none.
+# Ground truth for Table 1 (facade,element,protrusion_m,...); "" when there is none. The default
+# is the synthetic campaign's (absent when the campaign is off); any other path must exist.
 ground_truth: results/campaign/ground_truth.csv
 
 table1:

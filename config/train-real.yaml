@@ -11,7 +11,7 @@ segmentation:
   train:
     model: unet_ce
     ngf: 16
-    epochs: 80
+    epochs: 60
     batch_size: 8
     learning_rate: 0.0005
     beta1: 0.9
@@ -19,4 +19,4 @@ segmentation:
     class_weighting: median_frequency
     short_side: 384
     data: [cmp, labelmefacade, ruemonge, synthetic, synthetic_variety]
-    repeat: {labelmefacade: 3}
+    repeat: {labelmefacade: 2}

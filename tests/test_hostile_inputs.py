@@ -410,6 +410,7 @@ DRY_RUN_CASES = [
         "segmentation.weights: the brought checkpoint {c}/seg.pt does not exist",
     ),
     ("crs-geographic", lambda c, w: {"crs": "EPSG:4326"}, "crs: EPSG:4326 is not a projected CRS"),
+    ("ground-truth-missing", lambda c, w: {"ground_truth": str(c / "truth.csv")}, "{c}/truth.csv: ground_truth: no such file"),
     ("brought-weights-never-trained", lambda c, w: {"depth": {"weights": str(w)}}, "rule check_weights:"),
 ]
 

@@ -7,6 +7,7 @@ import pytest
 import yaml
 from conftest import REPO
 
+from facade3d.errors import InputError
 from facade3d.samples import read_sample_sheet
 from facade3d.targets import BROUGHT_WEIGHTS_CHECK, FACADE_PRODUCTS, Plan, campaign_files
 
@@ -167,3 +168,15 @@ def test_training_inputs_and_memory():
         for layout, folder in (("synthetic", "synthetic"), ("synthetic_variety", "variety"))
         if layout in DEFAULTS["segmentation"]["train"]["data"]
     }
+
+
+def test_a_ground_truth_that_is_not_there_is_refused(demo):
+    """A brought ground truth must exist; the campaign's own (the default) is simply absent without the campaign."""
+    samples, _ = demo
+    mistyped = configured(ground_truth="survey/ground_truht.csv", synthetic_campaign={"enabled": False})
+    with pytest.raises(InputError, match=r"survey/ground_truht.csv: ground_truth: no such file"):
+        Plan(mistyped, samples, (), nothing_there)
+    without_campaign = configured(synthetic_campaign={"enabled": False})
+    assert Plan(without_campaign, samples, (), nothing_there).table1_outputs() == []
+    brought = configured(ground_truth="survey/truth.csv", synthetic_campaign={"enabled": False})
+    assert Plan(brought, samples, (), lambda path: path == "survey/truth.csv").table1_outputs() == ["results/table1.csv", "results/table1.md"]

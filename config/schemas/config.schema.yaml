@@ -676,7 +676,7 @@ properties:
         default: true
   ground_truth:
     type: string
-    description: Ground-truth protrusions (facade,element,protrusion_m,...) for Table 1; "" for none.
+    description: Ground-truth protrusions (facade,element,protrusion_m,...) for Table 1; "" for none. The synthetic campaign's results/campaign/ground_truth.csv is absent when the campaign is off; any other path must exist.
     default: ""
   table1:
     type: object

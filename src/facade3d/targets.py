@@ -16,11 +16,14 @@ from collections.abc import Callable, Collection
 import pandas as pd
 
 from .checkpoint import is_own_model, training_output
+from .errors import InputError
 from .gcp import MIN_CONTROL_POINTS, RESECTION_MIN_POINTS
 from .samples import oracle_depth_path, oracle_labels_path, row_files, row_images, sheet_files
 from .segment.datasets import DATA_FOLDERS
 
 CAMPAIGN_DIR = "results/campaign"
+#: The synthetic campaign's ground truth (the default ``ground_truth``: there only when the campaign runs).
+CAMPAIGN_GROUND_TRUTH = f"{CAMPAIGN_DIR}/ground_truth.csv"
 TRAINING_DIR = "results/training/synthetic"
 VARIETY_TRAINING_DIR = "results/training/variety"
 RELIEF_TRAINING_DIR = "results/training/relief"
@@ -99,6 +102,8 @@ class Plan:
             s for s in config["table1"]["compare_sources"] if s != depth["source"] and self._source_available(s)
         ]
         truth = config["ground_truth"]
+        if truth and truth != CAMPAIGN_GROUND_TRUTH and not self._there(truth):
+            raise InputError(truth, 'ground_truth: no such file (set ground_truth: "" when there is none)')
         self._table1 = bool(truth) and self._there(truth) and len(self.labelled) == len(self.facades)
 
     # Campaign-wide targets.
