@@ -50,6 +50,7 @@ def test_scale_only_is_recovered():
         "pairs": 28,
         "points": 8,
         "with_shift": False,
+        "outliers": [],
     }
 
 
@@ -77,14 +78,36 @@ def test_points_without_depth_are_skipped():
         fit_depth_scale(predicted, PIXELS[[0, 1, 2]], survey(PIXELS[[0, 1, 2]]), CAMERA)
 
 
-def test_a_wrong_survey_point_is_tolerated():
-    """The soft-L1 loss keeps one control point surveyed 2 m off from spoiling the scale (10 points)."""
+@pytest.mark.parametrize("blunder_m", [0.5, 2.0])
+def test_a_wrong_survey_point_is_left_out(blunder_m):
+    """A control point surveyed off by a blunder is named and left out; the others give the exact scale (10 points)."""
     pixels = np.vstack([PIXELS, [[60.0, 150.0], [260.0, 90.0]]])
     xyz = survey(pixels)
-    xyz[3] += [2.0, 0.0, 0.0]
+    xyz[3] += [blunder_m, 0.0, 0.0]
     fit = fit_depth_scale(TRUE / 1.7, pixels, xyz, CAMERA)
-    assert fit.scale == pytest.approx(1.7, rel=0.01)
-    assert fit.residual_rms_m > 0.2
+    assert fit.outliers == (3,) and (fit.points, fit.pairs) == (9, 36)
+    assert fit.scale == pytest.approx(1.7, rel=1e-4) and fit.residual_rms_m < 1e-3
+    assert fit.as_dict()["outliers"] == [3]
+
+
+def test_depth_noise_is_not_a_blunder():
+    """Depth off by up to 5 cm at every point (a network's) leaves every point in; two blunders both go."""
+    rng = np.random.default_rng(4)
+    pixels = np.vstack([PIXELS, [[60.0, 150.0], [260.0, 90.0]]])
+    noisy = TRUE / 1.7 + rng.uniform(-0.05, 0.05, TRUE.shape).astype(np.float32)
+    assert fit_depth_scale(noisy, pixels, survey(pixels), CAMERA).outliers == ()
+    xyz = survey(pixels)
+    xyz[[1, 6]] += [[0.0, 0.0, 1.0], [-1.5, 0.0, 0.0]]
+    fit = fit_depth_scale(TRUE / 1.7, pixels, xyz, CAMERA)
+    assert fit.outliers == (1, 6) and fit.scale == pytest.approx(1.7, rel=1e-4)
+
+
+def test_three_points_are_never_thinned():
+    """With 4 points one blunder can go; 3 are the minimum and stay whatever their errors."""
+    xyz = survey(PIXELS[:4])
+    xyz[0] += [1.0, 0.0, 0.0]
+    assert fit_depth_scale(TRUE / 1.7, PIXELS[:4], xyz, CAMERA).outliers == (0,)
+    assert fit_depth_scale(TRUE / 1.7, PIXELS[:3], xyz[:3], CAMERA).outliers == ()
 
 
 def test_bad_input():

@@ -71,11 +71,14 @@ def fit_to_control_points(
 
 
 def scale_fit_record(fit: ScaleFit, gcps: GcpList, photos: list[str], names: list[str], rejected: Collection[str]) -> dict:
-    """``depth.json``'s ``scale_fit``: the fit, the control points it used, those another stage rejected, and
-    those of the row's photos off the façade grid (a corner point, another façade's), so none vanishes unnamed."""
+    """``depth.json``'s ``scale_fit``: the fit, the control points it used, those whose distances it found
+    wrong (``outliers``), those another stage rejected, and those of the row's photos off the façade grid
+    (a corner point, another façade's), so none vanishes unnamed. ``names``: the points given to the fit."""
     accounted = set(names) | set(rejected)
     off = [p.name for photo in photos for p in gcps.controls(Path(photo).name) if p.name not in accounted]
-    return {**fit.as_dict(), "control_points": names, "rejected_by_resection": list(rejected), "off_the_facade": off}
+    used = [name for k, name in enumerate(names) if k not in fit.outliers]
+    outliers = [names[k] for k in fit.outliers]
+    return {**fit.as_dict(), "control_points": used, "outliers": outliers, "rejected_by_resection": list(rejected), "off_the_facade": off}
 
 
 def facade_size_m(rectification, grid: FacadeGrid, gcps: GcpList, photos: list[str]) -> tuple[tuple[float, float], str]:

@@ -21,6 +21,9 @@ from ..camera import PinholeCamera
 log = logging.getLogger(__name__)
 
 MIN_POINTS = 3
+#: A control point is a blunder when the median error of its distances to the others exceeds the
+#: points' typical one by this many robust standard deviations of them, and by ``loss_scale_m``.
+OUTLIER_SIGMAS = 3.0
 
 
 @dataclass(frozen=True)
@@ -29,6 +32,7 @@ class ScaleFit:
 
     residual_rms_m : RMS over point pairs of (fitted distance - surveyed distance), metres
     pairs, points : how many pairs / control points the fit used; with_shift : whether the shift was fitted
+    outliers : indices (into the points given) left out as blunders (:func:`fit_scale_along_rays`)
     """
 
     scale: float
@@ -37,13 +41,14 @@ class ScaleFit:
     pairs: int
     points: int
     with_shift: bool
+    outliers: tuple[int, ...] = ()
 
     def apply(self, depth: np.ndarray) -> np.ndarray:
         """Depth map (any shape, metres) -> corrected depth, same shape; NaN stays NaN."""
         return self.scale * np.asarray(depth) + self.shift
 
     def as_dict(self) -> dict:
-        return asdict(self)
+        return {**asdict(self), "outliers": list(self.outliers)}
 
 
 def sample_depth(depth: np.ndarray, pixels: np.ndarray) -> np.ndarray:
@@ -93,7 +98,9 @@ def fit_depth_scale(
     sampled bilinearly; points without depth are skipped) and the parameters
     minimise, with a soft-L1 robust loss, the differences between all pairwise
     distances of the back-projected points and those of the survey. The
-    scale-only least-squares optimum (closed form) starts the iteration.
+    scale-only least-squares optimum (closed form) starts the iteration. Then the
+    worst point is left out and the fit redone while one is a blunder (``OUTLIER_SIGMAS``)
+    and at least 3 would remain: at most n - 3 refits (``ScaleFit.outliers`` names them).
     ValueError with fewer than 3 usable points.
     """
     depth = np.asarray(depth)
@@ -137,7 +144,44 @@ def fit_scale_along_rays(
     rays = rays[usable]
     if loss_scale_m <= 0:
         raise ValueError(f"loss_scale_m must be > 0, got {loss_scale_m}")
-    survey = survey_xyz[usable] - survey_xyz[usable].mean(axis=0)
+    indices, survey_used = np.flatnonzero(usable), survey_xyz[usable]
+    outliers: list[int] = []
+    while True:
+        kept = np.isin(indices, outliers, invert=True)
+        params, pair_errors, pairs = _fit_pairs(d[kept], rays[kept], survey_used[kept], with_shift, loss_scale_m)
+        worst = _worst_point(pair_errors, pairs, int(kept.sum()), loss_scale_m)
+        if worst is None or kept.sum() <= MIN_POINTS:
+            break
+        outliers.append(int(indices[kept][worst]))
+        log.warning("depth scale: control point %d's distances disagree with the others'; left out as a blunder", outliers[-1])
+    scale = float(params[0])
+    shift = float(params[1]) if with_shift else 0.0
+    rms = float(np.sqrt(np.mean(pair_errors**2)))
+    count = int(kept.sum())
+    fit = ScaleFit(scale, shift, rms, len(pair_errors), count, with_shift, tuple(sorted(outliers)))
+    log.info("depth scale: %.4f, shift %.3f m, distance RMS %.3f m over %d pairs of %d points", scale, shift, rms, len(pair_errors), count)
+    if with_shift and np.any(scale * d + shift <= 0):
+        log.warning("depth scale: the fitted shift puts %d control point(s) behind the camera", int(np.sum(scale * d + shift <= 0)))
+    return fit
+
+
+def _worst_point(pair_errors: np.ndarray, pairs: tuple[np.ndarray, np.ndarray], count: int, loss_scale_m: float) -> int | None:
+    """The point (index among ``count``) whose median absolute pair error marks it a blunder, or None."""
+    i, j = pairs
+    errors = np.abs(pair_errors)
+    medians = np.array([np.median(errors[(i == k) | (j == k)]) for k in range(count)])
+    spread = 1.4826 * np.median(np.abs(medians - np.median(medians)))
+    worst = int(np.argmax(medians))
+    threshold = max(OUTLIER_SIGMAS * spread, loss_scale_m)
+    return worst if medians[worst] - np.median(medians) > threshold else None
+
+
+def _fit_pairs(
+    d: np.ndarray, rays: np.ndarray, survey_xyz: np.ndarray, with_shift: bool, loss_scale_m: float
+) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
+    """Robust fit of (scale[, shift]) to the pairwise distances: parameters, each pair's error, the pairs (i, j)."""
+    count = len(d)
+    survey = survey_xyz - survey_xyz.mean(axis=0)
     i, j = np.triu_indices(count, k=1)
     target = np.linalg.norm(survey[i] - survey[j], axis=1)
     ray_gap = rays[i] - rays[j]
@@ -177,11 +221,4 @@ def fit_scale_along_rays(
         ftol=1e-12,
         gtol=1e-12,
     )
-    scale = float(result.x[0])
-    shift = float(result.x[1]) if with_shift else 0.0
-    rms = float(np.sqrt(np.mean(residuals(result.x) ** 2)))
-    fit = ScaleFit(scale, shift, rms, len(target), count, with_shift)
-    log.info("depth scale: %.4f, shift %.3f m, distance RMS %.3f m over %d pairs of %d points", scale, shift, rms, len(target), count)
-    if with_shift and np.any(scale * d + shift <= 0):
-        log.warning("depth scale: the fitted shift puts %d control point(s) behind the camera", int(np.sum(scale * d + shift <= 0)))
-    return fit
+    return result.x, residuals(result.x), (i, j)
