@@ -477,5 +477,7 @@ def test_a_real_run_keeps_brought_weights_and_accounts_for_every_control_point(w
     assert [p["name"] for p in resection["unused_control_points"] if "blunder" in p["reason"]] == ["BLUNDER"]
     fit = json.loads((folder / "depth.json").read_text())["scale_fit"]
     assert fit["rejected_by_resection"] == ["BLUNDER"] and "BLUNDER" not in fit["control_points"]
-    assert sorted(fit["control_points"] + fit["outliers"] + fit["rejected_by_resection"] + fit["off_the_facade"]) == sorted([*CONTROLS, "BLUNDER", "OUT"])
+    assert sorted(fit["control_points"] + fit["outliers"] + fit["rejected_by_resection"] + fit["off_the_facade"]) == sorted(
+        [*CONTROLS, "BLUNDER", "OUT"]
+    )
     assert json.loads((workdir / "results" / "models" / "brought_weights.json").read_text())["depth"]["path"] == str(weights)

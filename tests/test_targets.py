@@ -179,4 +179,7 @@ def test_a_ground_truth_that_is_not_there_is_refused(demo):
     without_campaign = configured(synthetic_campaign={"enabled": False})
     assert Plan(without_campaign, samples, (), nothing_there).table1_outputs() == []
     brought = configured(ground_truth="survey/truth.csv", synthetic_campaign={"enabled": False})
-    assert Plan(brought, samples, (), lambda path: path == "survey/truth.csv").table1_outputs() == ["results/table1.csv", "results/table1.md"]
+    assert Plan(brought, samples, (), lambda path: path == "survey/truth.csv").table1_outputs() == [
+        "results/table1.csv",
+        "results/table1.md",
+    ]
