@@ -277,6 +277,11 @@ CHECK_CASES = [
     Case("gcp-unbalanced-quotes", text("gcp_list.txt", lambda t: t.replace(" photo.jpg G1", ' "photo.jpg G1', 1)), "unbalanced quotes"),
     Case("gcp-photo-name-with-spaces-quoted", photo_with_spaces, OK),
     Case(
+        "photo-name-with-semicolon",
+        lambda c: ((c / "photo.jpg").rename(c / "wall;2.jpg"), cells(image="{c}/wall;2.jpg")(c)),
+        "is one photo whose name holds ';', which separates a mosaic's photos: rename it",
+    ),
+    Case(
         "gcp-photo-name-with-spaces-unquoted",
         lambda c: (photo_with_spaces(c), text("gcp_list.txt", lambda t: t.replace('"', ""))(c)),
         "role 'G1' is not one of control, check (a photo name with spaces is quoted: \"north wall.jpg\")",

@@ -255,6 +255,15 @@ def check_campaign(
     for number, (facade, row) in enumerate(zip(sheet.index, sheet.to_dict("records")), start=1):
         where = f"row {number} (facade {facade!r})"
         photos = row_images(row)
+        if len(photos) > 1 and Path(str(row["image"]).strip()).is_file():
+            problems.append(
+                InputError(
+                    sheet_path,
+                    f"image {row['image']!r} is one photo whose name holds ';', which separates a mosaic's photos: rename it",
+                    row=where,
+                )
+            )
+            continue
         sizes: dict[str, tuple[int, int] | None] = {Path(p).name: None for p in photos}
         for photo in photos:
             image = existing(photo, where, "image")
