@@ -1,5 +1,5 @@
-# Training of the shipped segmentation model on real labelled façades plus both synthetic
-# recipes, on 2 CPU cores (about 80 min):
+# Training of the shipped segmentation model (resources/models/segmentation-v1.pt) on real
+# labelled façades plus both synthetic recipes, on 2 CPU cores (about 80 min):
 #
 #   snakemake train_segmentation --configfile config/train-real.yaml --cores 2
 #
@@ -11,12 +11,11 @@ segmentation:
   train:
     model: unet_ce
     ngf: 16
-    epochs: 60
+    epochs: 100
     batch_size: 8
     learning_rate: 0.0005
     beta1: 0.9
     decay_share: 0.5
     class_weighting: median_frequency
-    short_side: 384
+    short_side: 288
     data: [cmp, labelmefacade, ruemonge, synthetic, synthetic_variety]
-    repeat: {labelmefacade: 2}
