@@ -6,13 +6,15 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from facade3d.camera import PinholeCamera
-from facade3d.depth.facade import control_points_on_grid, fit_to_control_points, preview
+from facade3d.camera import PinholeCamera, intrinsics_for
+from facade3d.depth import facade
+from facade3d.depth.facade import control_points_on_grid, facade_depth, fit_to_control_points, preview
 from facade3d.depth.metrics import depth_metrics
+from facade3d.exchange import read_exif_focal_px
 from facade3d.gcp import GcpList, GroundControlPoint, read_gcp_list
 from facade3d.grid import FacadeGrid
 from facade3d.rectify import rectify_from_corners
-from facade3d.samples import oracle_depth_path, parse_corners
+from facade3d.samples import image_size, oracle_depth_path, parse_corners, read_sample_sheet
 
 
 def facade_grid(outdir, facade, scene, view):
@@ -61,6 +63,46 @@ def test_control_points_of_the_other_side_are_left_out(small_campaign):
     _, _, on_front = control_points_on_grid(front, gcps, [row["image"]])
     _, _, on_side = control_points_on_grid(side, gcps, [row["image"]])
     assert len(on_front) >= 4 and len(on_side) >= 4 and not set(on_front) & set(on_side)
+
+
+def depth_job(outdir, tmp_path, facade_id="historic_front", view="front"):
+    """(sheet row, rule inputs, grid) of one façade's depth job, its rectification written to ``tmp_path``."""
+    row = read_sample_sheet(outdir / "samples.tsv").loc[facade_id]
+    rectification = rectify_from_corners(
+        parse_corners(row["corners"]), (float(row["width_m"]), float(row["height_m"])), 1024, sources={f"{view}.jpg": np.eye(3)}
+    )
+    rectification.save(tmp_path / "rectify.json")
+    K, _ = intrinsics_for(*image_size(row["image"]), row["focal_px"], row["cx_px"], row["cy_px"], read_exif_focal_px(row["image"]))
+    files = {"transform": str(tmp_path / "rectify.json"), "rectified": row["image"], "gcp": row["gcp"], "weights": "w.pt"}
+    return row, files, FacadeGrid.of(rectification, 128, 96, K, f"{view}.jpg")
+
+
+def test_facade_depth_of_the_oracle_is_its_exact_depth_on_the_grid_unscaled(small_campaign, tmp_path):
+    outdir, _ = small_campaign
+    row, files, grid = depth_job(outdir, tmp_path)
+    depth, info = facade_depth("ground_truth", row, files, (128, 96), {"enabled": True, "with_shift": False}, 1.2)
+    np.testing.assert_array_equal(depth, grid.resample_depth(np.load(oracle_depth_path(row["image"]))))
+    assert info["source"] == "ground_truth" and info["grid"] == [128, 96] and info["reference_photo"] == "front.jpg"
+    assert info["intrinsics"] == grid.intrinsics.tolist()
+    assert info["oracle"] == str(oracle_depth_path(row["image"])) and "scale_fit" not in info
+
+
+def test_facade_depth_fits_the_network_to_the_control_points_without_the_rejected(small_campaign, tmp_path, monkeypatch):
+    outdir, _ = small_campaign
+    row, files, grid = depth_job(outdir, tmp_path)
+    truth = grid.resample_depth(np.load(oracle_depth_path(row["image"])))
+    monkeypatch.setattr(facade, "network_depth", lambda *args: (truth / 1.7, {"target": "relative"}))
+    raw, info = facade_depth("network", row, files, (128, 96), {"enabled": False, "with_shift": False}, 1.2)
+    np.testing.assert_array_equal(raw, truth / 1.7)
+    assert info["target"] == "relative" and "scale_fit" not in info
+    rejected = read_gcp_list(row["gcp"]).controls("front.jpg")[0].name
+    (tmp_path / "resection.json").write_text(json.dumps({"control_points": [{"name": rejected, "used": False}]}))
+    fitted, info = facade_depth(
+        "network", row, {**files, "resection": str(tmp_path / "resection.json")}, (128, 96), {"enabled": True, "with_shift": False}, 1.2
+    )
+    assert info["scale_fit"]["scale"] == pytest.approx(1.7 * 0.99960, rel=5e-3)
+    assert info["scale_fit"]["rejected_by_resection"] == [rejected] and rejected not in info["scale_fit"]["control_points"]
+    assert fitted.dtype == np.float32 and depth_metrics(fitted, truth)["abs_rel"] < 5e-3
 
 
 def test_metrics_known_values():

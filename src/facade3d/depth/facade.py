@@ -9,17 +9,24 @@ the reference camera's optical axis, metres, NaN = unknown; see
 
 from __future__ import annotations
 
+import json
 import logging
-from collections.abc import Collection
+import time
+from collections.abc import Collection, Mapping
 from pathlib import Path
 
 import cv2
 import numpy as np
+import pandas as pd
 
+from ..camera import intrinsics_for
 from ..crs import LocalOrigin, grid_scale_factor
 from ..errors import InputError
-from ..gcp import GcpList
+from ..exchange import read_exif_focal_px, read_rgb
+from ..gcp import GcpList, read_gcp_list
 from ..grid import FacadeGrid
+from ..rectify import Rectification
+from ..samples import image_size, oracle_depth_path, row_images
 from .scale import ScaleFit, fit_scale_along_rays, sample_depth
 
 log = logging.getLogger(__name__)
@@ -115,6 +122,56 @@ def network_depth(
     relief = facade_relief(model, rectified, size_m, grid.shape)
     info.update(target="relief", facade_size_m=[round(v, 4) for v in size_m], facade_size_source=size_source)
     return depth_from_relief(grid, relief, size_m), info
+
+
+def facade_depth(
+    source: str, row: pd.Series, files: Mapping, grid_size: tuple[int, int], scale_fit: dict, default_focal_factor: float
+) -> tuple[np.ndarray, dict]:
+    """Depth (grid h, w) of one façade from ``source`` and its ``depth.json`` record (rule depth).
+
+    ``files``: the rule's inputs (``transform``, ``rectified``, ``gcp``; ``weights`` and, with the resection,
+    ``resection`` for the network; ``stereo_image`` for stereo). ``scale_fit``: config ``depth.scale_fit``,
+    applied to the network's depth only (stereo is metric by its baseline, the oracle exact). ``grid_size``: (width, height).
+    """
+    photos = row_images(row)
+    reference = photos[0]
+    K, focal_source = intrinsics_for(
+        *image_size(reference), row["focal_px"], row["cx_px"], row["cy_px"], read_exif_focal_px(reference), default_focal_factor
+    )
+    rectification = Rectification.load(files["transform"])
+    grid = FacadeGrid.of(rectification, *grid_size, K, Path(reference).name)
+    info = {
+        "source": source,
+        "grid": list(grid_size),
+        "reference_photo": Path(reference).name,
+        "intrinsics": K.tolist(),
+        "focal_source": focal_source,
+    }
+    began = time.perf_counter()
+    if source == "network":
+        depth, details = network_depth(
+            files["weights"], read_rgb(files["rectified"]), rectification, grid, read_gcp_list(files["gcp"]), photos
+        )
+        info.update(details)
+    elif source == "stereo":
+        from .stereo import stereo_depth
+
+        baseline_m = float(row["stereo_baseline_m"])
+        depth = grid.resample_depth(stereo_depth(read_rgb(reference), read_rgb(files["stereo_image"]), K[0, 0], baseline_m))
+        info.update(stereo_image=files["stereo_image"], baseline_m=baseline_m)
+    else:
+        depth = grid.resample_depth(np.load(oracle_depth_path(reference)))
+        info.update(oracle=str(oracle_depth_path(reference)))
+    info["seconds"] = time.perf_counter() - began
+    if scale_fit["enabled"] and source == "network":
+        from ..resection import rejected_control_points
+
+        rejected = rejected_control_points(json.loads(Path(files["resection"]).read_text())) if "resection" in files else []
+        gcps = read_gcp_list(files["gcp"])
+        fit, names = fit_to_control_points(depth, grid, gcps, photos, scale_fit["with_shift"], rejected)
+        depth = fit.apply(depth).astype(np.float32)
+        info["scale_fit"] = scale_fit_record(fit, gcps, photos, names, rejected)
+    return depth, info
 
 
 def preview(depth: np.ndarray) -> np.ndarray:
