@@ -19,6 +19,7 @@ from facade3d.depth.datasets import (
     resize_depth_nearest,
     to_network,
 )
+from facade3d.depth.network import TrainingSettings, training_datasets
 from facade3d.errors import InputError
 from facade3d.splits import split
 from facade3d.synth.training import generate_training_set
@@ -237,3 +238,16 @@ def test_torch_dataset(synthetic):
     assert tuple(batch[0].shape) == (3, 3, 228, 304) and tuple(batch[1].shape) == (3, 1, 128, 160)
     with pytest.raises(ValueError, match="differs from size"):
         TorchDepthDataset(base, DepthAugment(size=(100, 100)))
+
+
+def test_training_datasets_split_the_synthetic_set_with_make3d_beside_it(synthetic, tmp_path):
+    grid = np.zeros((11, 15, 4))
+    grid[..., 3] = 5.0
+    for key in ("a-1", "b-2", "c-3"):
+        write_make3d(tmp_path / "make3d", key, grid)
+    train, validation, record = training_datasets(synthetic, TrainingSettings(seed=9), rectified=False, make3d=str(tmp_path / "make3d"))
+    assert record["split_seed"] == 9 and set(record["datasets"]) == {"synthetic", "make3d"}
+    for layout, names in (("synthetic", ["00000", "00001", "00002"]), ("make3d", ["a-1", "b-2", "c-3"])):
+        assert record["datasets"][layout] == {part: len(n) for part, n in split(names, 9).items()}
+    assert len(train) == sum(r["train"] for r in record["datasets"].values()) and train.augment is not None
+    assert len(validation) == sum(r["val"] for r in record["datasets"].values()) and validation.augment is None

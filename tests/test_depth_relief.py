@@ -8,7 +8,7 @@ from facade3d.camera import PinholeCamera
 from facade3d.checkpoint import save_checkpoint, ship_checkpoint
 from facade3d.classes import CMP
 from facade3d.depth.fcrn import FCRN, aligned_size
-from facade3d.depth.network import KIND, TrainingSettings, load_fcrn, predict_depth, relief_loss, train_fcrn
+from facade3d.depth.network import KIND, TrainingSettings, load_fcrn, predict_depth, relief_loss, train_fcrn, training_datasets
 from facade3d.depth.relief import depth_from_relief, predict_relief, scale_from_control_points, wall_plane
 from facade3d.depth.relief_data import ReliefCrops, crop, load_relief_set
 from facade3d.errors import InputError
@@ -161,6 +161,15 @@ def test_relief_set_parts_and_crops(relief_set):
     assert crop(np.full((1, 1, 3), 7, np.uint8), np.zeros((1, 1), np.float32), (4, 5), None)[0].min() == 7  # a single pixel too
     with pytest.raises(InputError, match="no relief training set"):
         load_relief_set(relief_set / "nothing", "train")
+
+
+def test_training_datasets_of_a_relief_set_crop_its_train_views_only(relief_set):
+    settings = TrainingSettings(target="relief", seed=1, relief_crop=(64, 80))
+    train, validation, record = training_datasets(relief_set, settings)
+    views = load_relief_set(relief_set, "train")
+    assert record == {"datasets": {"relief": {"train": views.sizes(), "val": load_relief_set(relief_set, "val").sizes()}}, "split_seed": 1}
+    assert len(train) == len(views) and torch.equal(train[0][0], ReliefCrops(views, augment=True, seed=1, size=(64, 80))[0][0])
+    assert len(validation) == len(load_relief_set(relief_set, "val"))
 
 
 def test_training_on_relief_records_its_target_and_errors(relief_set, tmp_path):

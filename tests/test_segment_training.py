@@ -22,10 +22,11 @@ from facade3d.segment.network import (
     pix2pix_step,
     predict_labels,
     train_segmentation,
+    training_tensors,
     upsample_labels,
 )
 from facade3d.segment.pix2pix import GANLoss, NLayerDiscriminator, init_weights, palette_targets, to_unit_range
-from facade3d.segment.train_data import SegmentationTensors, SquareAugment
+from facade3d.segment.train_data import CropAugment, SegmentationTensors, SquareAugment
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 needs_data = pytest.mark.skipif(not DATA.is_dir(), reason=f"{DATA} not present")
@@ -235,6 +236,9 @@ def test_cli_train_segment_and_evaluate(tmp_path, capsys):
                 "--data",
                 "labelmefacade",
                 str(tmp_path / "lmf"),
+                "--repeat",
+                "labelmefacade",
+                "2",
                 "--weights",
                 str(weights),
                 "--model",
@@ -254,6 +258,8 @@ def test_cli_train_segment_and_evaluate(tmp_path, capsys):
         == 0
     )
     assert weights.is_file() and Path(str(weights) + ".json").is_file()
+    data = json.loads(Path(str(weights) + ".json").read_text())["training"]["data"]
+    assert data["repeat"] == {"labelmefacade": 2} and data["datasets"]["labelmefacade"]["test"] == 2
     assert main(["segment", str(tmp_path / "lmf" / "images" / "img3.jpg"), "--weights", str(weights), "--out", str(tmp_path / "out")]) == 0
     labels = np.array(Image.open(tmp_path / "out" / "img3_labels.png"))
     full = np.array(Image.open(tmp_path / "out" / "img3_labels_full.png"))
@@ -284,6 +290,21 @@ def test_cli_train_segment_and_evaluate(tmp_path, capsys):
     assert scores["results"]["labelmefacade"]["images"] == 2 and set(scores["results"]["labelmefacade"]["iou"]) == set(ETRIMS.names)
     assert main(["segment", "x.jpg", "--weights", str(tmp_path / "none.pt")]) == 2
     assert "weights file not found" in capsys.readouterr().err
+
+
+def test_training_tensors_repeat_a_dataset_and_follow_the_input_shape(tmp_path):
+    write_labelmefacade(tmp_path / "lmf", np.random.default_rng(2))
+    parts = load_split("labelmefacade", tmp_path / "lmf", 7)
+    train, validation, record = training_tensors(
+        {"labelmefacade": tmp_path / "lmf"}, SegmentationSettings(seed=7, repeat={"labelmefacade": 3})
+    )
+    assert len(train) == 3 * len(parts["train"]) and isinstance(train.augment, SquareAugment)
+    assert (validation is None) == (not parts["val"]) and record["datasets"]["labelmefacade"]["train"] == len(parts["train"])
+    assert record["repeat"] == {"labelmefacade": 3} and record["split_seed"] == 7
+    native, _, _ = training_tensors({"labelmefacade": tmp_path / "lmf"}, SegmentationSettings(short_side=256))
+    assert isinstance(native.augment, CropAugment) and native.short_side == 256
+    with pytest.raises(ValueError, match="repeat names dataset"):
+        training_tensors({"labelmefacade": tmp_path / "lmf"}, SegmentationSettings(repeat={"cmp": 2}))
 
 
 def test_synthetic_training_set_rectified_onto_the_wall(tmp_path):

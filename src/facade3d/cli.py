@@ -3,7 +3,7 @@
 facade3d depth IMAGE... --weights W [--facade-size W_M H_M] [--out DIR] [--size H W]
 facade3d check-inputs [--samples config/samples.tsv] [--crs EPSG:2100] [--method resection|similarity]
 facade3d segment IMAGE... [--weights W] [--out DIR] [--reference]
-facade3d train-segmentation --data LAYOUT DIR [--data ...] --weights W [--model pix2pix|unet_ce] [--ngf N] [--epochs N]
+facade3d train-segmentation --data LAYOUT DIR [--data ...] [--repeat LAYOUT N] --weights W [--model pix2pix|unet_ce] [--ngf N] [--epochs N]
 facade3d eval-segmentation [--weights W] [--data-root DIR] [--synthetic LAYOUT=DIR] | [--dataset DIR --layout L] [--json F]
 facade3d fetch-data [--data-root DIR] [--dataset cmp labelmefacade] [--url NAME=URL]
 facade3d ship-segmentation --weights W --out resources/models/segmentation-vN.pt [--data-root DIR] [--synthetic LAYOUT=DIR]
@@ -100,12 +100,12 @@ def _segment(args: argparse.Namespace) -> int:
 
 def _train_segmentation(args: argparse.Namespace) -> int:
     from .checkpoint import pick_device
-    from .classes import SCHEMES
-    from .segment.datasets import load_split
-    from .segment.network import SegmentationSettings, train_segmentation
-    from .segment.train_data import SegmentationTensors, SquareAugment
+    from .segment.network import SegmentationSettings, train_segmentation, training_tensors
 
     logging.getLogger("facade3d").setLevel(logging.INFO)  # per-epoch progress
+    data = dict(args.data)
+    if len(data) < len(args.data):
+        raise InputError("--data", "a layout is given twice")
     settings = SegmentationSettings(
         model=args.model,
         ngf=args.ngf,
@@ -116,26 +116,10 @@ def _train_segmentation(args: argparse.Namespace) -> int:
         scheme=args.scheme,
         seed=args.seed,
         threads=args.threads,
+        repeat={layout: int(times) for layout, times in args.repeat or []},
     )
-    parts: dict[str, list] = {"train": [], "val": []}
-    described = []
-    for layout, root in args.data:
-        split = load_split(layout, root, args.seed)
-        for part in parts:
-            parts[part] += split[part]
-        described.append({"layout": layout, "root": str(root), "split_seed": args.seed, **{part: len(split[part]) for part in split}})
-    scheme = SCHEMES[args.scheme]
-    augment = SquareAugment()
-    train = SegmentationTensors(parts["train"], scheme, augment, seed=args.seed)
-    validation = SegmentationTensors(parts["val"], scheme)
-    result = train_segmentation(
-        train,
-        validation,
-        args.weights,
-        settings,
-        {"datasets": described, "augment": repr(augment), "train": train.describe()},
-        pick_device(args.device),
-    )
+    train, validation, record = training_tensors(data, settings)
+    result = train_segmentation(train, validation, args.weights, settings, record, pick_device(args.device))
     print(f"{args.weights}: epoch {result['selected_epoch']} of {settings.epochs} kept ({result['history'][-1]})")
     return 0
 
@@ -377,6 +361,9 @@ def main(argv: list[str] | None = None) -> int:
         required=True,
         metavar=("LAYOUT", "DIR"),
         help="a dataset: layout cmp, labelmefacade, ruemonge or synthetic, and its folder (repeatable); train and val parts are used",
+    )
+    train.add_argument(
+        "--repeat", nargs=2, action="append", metavar=("LAYOUT", "N"), help="each epoch sees LAYOUT's training images N times (repeatable)"
     )
     train.add_argument("--weights", required=True, help="checkpoint to write (resumes from <weights>.partial)")
     train.add_argument("--model", default="pix2pix", choices=["pix2pix", "unet_ce"])

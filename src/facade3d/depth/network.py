@@ -21,10 +21,12 @@ import torch
 
 from ..checkpoint import load_checkpoint, pick_device, save_checkpoint
 from ..errors import InputError
+from ..splits import split
 from ..training import BestEpoch, PartialTraining, linear_decay
-from .datasets import TorchDepthDataset
+from .datasets import ConcatDepth, DepthAugment, TorchDepthDataset, load_make3d, load_nyu, load_synthetic
 from .fcrn import FCRN, INPUT_SIZE, OUTPUT_SIZE, berhu_loss, normalize_image
 from .relief import OFF_WALL_M, ReliefErrors
+from .relief_data import ReliefCrops, load_relief_set
 
 log = logging.getLogger(__name__)
 
@@ -211,6 +213,38 @@ def train_fcrn(
     )
     partial.finish()
     return {"history": history, "selected_epoch": best.epoch}
+
+
+def training_datasets(
+    folder: str | PathLike[str], settings: TrainingSettings, rectified: bool = True, make3d: str = "", nyu: str = ""
+) -> tuple[TorchDepthDataset | ReliefCrops, TorchDepthDataset | ReliefCrops, dict]:
+    """Training and validation sets of :func:`train_fcrn` and what the checkpoint records of them.
+
+    ``settings.target`` relief: the relief set in ``folder`` (rule relief_training_set), cropped to
+    ``settings.relief_crop``. Otherwise the synthetic set in ``folder`` (``rectified``: warped to the
+    wall) and the optional Make3D and NYU folders, each split at ``settings.seed``.
+    """
+    if settings.target == "relief":
+        parts = {part: load_relief_set(folder, part) for part in ("train", "val")}  # test views are never used here
+        data = {"relief": {part: views.sizes() for part, views in parts.items()}}
+        train = ReliefCrops(parts["train"], augment=True, seed=settings.seed, size=settings.relief_crop)
+        validation = ReliefCrops(parts["val"], augment=False)
+    else:
+        datasets = [load_synthetic(folder, rectified=rectified)]
+        if make3d:
+            datasets.append(load_make3d(make3d))
+        if nyu:
+            datasets.append(load_nyu(nyu))
+        splits = {dataset.layout: split(dataset.names, settings.seed) for dataset in datasets}  # test parts are never used here
+        data = {layout: {part: len(names) for part, names in parts.items()} for layout, parts in splits.items()}
+
+        def part(name):
+            return ConcatDepth([d.subset(splits[d.layout][name]) for d in datasets])
+
+        train = TorchDepthDataset(part("train"), DepthAugment(INPUT_SIZE), seed=settings.seed, size=INPUT_SIZE, target_size=OUTPUT_SIZE)
+        validation = TorchDepthDataset(part("val"), None, size=INPUT_SIZE, target_size=OUTPUT_SIZE)
+    log.info("training data: %s", data)
+    return train, validation, {"datasets": data, "split_seed": settings.seed}
 
 
 def _initial_bias(model: FCRN, train: TorchDepthDataset, target: str) -> None:

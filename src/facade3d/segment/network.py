@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from os import PathLike
 from pathlib import Path
@@ -42,6 +43,7 @@ from ..checkpoint import load_checkpoint, pick_device, save_checkpoint
 from ..classes import SCHEMES, ClassScheme
 from ..errors import InputError
 from ..training import BestEpoch, PartialTraining, linear_decay
+from .datasets import load_split, training_records
 from .pix2pix import (
     INPUT_SIZE,
     NUM_DOWNS,
@@ -53,7 +55,7 @@ from .pix2pix import (
     palette_targets,
     to_unit_range,
 )
-from .train_data import CropAugment, SegmentationTensors, resize_labels, resize_short_side
+from .train_data import CropAugment, SegmentationTensors, SquareAugment, resize_labels, resize_short_side
 
 log = logging.getLogger(__name__)
 
@@ -338,6 +340,25 @@ def train_segmentation(
     )
     partial.finish()
     return {"history": history, "selected_epoch": best.epoch}
+
+
+def training_tensors(
+    data: Mapping[str, str | PathLike[str]], settings: SegmentationSettings
+) -> tuple[SegmentationTensors, SegmentationTensors | None, dict]:
+    """Training and validation tensors (None when no dataset has a validation part) of the datasets
+    ``{layout: folder}``, split at ``settings.seed``, each training part ``settings.repeat`` times,
+    and what the checkpoint records of them (:func:`train_segmentation`'s ``training_data``)."""
+    splits = {layout: load_split(layout, root, settings.seed) for layout, root in data.items()}  # test parts are never used here
+    sizes = {layout: {part: len(records) for part, records in parts.items()} for layout, parts in splits.items()}
+    log.info("training data: %s", sizes)
+    scheme = SCHEMES[settings.scheme]
+    augment = SquareAugment() if settings.short_side is None else CropAugment()
+    train = SegmentationTensors(
+        training_records(splits, settings.repeat), scheme, augment, seed=settings.seed, short_side=settings.short_side
+    )
+    validation = SegmentationTensors([r for parts in splits.values() for r in parts["val"]], scheme, short_side=settings.short_side)
+    record = {"datasets": sizes, "repeat": settings.repeat, "split_seed": settings.seed, "augment": repr(augment)}
+    return train, validation if len(validation) else None, record
 
 
 def pix2pix_step(model, discriminator, optimizer, optimizer_d, gan_loss, images, targets, lambda_l1) -> dict:
