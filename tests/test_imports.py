@@ -1,5 +1,5 @@
 """Each job imports only what its stage uses: every job is a fresh interpreter, and torch, open3d
-or matplotlib cost it about a second each to import."""
+or matplotlib cost it about a second each to import. And no facade3d module imports one that imports it back."""
 
 import ast
 import json
@@ -66,3 +66,52 @@ identify_features(cloud, ETRIMS, (0.02, 0.02), FeatureSettings())
 preview(rng.uniform(5, 10, (8, 8)))
 """
     assert not loaded(code) & {"open3d", "matplotlib", "torch"}
+
+
+def import_graph(src) -> dict[str, set[str]]:
+    """{module: the facade3d modules it imports}, imports inside functions included, of the package under ``src``."""
+    paths = {}
+    for path in (src / "facade3d").rglob("*.py"):
+        parts = path.relative_to(src).with_suffix("").parts
+        paths[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
+    graph = {}
+    for name, path in paths.items():
+        package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+        targets = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                targets |= {alias.name for alias in node.names}
+            elif isinstance(node, ast.ImportFrom):
+                base = node.module
+                if node.level:  # relative: from the package, one level up per dot after the first
+                    anchor = package.split(".")[: len(package.split(".")) + 1 - node.level]
+                    base = ".".join(anchor + ([node.module] if node.module else []))
+                targets |= {f"{base}.{a.name}" if f"{base}.{a.name}" in paths else base for a in node.names}
+        graph[name] = targets & set(paths) - {name}
+    return graph
+
+
+def a_cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    """One import cycle of ``graph`` (its modules in order, the first repeated at the end), None when there is none."""
+    done, path = set(), []
+
+    def visit(module):
+        if module in path:
+            return path[path.index(module) :] + [module]
+        if module in done:
+            return None
+        path.append(module)
+        found = next((c for c in map(visit, sorted(graph[module])) if c), None)
+        path.pop()
+        done.add(module)
+        return found
+
+    return next((c for c in map(visit, sorted(graph)) if c), None)
+
+
+def test_no_module_imports_a_module_that_imports_it_back():
+    graph = import_graph(REPO / "src")
+    assert "facade3d.depth.stereo" in graph["facade3d.depth.facade"]  # imported inside a function
+    assert "facade3d.rectify" in graph["facade3d.grid"] and "facade3d.rectify.homography" in graph["facade3d.rectify"]
+    assert a_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"] and a_cycle({"a": {"b"}, "b": set()}) is None
+    assert a_cycle(graph) is None
