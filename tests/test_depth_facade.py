@@ -40,7 +40,8 @@ def test_scale_fit_recovers_a_wrong_scale(small_campaign, facade, scene, view):
     assert depth_metrics(fit.apply(truth / 1.7), truth)["abs_rel"] < 5e-3
 
 
-def test_a_blunder_the_resection_rejected_stays_out_of_the_scale_fit(small_campaign):
+def test_a_blunder_stays_out_of_the_scale_fit(small_campaign):
+    """Rejected by the resection, it is not given to the fit; not rejected (the similarity method), the fit finds it."""
     outdir, _ = small_campaign
     grid, row = facade_grid(outdir, "historic_front", "historic", "front")
     truth = grid.resample_depth(np.load(oracle_depth_path(row["image"])))
@@ -51,7 +52,9 @@ def test_a_blunder_the_resection_rejected_stays_out_of_the_scale_fit(small_campa
     with_blunder, names = fit_to_control_points(truth, grid, blundered, [row["image"]])
     without, kept = fit_to_control_points(truth, grid, blundered, [row["image"]], rejected=[first.name])
     assert first.name in names and first.name not in kept and len(kept) == len(names) - 1
-    assert without.residual_rms_m < 0.1 < with_blunder.residual_rms_m
+    assert without.outliers == () and [names[k] for k in with_blunder.outliers] == [first.name]
+    assert with_blunder.points == without.points == len(kept)
+    assert without.residual_rms_m < 0.1 and with_blunder.scale == pytest.approx(without.scale, rel=1e-6)
     assert without.scale == pytest.approx(0.99960, rel=5e-3)
 
 
