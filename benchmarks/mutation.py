@@ -39,14 +39,26 @@ MODULES = {
     "survey": ("src/facade3d/survey.py", ["tests/test_survey_gcp.py"]),
     "table1": ("src/facade3d/table1.py", ["tests/test_table1.py"]),
 }
-#: mutmut 3.8.1's names of equivalent mutants -> why no input tells them from the original.
+#: mutmut 3.8.1's names of equivalent mutants -> (text the mutant's function holds, why no input tells it from the original).
+#: mutmut numbers a function's mutants in order, so an edit above a mutant renumbers it: a name whose function no
+#: longer holds its text is not left out but counted, and reported as stale (``score``).
 EQUIVALENT = {
-    "facade3d.gcp.x_read_gcp_list__mutmut_6": 'encoding "UTF-8" for "utf-8": codec names ignore case',
-    "facade3d.gcp.x_read_gcp_list__mutmut_142": "pixel values[3:6] for [3:5]: there are 5 values",
-    "facade3d.gcp.x_write_gcp_list__mutmut_21": 'newline=None for "\\n": the same on POSIX, where the workflow runs',
-    "facade3d.gcp.x_write_gcp_list__mutmut_25": 'newline left out for "\\n": the same on POSIX',
-    "facade3d.gcp.x_write_gcp_list__mutmut_29": 'encoding "UTF-8" for "utf-8": codec names ignore case',
-    "facade3d.survey.x_read_survey__mutmut_113": "astype(None) for astype(np.float64): pandas 3.1.2 makes float64 of None",
+    "facade3d.gcp.x_read_gcp_list__mutmut_6": ('encoding="UTF-8"', 'encoding "UTF-8" for "utf-8": codec names ignore case'),
+    "facade3d.gcp.x_read_gcp_list__mutmut_153": ("tuple(values[3:6])", "pixel values[3:6] for [3:5]: there are 5 values"),
+    "facade3d.gcp.x_write_gcp_list__mutmut_21": ("newline=None", 'newline=None for "\\n": the same on POSIX, where the workflow runs'),
+    "facade3d.gcp.x_write_gcp_list__mutmut_25": ('encoding="utf-8", )', 'newline left out for "\\n": the same on POSIX'),
+    "facade3d.gcp.x_write_gcp_list__mutmut_29": ('encoding="UTF-8"', 'encoding "UTF-8" for "utf-8": codec names ignore case'),
+    "facade3d.gcp.x_control_geometry_problem__mutmut_11": (
+        "reshape(-2, 3)",
+        "reshape(-2, 3) for (-1, 3): numpy 2 takes any negative size as the unknown one",
+    ),
+    "facade3d.gcp.x_control_geometry_problem__mutmut_22": ("reshape(-2, 2)", "reshape(-2, 2) for (-1, 2): the same"),
+    "facade3d.gcp.x_control_geometry_problem__mutmut_34": ("compute_uv=None", "svd(compute_uv=None) for False: both falsy"),
+    "facade3d.gcp.x_control_geometry_problem__mutmut_58": ("compute_uv=None", "svd(compute_uv=None) for False: both falsy"),
+    "facade3d.survey.x_read_survey__mutmut_113": (
+        "astype(None)",
+        "astype(None) for astype(np.float64): pandas 3.1.2 makes float64 of None",
+    ),
 }
 #: CPU seconds a mutant's tests may take beyond 15x their measured time: a forked test rebuilds the
 #: session's synthetic campaign (a few seconds) that the measuring run built once.
@@ -90,10 +102,13 @@ def score(name: str) -> dict:
     """The outcomes of the last run on one module, counted."""
     from mutmut.stats import status_by_exit_code
 
-    meta = json.loads((REPO / "build" / "mutation" / name / "mutants" / (MODULES[name][0] + ".meta")).read_text())
+    mutants = REPO / "build" / "mutation" / name / "mutants" / MODULES[name][0]
+    meta = json.loads(mutants.with_name(mutants.name + ".meta").read_text())
     status = {key: status_by_exit_code[code] for key, code in meta["exit_code_by_key"].items()}
-    equivalent = [key for key in status if key in EQUIVALENT]
-    counted = {key: value for key, value in status.items() if key not in EQUIVALENT}
+    bodies = mutant_sources(mutants)
+    stale = [key for key in status if key in EQUIVALENT and EQUIVALENT[key][0] not in bodies.get(key.rsplit(".", 1)[-1], "")]
+    equivalent = [key for key in status if key in EQUIVALENT and key not in stale]
+    counted = {key: value for key, value in status.items() if key not in equivalent}
     killed = sum(value in ("killed", "timeout", "segfault") for value in counted.values())
     survivors = sorted((key for key, value in counted.items() if value != "killed" and value not in ("timeout", "segfault")), key=natural)
     measured = REPO / "build" / "mutation" / name / "commit.txt"
@@ -107,7 +122,17 @@ def score(name: str) -> dict:
         "equivalent": len(equivalent),
         "score %": round(100 * killed / max(len(counted), 1), 1),
         "left": survivors,
+        "stale": stale,
     }
+
+
+def mutant_sources(path: Path) -> dict[str, str]:
+    """The source of every function in mutmut's mutated copy of a module, by name (``x_f__mutmut_3``)."""
+    import ast
+
+    text = path.read_text()
+    tree = ast.parse(text)
+    return {node.name: ast.get_source_segment(text, node) or "" for node in ast.walk(tree) if isinstance(node, ast.FunctionDef)}
 
 
 def natural(key: str) -> tuple:
@@ -130,10 +155,14 @@ def main(argv=None) -> int:
         run(name, args.max_children)
     rows = [score(name) for name in names]
     print(f"\nmutmut {mutmut.__version__}, now at commit {commit()}\n")
-    print(pd.DataFrame(rows).drop(columns="left").to_markdown(index=False))
+    print(pd.DataFrame(rows).drop(columns=["left", "stale"]).to_markdown(index=False))
     for row in rows:
         if row["left"]:
             print(f"\n{row['module']}: not killed: {' '.join(row['left'])}")
+        if row["stale"]:
+            print(
+                f"\n{row['module']}: counted, not equivalent (EQUIVALENT's text is not in the mutant: renumbered?): {' '.join(row['stale'])}"
+            )
     return 0
 
 

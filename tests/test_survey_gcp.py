@@ -1,11 +1,13 @@
 """Survey CSV and gcp_list.txt readers: good files and every kind of bad one."""
 
+import locale
+
 import numpy as np
 import pytest
 
 from facade3d.crs import parse_crs
 from facade3d.errors import InputError
-from facade3d.gcp import GcpList, GroundControlPoint, control_geometry_problem, read_gcp_list, write_gcp_list
+from facade3d.gcp import GcpList, GroundControlPoint, control_geometry_problem, read_gcp_list, sort_by_use, write_gcp_list
 from facade3d.survey import read_survey, write_survey
 
 GOOD_SURVEY = "id,E,N,H,code\nP1,502000.1234,3931000.5,4.2,wall\nP2,502001.0,3931001.0,5.0,opening\n"
@@ -125,13 +127,13 @@ def test_gcp_names_with_spaces_are_quoted(tmp_path):
 @pytest.mark.parametrize(
     "text, message",
     [
-        ("", "empty file"),
+        ("", "empty file; the first line must be the CRS, e.g. EPSG:2100"),
         ('EPSG:2100\n1 2 3 4 5 "north wall.jpg G1\n', "line 2: unbalanced quotes"),
         ("# a comment\nEPSG:999999\n1 2 3 4 5 a.jpg\n", "line 2: bad header"),
         ("1 2 3 4 5 a.jpg\n", "bad header"),
         ("EPSG:2100\n1 2 3 4 5 a.jpg G1\n1 2 3 4 5 a.jpg G2\n", "2 control point(s); at least 3"),
         ("EPSG:2100\n1 2 3 4 5\n", "line 2: expected"),
-        ("EPSG:2100\n1 2 x 4 5 a.jpg\n", "line 2: non-numeric"),
+        ("EPSG:2100\n1 2 x 4 5 a.jpg\n", "line 2: non-numeric coordinate in '1 2 x 4 5'"),  # the five numbers, not the photo
         ("EPSG:2100\n1 2 3 4 5 a.jpg G1 maybe\n", "line 2: role 'maybe' is not one of control, check"),
         ("EPSG:2100\n1 2 3 4 5 a.jpg G1\n1 2 3 4 5 a.jpg G1\n", "line 3: point 'G1' listed twice for image 'a.jpg'"),
         ("EPSG:2100\n1 2 3 4 5 a.jpg G1\n1 2 3 4 5 a.jpg G2\n1 2 3 4 5 a.jpg G3 check\n", "2 control point(s)"),
@@ -176,3 +178,113 @@ def test_control_geometry_problems_say_what_is_wrong():
     assert "A, B, C, D lie on one line (5.00 m long, 1.0 cm off it)" in control_geometry_problem(line, pixels, names, 4)
     edge_on = pixels * [1, 0] + [0, 300]
     assert "appear on one line in the photo" in control_geometry_problem(world, edge_on, names, 4)
+
+
+def test_an_unquoted_photo_name_with_spaces_is_shown_quoted(tmp_path):
+    """A name with spaces left unquoted reads as a photo, a point name and a role: the message shows the quoted name."""
+    text = "EPSG:2100\n1 2 3 4 5 north wall.jpg G1\n"
+    with pytest.raises(InputError) as info:
+        read_gcp_list(write(tmp_path, "gcp_list.txt", text))
+    assert str(info.value).endswith("""role 'G1' is not one of control, check (a photo name with spaces is quoted: "north wall.jpg")""")
+    with pytest.raises(InputError) as info:  # a photo name with a dot: a real role typo, no hint
+        read_gcp_list(write(tmp_path, "typo.txt", "EPSG:2100\n1 2 3 4 5 a.jpg G1 chek\n"))
+    assert str(info.value).endswith("role 'chek' is not one of control, check")
+
+
+@pytest.fixture
+def ascii_locale():
+    """The C locale's ASCII as Python's default text encoding (a user's LANG=C, or Windows' cp1252 alike)."""
+    saved = locale.setlocale(locale.LC_CTYPE)
+    locale.setlocale(locale.LC_CTYPE, "C")
+    try:
+        if locale.getpreferredencoding(False).lower() in ("utf-8", "utf8"):
+            pytest.skip("Python runs in UTF-8 mode here: the locale cannot change the default text encoding")
+        yield
+    finally:
+        locale.setlocale(locale.LC_CTYPE, saved)
+
+
+def test_gcp_lists_are_utf8_whatever_the_locale(tmp_path, ascii_locale):
+    text = "EPSG:2100\n" + "".join(f"{i} {i * i} 3 {i} 5 façade.jpg Γ{i}\n" for i in range(3))
+    (tmp_path / "gcp_list.txt").write_bytes(text.encode("utf-8"))
+    gcps = read_gcp_list(tmp_path / "gcp_list.txt")
+    assert [p.name for p in gcps.points] == ["Γ0", "Γ1", "Γ2"] and gcps.points[0].image == "façade.jpg"
+    write_gcp_list(tmp_path / "again.txt", gcps)
+    assert "'façade.jpg' 'Γ2'".encode() in (tmp_path / "again.txt").read_bytes()
+    assert read_gcp_list(tmp_path / "again.txt") == gcps
+
+
+def test_control_geometry_problems_name_the_points_and_say_what_to_add():
+    world = np.array([[0.0, 0, 0], [10, 0, 0], [10, 0, 6], [0, 0, 6]])
+    pixels = np.array([[100.0, 500], [900, 500], [900, 100], [100, 100]])
+    names = ["A", "B", "C", "D"]
+    assert control_geometry_problem(world[:2], pixels[:2], names[:2], 4).endswith("spread over the facade (add points near its corners)")
+    line = world * [1, 0, 0] * 4 + [0, 0, 1] * np.array([[0.0], [0.2], [0.0], [0.2]])  # 40 m long, 10 cm up and down
+    assert "A, B, C, D lie on one line (20.00 m long, 10.0 cm off it): add points above or below" in control_geometry_problem(
+        line, pixels, names, 4
+    )
+    edge_on = pixels * [1, 0] + [0, 300]
+    assert control_geometry_problem(world, edge_on, names, 4).startswith("the control points A, B, C, D appear on one line in the photo")
+    assert control_geometry_problem(world, edge_on, names, 4).endswith("use a photo taken from in front of the wall")
+    nearly = pixels * [1, 0.005] + [0, 300]  # 2 px across 800: under 1 % of the spread, as good as on one line
+    assert "appear on one line in the photo" in control_geometry_problem(world, nearly, names, 4)
+    assert control_geometry_problem(world, pixels * [1, 0.05], names, 4) is None  # 5 %: not on one line
+
+
+def test_control_points_must_span_a_quarter_of_the_facade_each_way():
+    """Given the facade's size in the photo, points bunched in a part of it are refused; exactly 25 % is enough."""
+    world = np.array([[0.0, 0, 0], [10, 0, 0], [10, 0, 6], [0, 0, 6]])
+    pixels = np.array([[100.0, 500], [900, 500], [900, 100], [100, 100]])  # 800 x 400 px
+    names = ["A", "B", "C", "D"]
+    assert control_geometry_problem(world, pixels, names, 4, facade_px=(1000.0, 800.0)) is None
+    assert control_geometry_problem(world, pixels, names, 4, facade_px=(3200.0, 1600.0)) is None  # 25 % and 25 %
+    assert control_geometry_problem(world, pixels, names, 4) is None
+    tall = control_geometry_problem(world, pixels, names, 4, facade_px=(1000.0, 4000.0))
+    assert tall == (
+        "the control points A, B, C, D span 80% of the facade's width and 10% of its height in the photo "
+        "(at least 25% of each): add points near its other corners"
+    )
+    wide = control_geometry_problem(world, pixels, names, 4, facade_px=(4000.0, 500.0))
+    assert "span 20% of the facade's width and 80% of its height" in wide
+
+
+def test_control_points_of_any_real_dtype_are_judged_alike():
+    """Integers or half precision (a detector's output) give the float64 verdicts: no linalg error, no overflow."""
+    world = np.array([[0.0, 0, 0], [10, 0, 0], [10, 0, 6], [0, 0, 6]])
+    pixels = np.array([[100.0, 500], [900, 500], [900, 100], [100, 100]])
+    edge_on = pixels * [1, 0] + [0, 300]
+    for dtype in (np.float16, np.int32):
+        assert control_geometry_problem(world.astype(dtype), pixels.astype(dtype), list("ABCD"), 4) is None
+        assert "appear on one line" in control_geometry_problem(world.astype(dtype), edge_on.astype(dtype), list("ABCD"), 4)
+
+
+def test_points_are_sorted_by_photo_and_role_and_the_rest_say_why_they_are_unused():
+    """A pixel is in its photo on [-0.5, size - 0.5] (pixel centres at integers), edges included; a photo of
+    unknown size keeps its points; a point of another photo is listed with the facade's photos."""
+    at = [
+        ("in-corner", "a.jpg", (-0.5, -0.5), "control"),
+        ("in-far-corner", "a.jpg", (99.5, 49.5), "control"),
+        ("in-check", "a.jpg", (50.0, 25.0), "check"),
+        ("left", "a.jpg", (-0.6, 10.0), "control"),
+        ("right", "a.jpg", (99.6, 10.0), "check"),
+        ("above", "a.jpg", (10.0, -0.6), "control"),
+        ("below", "a.jpg", (10.0, 49.6), "control"),
+        ("unknown-size", "b.jpg", (1e6, -1e6), "control"),
+        ("elsewhere", "c.jpg", (1.0, 1.0), "check"),
+    ]
+    gcps = GcpList(parse_crs("EPSG:2100"), tuple(GroundControlPoint(n, (0.0, 0.0, 0.0), px, im, role) for n, im, px, role in at))
+    observed, unused = sort_by_use(gcps, {"a.jpg": (100, 50), "b.jpg": None})
+    named = {photo: {role: [p.name for p in points] for role, points in roles.items()} for photo, roles in observed.items()}
+    assert named == {
+        "a.jpg": {"control": ["in-corner", "in-far-corner"], "check": ["in-check"]},
+        "b.jpg": {"control": ["unknown-size"], "check": []},
+    }
+    assert [(u["name"], u["photo"], u["role"]) for u in unused] == [
+        ("left", "a.jpg", "control"),
+        ("right", "a.jpg", "check"),
+        ("above", "a.jpg", "control"),
+        ("below", "a.jpg", "control"),
+        ("elsewhere", "c.jpg", "check"),
+    ]
+    assert unused[1]["reason"] == "pixel (99.6, 10.0) outside the photo (100x50)"
+    assert unused[-1]["reason"] == "photo c.jpg is not one of this facade's (a.jpg, b.jpg)"
