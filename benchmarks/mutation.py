@@ -1,6 +1,6 @@
 """Mutation testing of the geometry core (mutmut, pinned in pyproject's ``mutation`` extra): a score per module.
 
-Usage: .venv/bin/python benchmarks/mutation.py [MODULE ...] [--max-children 1] [--report]   (or ``make mutation``)
+Usage: .venv/bin/python benchmarks/mutation.py [MODULE ...] [--fast] [--max-children 1] [--report]   (or ``make mutation``)
 
 Each module is mutated on its own in ``build/mutation/<module>`` (a copy of src/,
 tests/ and resources/) and only its own test files run against its mutants, so a
@@ -10,7 +10,9 @@ by any test, and the equivalent ones left out (``EQUIVALENT``: mutants no input 
 tell from the original); score = killed / (all - equivalent). The survivors are listed
 by name; ``mutmut show NAME`` in the module's folder prints one's diff; ``--report`` prints
 the last run's table again without running. Slow: minutes
-per module on two cores; not part of ``make test``.
+per module on two cores; not part of ``make test``. ``--fast`` leaves out the tests marked ``campaign``
+(tests/conftest.py: those that render a synthetic campaign, which every forked mutant would render again),
+so a module's mutants meet only its tests on small in-memory inputs; the table's ``tests`` column says which.
 """
 
 from __future__ import annotations
@@ -65,9 +67,14 @@ EQUIVALENT = {
 TIMEOUT_CONSTANT_S = 30.0
 
 
-def prepare(name: str) -> Path:
+#: pytest's arguments that leave out the tests needing a rendered campaign (``--fast``).
+FAST = ["-m", "not campaign"]
+
+
+def prepare(name: str, fast: bool = False) -> Path:
     """build/mutation/<name>: the sources, tests and resources, and a pyproject with the module's mutmut table."""
     source, tests = MODULES[name]
+    tests = tests + FAST if fast else tests
     work = REPO / "build" / "mutation" / name
     for folder in ("src", "tests", "resources"):
         shutil.rmtree(work / folder, ignore_errors=True)
@@ -85,13 +92,15 @@ def prepare(name: str) -> Path:
     return work
 
 
-def run(name: str, max_children: int) -> None:
+def run(name: str, max_children: int, fast: bool = False) -> None:
     """Mutate one module and run its tests on every mutant."""
-    work = prepare(name)
+    work = prepare(name, fast)
+    (work / "selection.txt").unlink(missing_ok=True)
     shutil.rmtree(work / "mutants", ignore_errors=True)
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}  # mutmut puts mutants/src first itself
     subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(max_children)], cwd=work, env=env, check=True)
     (work / "commit.txt").write_text(commit())
+    (work / "selection.txt").write_text("fast" if fast else "all")
 
 
 def commit() -> str:
@@ -111,10 +120,11 @@ def score(name: str) -> dict:
     counted = {key: value for key, value in status.items() if key not in equivalent}
     killed = sum(value in ("killed", "timeout", "segfault") for value in counted.values())
     survivors = sorted((key for key, value in counted.items() if value != "killed" and value not in ("timeout", "segfault")), key=natural)
-    measured = REPO / "build" / "mutation" / name / "commit.txt"
+    measured, selection = (REPO / "build" / "mutation" / name / f for f in ("commit.txt", "selection.txt"))
     return {
         "module": name,
         "commit": measured.read_text() if measured.exists() else "?",
+        "tests": selection.read_text() if selection.exists() else "?",
         "mutants": len(status),
         "killed": killed,
         "survived": sum(value == "survived" for value in counted.values()),
@@ -143,6 +153,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("modules", nargs="*", metavar="MODULE", help=f"some of {', '.join(MODULES)} (default all)")
     parser.add_argument("--max-children", type=int, default=1, help="mutants tested at once (default 1)")
+    parser.add_argument("--fast", action="store_true", help='only the tests not marked campaign (-m "not campaign")')
     parser.add_argument("--report", action="store_true", help="only print the last run's table")
     args = parser.parse_args(argv)
     unknown = set(args.modules) - set(MODULES)
@@ -152,7 +163,7 @@ def main(argv=None) -> int:
 
     names = args.modules or list(MODULES)
     for name in [] if args.report else names:
-        run(name, args.max_children)
+        run(name, args.max_children, args.fast)
     rows = [score(name) for name in names]
     print(f"\nmutmut {mutmut.__version__}, now at commit {commit()}\n")
     print(pd.DataFrame(rows).drop(columns=["left", "stale"]).to_markdown(index=False))

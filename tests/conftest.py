@@ -11,6 +11,16 @@ REPO = Path(__file__).resolve().parents[1]
 RECIPE = REPO / "resources" / "demo_campaign.v1.yaml"
 GENERATOR = REPO / "resources" / "generalization_campaign.v2.yaml"
 SMALL = CampaignSettings(width=480, height=360, seed=2100)
+#: The fixtures that render a synthetic campaign (seconds each, once per session; once per mutant under mutmut).
+CAMPAIGNS = {"small_campaign", "unseen_campaign"}
+
+
+def pytest_collection_modifyitems(items):
+    """Mark ``campaign`` every test that needs a rendered campaign, directly or through another fixture:
+    ``-m "not campaign"`` keeps the tests on small in-memory inputs (benchmarks/mutation.py's fast selections)."""
+    for item in items:
+        if CAMPAIGNS & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.campaign)
 
 
 @pytest.fixture(scope="session")

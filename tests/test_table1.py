@@ -13,7 +13,7 @@ from facade3d.elements import elements_table, find_elements, with_protrusions
 from facade3d.grid import FacadeGrid
 from facade3d.rectify import rectify_from_corners
 from facade3d.samples import oracle_depth_path, oracle_labels_path, parse_corners
-from facade3d.table1 import match_elements, table1_markdown, unmatched_estimates
+from facade3d.table1 import PAPER, match_elements, table1_markdown, unmatched_estimates
 
 
 def oracle_elements(outdir, row, method):
@@ -122,3 +122,129 @@ def test_errors_are_absolute_and_weak_overlaps_do_not_match():
     assert match_elements(shifted, truth, "network").loc[0, "status"] == "not found"
     barely = short.assign(s_min_m=1.5, s_max_m=2.5)  # IoU 0.5 / 1.5 = 0.33 >= 0.3
     assert match_elements(barely, truth, "network").loc[0, "status"] == "matched"
+
+
+def box(s_min, s_max, t_min, t_max):
+    return {"s_min_m": s_min, "s_max_m": s_max, "t_min_m": t_min, "t_max_m": t_max}
+
+
+def truth_row(facade, element, cls, protrusion, hollow, extent, description=""):
+    return {
+        "facade": facade,
+        "element": element,
+        "class": cls,
+        "description": description,
+        "protrusion_m": protrusion,
+        "hollow": hollow,
+        **extent,
+    }
+
+
+def estimate_row(facade, element, cls, protrusion, extent):
+    return {"facade": facade, "element": element, "class": cls, "protrusion_m": protrusion, **extent}
+
+
+#: Two facades, every status: the best of two overlapping estimates, an opening not found, a hollow one found
+#: and one not, a ledge, and a door whose only estimates are of another facade or another class.
+TRUTH = pd.DataFrame(
+    [
+        truth_row("f", "w1", "window", 0.5, False, box(1, 2, 1, 3), "left window"),
+        truth_row("f", "w2", "window", 0.4, False, box(4, 5, 1, 3), "right window"),
+        truth_row("f", "h1", "window", np.nan, True, box(6, 7, 1, 3), "hollow window"),
+        truth_row("f", "h2", "window", np.nan, True, box(8, 9, 1, 3), "hollow window too"),
+        truth_row("f", "l1", "ledge", -0.2, False, box(0, 10, 5, 5.3), "ledge"),
+        truth_row("g", "d1", "door", 1.75, False, box(1, 2, 0, 2.2), "door"),
+    ]
+)
+ESTIMATES = pd.DataFrame(
+    [
+        estimate_row("f", "window_1", "window", 0.45, box(1.5, 2.5, 1, 3)),  # IoU 1/3 with w1
+        estimate_row("f", "window_2", "window", 0.52, box(1.1, 2.1, 1, 3)),  # IoU 0.9/1.1 with w1: the better one
+        estimate_row("f", "window_3", "window", 0.0, box(6, 7, 1, 3.2)),  # h1
+        estimate_row("f", "door_1", "door", 1.7, box(1, 2, 0, 2.2)),  # the door's extent, on the other facade
+        estimate_row("g", "window_1", "window", 1.7, box(1, 2, 0, 2.2)),  # the door's extent, another class
+    ]
+)
+
+
+def test_every_truth_element_gets_its_best_overlap_of_its_facade_and_class():
+    matched = match_elements(ESTIMATES, TRUTH, "network").set_index("element")
+    assert matched["status"].to_dict() == {
+        "w1": "matched",
+        "w2": "not found",
+        "h1": "hollow",
+        "h2": "hollow, not found",
+        "l1": "survey only",
+        "d1": "not found",
+    }
+    assert matched.loc["w1", ["estimate_element", "estimate_m", "truth_m", "iou", "source"]].tolist() == [
+        "window_2",
+        0.52,
+        0.5,
+        round(0.9 / 1.1, 3),
+        "network",
+    ]
+    assert matched.loc["w1", "abs_error_m"] == pytest.approx(0.02)
+    assert matched.loc["h1", "estimate_element"] == "window_3" and matched.loc["h1", "iou"] == round(2 / 2.2, 3)
+    assert np.isnan(matched.loc["h1", ["truth_m", "abs_error_m"]].astype(float)).all()  # a hollow opening has no error
+    for missing in ("w2", "h2", "l1", "d1"):
+        assert matched.loc[missing, "estimate_element"] == ""
+        assert np.isnan(matched.loc[missing, ["iou", "estimate_m", "abs_error_m"]].astype(float)).all()
+    assert matched.loc["w2", "truth_m"] == 0.4 and matched.loc["l1", "truth_m"] == -0.2
+    assert matched.loc["d1", ["facade", "class", "description"]].tolist() == ["g", "door", "door"]
+    spurious = unmatched_estimates(ESTIMATES, matched.reset_index())
+    assert list(zip(spurious["facade"], spurious["element"])) == [("f", "window_1"), ("f", "door_1"), ("g", "window_1")]
+
+
+def test_an_overlap_of_exactly_min_iou_matches_and_disjoint_or_empty_extents_never_do():
+    truth = pd.DataFrame([truth_row("f", "w", "window", 0.5, False, box(0, 1, 0, 1))])
+
+    def status(extent, of_truth=None):
+        t = truth if of_truth is None else truth.assign(**of_truth)
+        return match_elements(pd.DataFrame([estimate_row("f", "e", "window", 0.5, extent)]), t, "x").loc[0, "status"]
+
+    assert status(box(0, 0.3, 0, 1)) == "matched"  # IoU 0.3 exactly: "at least MIN_IOU"
+    assert status(box(0, 0.29, 0, 1)) == "not found"
+    assert status(box(2, 3, 2, 3)) == "not found"  # apart both ways: no overlap, whatever the signs
+    assert status(box(-3, -2, -3, -2)) == "not found"
+    assert status(box(0.5, 0.5, 0, 1), box(0.5, 0.5, 0, 1)) == "not found"  # no area on either side: IoU 0, not 0/0
+
+
+def test_markdown_columns_per_source_class_means_and_counts():
+    network = match_elements(ESTIMATES, TRUTH, "network")
+    stereo = match_elements(ESTIMATES.assign(protrusion_m=ESTIMATES["protrusion_m"] + 0.1), TRUTH, "stereo")
+    spurious = pd.concat([unmatched_estimates(ESTIMATES, network).assign(source="network"), ESTIMATES.iloc[:1].assign(source="stereo")])
+    text = table1_markdown(pd.concat([network, stereo], ignore_index=True), spurious)
+    tables = markdown_tables(text)
+    table = tables[0].set_index("description")
+    assert list(table.columns) == [
+        "facade",
+        "network (m)",
+        "stereo (m)",
+        "truth (m)",
+        "network error (m)",
+        "stereo error (m)",
+        "status",
+    ]
+    assert table.loc["left window", ["network (m)", "stereo (m)", "truth (m)", "network error (m)", "stereo error (m)"]].tolist() == [
+        "0.52",
+        "0.62",
+        "0.5",
+        "0.02",
+        "0.12",
+    ]
+    assert table.loc["door", "status"] == "not found" and table.loc["hollow window", "status"] == "hollow"
+    per_class = tables[1]
+    assert per_class.iloc[:, 0].tolist() == ["('network', 'window')", "('stereo', 'window')"]
+    assert per_class[["mean", "max", "count"]].values.tolist() == [["0.02", "0.02", "1"], ["0.12", "0.12", "1"]]
+    assert "- network: found 1 of 3 openings with a protrusion, 3 spurious instance(s)" in text
+    assert "- stereo: found 1 of 3 openings with a protrusion, 1 spurious instance(s)" in text
+    assert tables[2]["case"].tolist() == PAPER["case"].tolist()
+
+
+def test_markdown_without_a_known_error_or_a_source_column():
+    truth = TRUTH[TRUTH["hollow"]]
+    matched = match_elements(ESTIMATES, truth, "network")
+    text = table1_markdown(matched, ESTIMATES.iloc[:2])  # spurious without a source column: all of them count
+    assert "(no matched element with a known protrusion)" in text
+    assert "- network: found 0 of 0 openings with a protrusion, 2 spurious instance(s)" in text
