@@ -34,7 +34,7 @@ MODULES = {
     "register": ("src/facade3d/register.py", ["tests/test_register.py"]),
     "resection": ("src/facade3d/resection.py", ["tests/test_resection.py"]),
     "deviation": ("src/facade3d/deviation/distances.py", ["tests/test_deviation.py"]),
-    "protrusion": ("src/facade3d/protrusion.py", ["tests/test_register.py", "tests/test_cloud_elements.py"]),
+    "protrusion": ("src/facade3d/protrusion.py", ["tests/test_protrusion.py", "tests/test_register.py", "tests/test_cloud_elements.py"]),
     "elements": ("src/facade3d/elements.py", ["tests/test_cloud_elements.py", "tests/test_table1.py"]),
     "homography": ("src/facade3d/rectify/homography.py", ["tests/test_rectify.py"]),
     "gcp": ("src/facade3d/gcp.py", ["tests/test_survey_gcp.py"]),
