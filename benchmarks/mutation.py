@@ -57,6 +57,11 @@ EQUIVALENT = {
     "facade3d.gcp.x_control_geometry_problem__mutmut_22": ("reshape(-2, 2)", "reshape(-2, 2) for (-1, 2): the same"),
     "facade3d.gcp.x_control_geometry_problem__mutmut_34": ("compute_uv=None", "svd(compute_uv=None) for False: both falsy"),
     "facade3d.gcp.x_control_geometry_problem__mutmut_58": ("compute_uv=None", "svd(compute_uv=None) for False: both falsy"),
+    "facade3d.gcp.x_control_geometry_problem__mutmut_83": (
+        "np.asarray(facade_px, dtype=None)",
+        "facade_px is a (width, height) of Python numbers: float64 or int64 either way, and / gives float64",
+    ),
+    "facade3d.gcp.x_control_geometry_problem__mutmut_85": ("np.asarray(facade_px, )", "dtype left out for float64: the same"),
     "facade3d.survey.x_read_survey__mutmut_113": (
         "astype(None)",
         "astype(None) for astype(np.float64): pandas 3.1.2 makes float64 of None",
@@ -94,12 +99,14 @@ def prepare(name: str, fast: bool = False) -> Path:
 
 def run(name: str, max_children: int, fast: bool = False) -> None:
     """Mutate one module and run its tests on every mutant."""
+    measured = commit()  # of the sources copied now, not of the tree when the run ends
     work = prepare(name, fast)
-    (work / "selection.txt").unlink(missing_ok=True)
+    for record in ("commit.txt", "selection.txt"):
+        (work / record).unlink(missing_ok=True)
     shutil.rmtree(work / "mutants", ignore_errors=True)
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}  # mutmut puts mutants/src first itself
     subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(max_children)], cwd=work, env=env, check=True)
-    (work / "commit.txt").write_text(commit())
+    (work / "commit.txt").write_text(measured)
     (work / "selection.txt").write_text("fast" if fast else "all")
 
 
@@ -140,9 +147,9 @@ def mutant_sources(path: Path) -> dict[str, str]:
     """The source of every function in mutmut's mutated copy of a module, by name (``x_f__mutmut_3``)."""
     import ast
 
-    text = path.read_text()
-    tree = ast.parse(text)
-    return {node.name: ast.get_source_segment(text, node) or "" for node in ast.walk(tree) if isinstance(node, ast.FunctionDef)}
+    lines = path.read_text().splitlines()
+    functions = (node for node in ast.walk(ast.parse("\n".join(lines))) if isinstance(node, ast.FunctionDef))
+    return {node.name: "\n".join(lines[node.lineno - 1 : node.end_lineno]) for node in functions}
 
 
 def natural(key: str) -> tuple:

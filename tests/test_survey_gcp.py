@@ -265,12 +265,12 @@ def test_points_are_sorted_by_photo_and_role_and_the_rest_say_why_they_are_unuse
         ("in-corner", "a.jpg", (-0.5, -0.5), "control"),
         ("in-far-corner", "a.jpg", (99.5, 49.5), "control"),
         ("in-check", "a.jpg", (50.0, 25.0), "check"),
+        ("elsewhere", "c.jpg", (1.0, 1.0), "check"),  # and the points after it still sorted
         ("left", "a.jpg", (-0.6, 10.0), "control"),
         ("right", "a.jpg", (99.6, 10.0), "check"),
         ("above", "a.jpg", (10.0, -0.6), "control"),
         ("below", "a.jpg", (10.0, 49.6), "control"),
         ("unknown-size", "b.jpg", (1e6, -1e6), "control"),
-        ("elsewhere", "c.jpg", (1.0, 1.0), "check"),
     ]
     gcps = GcpList(parse_crs("EPSG:2100"), tuple(GroundControlPoint(n, (0.0, 0.0, 0.0), px, im, role) for n, im, px, role in at))
     observed, unused = sort_by_use(gcps, {"a.jpg": (100, 50), "b.jpg": None})
@@ -280,11 +280,11 @@ def test_points_are_sorted_by_photo_and_role_and_the_rest_say_why_they_are_unuse
         "b.jpg": {"control": ["unknown-size"], "check": []},
     }
     assert [(u["name"], u["photo"], u["role"]) for u in unused] == [
+        ("elsewhere", "c.jpg", "check"),
         ("left", "a.jpg", "control"),
         ("right", "a.jpg", "check"),
         ("above", "a.jpg", "control"),
         ("below", "a.jpg", "control"),
-        ("elsewhere", "c.jpg", "check"),
     ]
-    assert unused[1]["reason"] == "pixel (99.6, 10.0) outside the photo (100x50)"
-    assert unused[-1]["reason"] == "photo c.jpg is not one of this facade's (a.jpg, b.jpg)"
+    assert unused[2]["reason"] == "pixel (99.6, 10.0) outside the photo (100x50)"
+    assert unused[0]["reason"] == "photo c.jpg is not one of this facade's (a.jpg, b.jpg)"
