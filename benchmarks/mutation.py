@@ -62,6 +62,11 @@ EQUIVALENT = {
         "facade_px is a (width, height) of Python numbers: float64 or int64 either way, and / gives float64",
     ),
     "facade3d.gcp.x_control_geometry_problem__mutmut_85": ("np.asarray(facade_px, )", "dtype left out for float64: the same"),
+    "facade3d.table1.x_table1_markdown__mutmut_105": (
+        "to_markdown(index=None)",
+        "to_markdown(index=None) for False: pandas passes showindex=None, and tabulate shows no index",
+    ),
+    "facade3d.table1.x_table1_markdown__mutmut_126": ("PAPER.to_markdown(index=None)", "the same"),
     "facade3d.survey.x_read_survey__mutmut_113": (
         "astype(None)",
         "astype(None) for astype(np.float64): pandas 3.1.2 makes float64 of None",

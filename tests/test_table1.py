@@ -206,19 +206,33 @@ def test_an_overlap_of_exactly_min_iou_matches_and_disjoint_or_empty_extents_nev
     assert status(box(0, 0.3, 0, 1)) == "matched"  # IoU 0.3 exactly: "at least MIN_IOU"
     assert status(box(0, 0.29, 0, 1)) == "not found"
     assert status(box(2, 3, 2, 3)) == "not found"  # apart both ways: no overlap, whatever the signs
+    assert status(box(0, 1, 2, 3)) == "not found"  # the same columns, above it
+    assert status(box(2, 3, 0, 1)) == "not found"  # the same rows, beside it
     assert status(box(-3, -2, -3, -2)) == "not found"
     assert status(box(0.5, 0.5, 0, 1), box(0.5, 0.5, 0, 1)) == "not found"  # no area on either side: IoU 0, not 0/0
 
 
+def test_a_hollow_opening_has_no_error_whatever_its_protrusion():
+    truth = TRUTH.assign(protrusion_m=TRUTH["protrusion_m"].where(~TRUTH["hollow"], 0.3))  # a depth given for the hollow ones
+    matched = match_elements(ESTIMATES, truth, "network").set_index("element")
+    assert matched.loc["h1", "status"] == "hollow" and matched.loc["h1", "estimate_m"] == 0.0
+    assert np.isnan(matched.loc[["h1", "h2"], ["truth_m", "abs_error_m"]].astype(float)).all(axis=None)
+
+
 def test_markdown_columns_per_source_class_means_and_counts():
-    network = match_elements(ESTIMATES, TRUTH, "network")
-    stereo = match_elements(ESTIMATES.assign(protrusion_m=ESTIMATES["protrusion_m"] + 0.1), TRUTH, "stereo")
+    """Rows in the truth's order, the first source's status; each source's counts of its own rows, even when it
+    saw fewer facades; millimetres in the table, 0.1 mm in the class means."""
+    network = match_elements(ESTIMATES.assign(protrusion_m=ESTIMATES["protrusion_m"] + 0.00347), TRUTH, "network")
+    on_f = TRUTH["facade"] == "f"
+    stereo = match_elements(ESTIMATES.drop(index=[0, 1, 2]), TRUTH[on_f], "stereo")
     spurious = pd.concat([unmatched_estimates(ESTIMATES, network).assign(source="network"), ESTIMATES.iloc[:1].assign(source="stereo")])
     text = table1_markdown(pd.concat([network, stereo], ignore_index=True), spurious)
     tables = markdown_tables(text)
-    table = tables[0].set_index("description")
+    table = tables[0]
+    assert table["description"].tolist() == TRUTH["description"].tolist()
     assert list(table.columns) == [
         "facade",
+        "description",
         "network (m)",
         "stereo (m)",
         "truth (m)",
@@ -226,25 +240,33 @@ def test_markdown_columns_per_source_class_means_and_counts():
         "stereo error (m)",
         "status",
     ]
+    table = table.set_index("description")
     assert table.loc["left window", ["network (m)", "stereo (m)", "truth (m)", "network error (m)", "stereo error (m)"]].tolist() == [
-        "0.52",
-        "0.62",
+        "0.523",  # 0.52347
+        "nan",  # stereo found no window
         "0.5",
-        "0.02",
-        "0.12",
+        "0.023",
+        "nan",
     ]
-    assert table.loc["door", "status"] == "not found" and table.loc["hollow window", "status"] == "hollow"
+    assert table.loc["door", ["stereo (m)", "status"]].tolist() == ["nan", "not found"]
+    assert table.loc["hollow window", "status"] == "hollow"  # network's, though stereo found nothing there
     per_class = tables[1]
-    assert per_class.iloc[:, 0].tolist() == ["('network', 'window')", "('stereo', 'window')"]
-    assert per_class[["mean", "max", "count"]].values.tolist() == [["0.02", "0.02", "1"], ["0.12", "0.12", "1"]]
-    assert "- network: found 1 of 3 openings with a protrusion, 3 spurious instance(s)" in text
-    assert "- stereo: found 1 of 3 openings with a protrusion, 1 spurious instance(s)" in text
-    assert tables[2]["case"].tolist() == PAPER["case"].tolist()
+    assert per_class.iloc[:, 0].tolist() == ["('network', 'window')"]
+    assert per_class[["mean", "max", "count"]].values.tolist() == [["0.0235", "0.0235", "1"]]
+    lines = text.splitlines()
+    assert "- network: found 1 of 3 openings with a protrusion, 3 spurious instance(s)" in lines
+    assert "- stereo: found 0 of 2 openings with a protrusion, 1 spurious instance(s)" in lines
+    assert list(tables[2].columns) == list(PAPER.columns) and tables[2]["case"].tolist() == PAPER["case"].tolist()
+
+
+def test_an_element_without_a_description_still_counts():
+    matched = match_elements(ESTIMATES, TRUTH.assign(description=np.nan), "network")  # an empty cell of ground_truth.csv
+    assert markdown_tables(table1_markdown(matched, ESTIMATES.iloc[:0]))[1]["count"].tolist() == ["1"]
 
 
 def test_markdown_without_a_known_error_or_a_source_column():
     truth = TRUTH[TRUTH["hollow"]]
     matched = match_elements(ESTIMATES, truth, "network")
     text = table1_markdown(matched, ESTIMATES.iloc[:2])  # spurious without a source column: all of them count
-    assert "(no matched element with a known protrusion)" in text
-    assert "- network: found 0 of 0 openings with a protrusion, 2 spurious instance(s)" in text
+    assert "(no matched element with a known protrusion)" in text.splitlines()
+    assert "- network: found 0 of 0 openings with a protrusion, 2 spurious instance(s)" in text.splitlines()
