@@ -62,6 +62,15 @@ EQUIVALENT = {
         "facade_px is a (width, height) of Python numbers: float64 or int64 either way, and / gives float64",
     ),
     "facade3d.gcp.x_control_geometry_problem__mutmut_85": ("np.asarray(facade_px, )", "dtype left out for float64: the same"),
+    "facade3d.protrusion.x__protrude_one__mutmut_35": (
+        'row.get("hollow", None)',
+        "get's default None for False: bool() of either is False",
+    ),
+    "facade3d.protrusion.x__protrude_one__mutmut_37": ('row.get("hollow", )', "get's default left out (None) for False: the same"),
+    "facade3d.protrusion.x__protrude_one__mutmut_68": (
+        "if (len(survey_flat)) or True else",
+        "querying the tree with no survey points gives no neighbours, as the empty array does",
+    ),
     "facade3d.table1.x_table1_markdown__mutmut_105": (
         "to_markdown(index=None)",
         "to_markdown(index=None) for False: pandas passes showindex=None, and tabulate shows no index",

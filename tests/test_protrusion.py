@@ -129,3 +129,37 @@ def test_nothing_moves_without_features_or_wall():
     for c, w in ((cloud, wall), (wall_cloud(BOXES)[1], np.zeros(len(xyz), bool)), (np.zeros(len(xyz), dtype=[("x", "f4")]), wall)):
         moved, keep, hollow, records = protrude_features(xyz, c, w, *args)
         assert np.array_equal(moved, xyz) and keep.all() and not hollow.any() and records == []
+
+
+def test_a_wall_away_from_the_origin_in_float32_moves_the_same():
+    """The wall 5 m from the local origin, a float32 cloud (as a PLY reader gives): the same protrusions, in float64."""
+    xyz, cloud = wall_cloud(BOXES)
+    shifted = (xyz + [100.0, 50.0, 5.0]).astype(np.float32)
+    wall = cloud["feature"] == 0
+    survey = np.vstack([rectangle(1.0, 2.0, 1.0, 2.0), rectangle(3.0, 3.5, 1.0, 2.0)]) + [100.0, 50.0, 5.0]
+    codes = np.array(["opening"] * 8)
+    moved, keep, hollow, records = protrude_features(
+        shifted, cloud, wall, np.array([103.0, 51.5, 15.0]), ELEMENTS, survey, codes, ProtrusionSettings()
+    )
+    assert moved.dtype == np.float64
+    assert np.allclose(moved[cloud["feature"] == 3, 2], 5.0 - 0.4, atol=1e-6)  # a door without outline: whole
+    window = (cloud["feature"] == 1) & in_box(xyz, 1.0, 2.0, 1.0, 2.0)
+    assert np.allclose(moved[window, 2], 5.0 - 0.2, atol=1e-6) and keep[window].all()
+    behind = protrude_features(shifted, cloud, wall, np.array([103.0, 51.5, -3.0]), ELEMENTS, survey, codes, ProtrusionSettings())[0]
+    assert np.allclose(behind[cloud["feature"] == 3, 2], 5.0 + 0.4, atol=1e-6)  # seen from z < 5: into the wall is +z
+
+
+def test_a_feature_takes_the_element_of_most_of_its_labelled_points():
+    """Points of no instance (0) in a feature do not outvote its element; records of no element are not hollow;
+    elements without a hollow column are not hollow."""
+    xyz, cloud = wall_cloud([(1, 1, (4.0, 4.5, 0.0, 2.0))])
+    cloud["instance"][in_box(xyz, 4.0, 4.5, 0.5, 2.0)] = 0  # three quarters of the door's points: no instance
+    elements = ELEMENTS.drop(columns="hollow")
+    wall = cloud["feature"] == 0
+    moved, keep, hollow, records = protrude_features(
+        xyz, cloud, wall, np.array([3.0, 1.5, 10.0]), elements, np.zeros((0, 3)), np.array([], str), ProtrusionSettings()
+    )
+    assert records[0]["element"] == "window_1" and records[0]["hollow"] is False and not hollow.any()
+    assert np.allclose(moved[cloud["feature"] == 1, 2], -0.2)
+    _, _, (*_rest, records) = run()
+    assert next(r for r in records if r["feature"] == 5)["hollow"] is False
