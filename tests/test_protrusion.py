@@ -163,3 +163,15 @@ def test_a_feature_takes_the_element_of_most_of_its_labelled_points():
     assert np.allclose(moved[cloud["feature"] == 1, 2], -0.2)
     _, _, (*_rest, records) = run()
     assert next(r for r in records if r["feature"] == 5)["hollow"] is False
+
+
+def test_each_protruded_feature_is_logged_with_its_counts(caplog):
+    with caplog.at_level("INFO", logger="facade3d.protrusion"):
+        _, _, (*_rest, records) = run(settings=ProtrusionSettings(hollow_offset_m=0.35))
+    window, opening = (next(r for r in records if r["feature"] == f) for f in (1, 2))
+    dropped = window["dropped_outside"] + window["dropped_inside"]
+    assert caplog.messages[:2] == [
+        f"feature 1 (window_1): protruded inside the survey outline, {window['protruded_points']} points protruded by 0.200 m, {dropped} dropped",
+        f"feature 2 (window_2): protruded inside the survey outline, {opening['protruded_points']} points protruded by 0.350 m, 0 dropped",
+    ]
+    assert len(caplog.messages) == 3  # and the door; nothing for the features left where they are
