@@ -1,6 +1,6 @@
 """Mutation testing of the geometry core (mutmut, pinned in pyproject's ``mutation`` extra): a score per module.
 
-Usage: .venv/bin/python benchmarks/mutation.py [MODULE ...] [--max-children 1] [--report]   (or ``make mutation``)
+Usage: .venv/bin/python benchmarks/mutation.py [MODULE ...] [--fast] [--max-children 1] [--report]   (or ``make mutation``)
 
 Each module is mutated on its own in ``build/mutation/<module>`` (a copy of src/,
 tests/ and resources/) and only its own test files run against its mutants, so a
@@ -10,7 +10,9 @@ by any test, and the equivalent ones left out (``EQUIVALENT``: mutants no input 
 tell from the original); score = killed / (all - equivalent). The survivors are listed
 by name; ``mutmut show NAME`` in the module's folder prints one's diff; ``--report`` prints
 the last run's table again without running. Slow: minutes
-per module on two cores; not part of ``make test``.
+per module on two cores; not part of ``make test``. ``--fast`` leaves out the tests marked ``campaign``
+(tests/conftest.py: those that render a synthetic campaign, which every forked mutant would render again),
+so a module's mutants meet only its tests on small in-memory inputs; the table's ``tests`` column says which.
 """
 
 from __future__ import annotations
@@ -32,30 +34,66 @@ MODULES = {
     "register": ("src/facade3d/register.py", ["tests/test_register.py"]),
     "resection": ("src/facade3d/resection.py", ["tests/test_resection.py"]),
     "deviation": ("src/facade3d/deviation/distances.py", ["tests/test_deviation.py"]),
-    "protrusion": ("src/facade3d/protrusion.py", ["tests/test_register.py", "tests/test_cloud_elements.py"]),
+    "protrusion": ("src/facade3d/protrusion.py", ["tests/test_protrusion.py", "tests/test_register.py", "tests/test_cloud_elements.py"]),
     "elements": ("src/facade3d/elements.py", ["tests/test_cloud_elements.py", "tests/test_table1.py"]),
     "homography": ("src/facade3d/rectify/homography.py", ["tests/test_rectify.py"]),
     "gcp": ("src/facade3d/gcp.py", ["tests/test_survey_gcp.py"]),
     "survey": ("src/facade3d/survey.py", ["tests/test_survey_gcp.py"]),
     "table1": ("src/facade3d/table1.py", ["tests/test_table1.py"]),
 }
-#: mutmut 3.8.1's names of equivalent mutants -> why no input tells them from the original.
+#: mutmut 3.8.1's names of equivalent mutants -> (text the mutant's function holds, why no input tells it from the original).
+#: mutmut numbers a function's mutants in order, so an edit above a mutant renumbers it: a name whose function no
+#: longer holds its text is not left out but counted, and reported as stale (``score``).
 EQUIVALENT = {
-    "facade3d.gcp.x_read_gcp_list__mutmut_6": 'encoding "UTF-8" for "utf-8": codec names ignore case',
-    "facade3d.gcp.x_read_gcp_list__mutmut_142": "pixel values[3:6] for [3:5]: there are 5 values",
-    "facade3d.gcp.x_write_gcp_list__mutmut_21": 'newline=None for "\\n": the same on POSIX, where the workflow runs',
-    "facade3d.gcp.x_write_gcp_list__mutmut_25": 'newline left out for "\\n": the same on POSIX',
-    "facade3d.gcp.x_write_gcp_list__mutmut_29": 'encoding "UTF-8" for "utf-8": codec names ignore case',
-    "facade3d.survey.x_read_survey__mutmut_113": "astype(None) for astype(np.float64): pandas 3.1.2 makes float64 of None",
+    "facade3d.gcp.x_read_gcp_list__mutmut_6": ('encoding="UTF-8"', 'encoding "UTF-8" for "utf-8": codec names ignore case'),
+    "facade3d.gcp.x_read_gcp_list__mutmut_153": ("tuple(values[3:6])", "pixel values[3:6] for [3:5]: there are 5 values"),
+    "facade3d.gcp.x_write_gcp_list__mutmut_21": ("newline=None", 'newline=None for "\\n": the same on POSIX, where the workflow runs'),
+    "facade3d.gcp.x_write_gcp_list__mutmut_25": ('encoding="utf-8", )', 'newline left out for "\\n": the same on POSIX'),
+    "facade3d.gcp.x_write_gcp_list__mutmut_29": ('encoding="UTF-8"', 'encoding "UTF-8" for "utf-8": codec names ignore case'),
+    "facade3d.gcp.x_control_geometry_problem__mutmut_11": (
+        "reshape(-2, 3)",
+        "reshape(-2, 3) for (-1, 3): numpy 2 takes any negative size as the unknown one",
+    ),
+    "facade3d.gcp.x_control_geometry_problem__mutmut_22": ("reshape(-2, 2)", "reshape(-2, 2) for (-1, 2): the same"),
+    "facade3d.gcp.x_control_geometry_problem__mutmut_34": ("compute_uv=None", "svd(compute_uv=None) for False: both falsy"),
+    "facade3d.gcp.x_control_geometry_problem__mutmut_58": ("compute_uv=None", "svd(compute_uv=None) for False: both falsy"),
+    "facade3d.gcp.x_control_geometry_problem__mutmut_83": (
+        "np.asarray(facade_px, dtype=None)",
+        "facade_px is a (width, height) of Python numbers: float64 or int64 either way, and / gives float64",
+    ),
+    "facade3d.gcp.x_control_geometry_problem__mutmut_85": ("np.asarray(facade_px, )", "dtype left out for float64: the same"),
+    "facade3d.protrusion.x__protrude_one__mutmut_35": (
+        'row.get("hollow", None)',
+        "get's default None for False: bool() of either is False",
+    ),
+    "facade3d.protrusion.x__protrude_one__mutmut_37": ('row.get("hollow", )', "get's default left out (None) for False: the same"),
+    "facade3d.protrusion.x__protrude_one__mutmut_68": (
+        "if (len(survey_flat)) or True else",
+        "querying the tree with no survey points gives no neighbours, as the empty array does",
+    ),
+    "facade3d.table1.x_table1_markdown__mutmut_105": (
+        "to_markdown(index=None)",
+        "to_markdown(index=None) for False: pandas passes showindex=None, and tabulate shows no index",
+    ),
+    "facade3d.table1.x_table1_markdown__mutmut_126": ("PAPER.to_markdown(index=None)", "the same"),
+    "facade3d.survey.x_read_survey__mutmut_113": (
+        "astype(None)",
+        "astype(None) for astype(np.float64): pandas 3.1.2 makes float64 of None",
+    ),
 }
 #: CPU seconds a mutant's tests may take beyond 15x their measured time: a forked test rebuilds the
 #: session's synthetic campaign (a few seconds) that the measuring run built once.
 TIMEOUT_CONSTANT_S = 30.0
 
 
-def prepare(name: str) -> Path:
+#: pytest's arguments that leave out the tests needing a rendered campaign (``--fast``).
+FAST = ["-m", "not campaign"]
+
+
+def prepare(name: str, fast: bool = False) -> Path:
     """build/mutation/<name>: the sources, tests and resources, and a pyproject with the module's mutmut table."""
     source, tests = MODULES[name]
+    tests = tests + FAST if fast else tests
     work = REPO / "build" / "mutation" / name
     for folder in ("src", "tests", "resources"):
         shutil.rmtree(work / folder, ignore_errors=True)
@@ -73,13 +111,17 @@ def prepare(name: str) -> Path:
     return work
 
 
-def run(name: str, max_children: int) -> None:
+def run(name: str, max_children: int, fast: bool = False) -> None:
     """Mutate one module and run its tests on every mutant."""
-    work = prepare(name)
+    measured = commit()  # of the sources copied now, not of the tree when the run ends
+    work = prepare(name, fast)
+    for record in ("commit.txt", "selection.txt"):
+        (work / record).unlink(missing_ok=True)
     shutil.rmtree(work / "mutants", ignore_errors=True)
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}  # mutmut puts mutants/src first itself
     subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(max_children)], cwd=work, env=env, check=True)
-    (work / "commit.txt").write_text(commit())
+    (work / "commit.txt").write_text(measured)
+    (work / "selection.txt").write_text("fast" if fast else "all")
 
 
 def commit() -> str:
@@ -90,16 +132,20 @@ def score(name: str) -> dict:
     """The outcomes of the last run on one module, counted."""
     from mutmut.stats import status_by_exit_code
 
-    meta = json.loads((REPO / "build" / "mutation" / name / "mutants" / (MODULES[name][0] + ".meta")).read_text())
+    mutants = REPO / "build" / "mutation" / name / "mutants" / MODULES[name][0]
+    meta = json.loads(mutants.with_name(mutants.name + ".meta").read_text())
     status = {key: status_by_exit_code[code] for key, code in meta["exit_code_by_key"].items()}
-    equivalent = [key for key in status if key in EQUIVALENT]
-    counted = {key: value for key, value in status.items() if key not in EQUIVALENT}
+    bodies = mutant_sources(mutants)
+    stale = [key for key in status if key in EQUIVALENT and EQUIVALENT[key][0] not in bodies.get(key.rsplit(".", 1)[-1], "")]
+    equivalent = [key for key in status if key in EQUIVALENT and key not in stale]
+    counted = {key: value for key, value in status.items() if key not in equivalent}
     killed = sum(value in ("killed", "timeout", "segfault") for value in counted.values())
     survivors = sorted((key for key, value in counted.items() if value != "killed" and value not in ("timeout", "segfault")), key=natural)
-    measured = REPO / "build" / "mutation" / name / "commit.txt"
+    measured, selection = (REPO / "build" / "mutation" / name / f for f in ("commit.txt", "selection.txt"))
     return {
         "module": name,
         "commit": measured.read_text() if measured.exists() else "?",
+        "tests": selection.read_text() if selection.exists() else "?",
         "mutants": len(status),
         "killed": killed,
         "survived": sum(value == "survived" for value in counted.values()),
@@ -107,7 +153,17 @@ def score(name: str) -> dict:
         "equivalent": len(equivalent),
         "score %": round(100 * killed / max(len(counted), 1), 1),
         "left": survivors,
+        "stale": stale,
     }
+
+
+def mutant_sources(path: Path) -> dict[str, str]:
+    """The source of every function in mutmut's mutated copy of a module, by name (``x_f__mutmut_3``)."""
+    import ast
+
+    lines = path.read_text().splitlines()
+    functions = (node for node in ast.walk(ast.parse("\n".join(lines))) if isinstance(node, ast.FunctionDef))
+    return {node.name: "\n".join(lines[node.lineno - 1 : node.end_lineno]) for node in functions}
 
 
 def natural(key: str) -> tuple:
@@ -118,6 +174,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("modules", nargs="*", metavar="MODULE", help=f"some of {', '.join(MODULES)} (default all)")
     parser.add_argument("--max-children", type=int, default=1, help="mutants tested at once (default 1)")
+    parser.add_argument("--fast", action="store_true", help='only the tests not marked campaign (-m "not campaign")')
     parser.add_argument("--report", action="store_true", help="only print the last run's table")
     args = parser.parse_args(argv)
     unknown = set(args.modules) - set(MODULES)
@@ -127,13 +184,17 @@ def main(argv=None) -> int:
 
     names = args.modules or list(MODULES)
     for name in [] if args.report else names:
-        run(name, args.max_children)
+        run(name, args.max_children, args.fast)
     rows = [score(name) for name in names]
     print(f"\nmutmut {mutmut.__version__}, now at commit {commit()}\n")
-    print(pd.DataFrame(rows).drop(columns="left").to_markdown(index=False))
+    print(pd.DataFrame(rows).drop(columns=["left", "stale"]).to_markdown(index=False))
     for row in rows:
         if row["left"]:
             print(f"\n{row['module']}: not killed: {' '.join(row['left'])}")
+        if row["stale"]:
+            print(
+                f"\n{row['module']}: counted, not equivalent (EQUIVALENT's text is not in the mutant: renumbered?): {' '.join(row['stale'])}"
+            )
     return 0
 
 
