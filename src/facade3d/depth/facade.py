@@ -152,9 +152,8 @@ def facade_depth(
     }
     began = time.perf_counter()
     if source == "network":
-        depth, details = network_depth(
-            files["weights"], read_rgb(files["rectified"]), rectification, grid, read_gcp_list(files["gcp"]), photos
-        )
+        gcps = read_gcp_list(files["gcp"])
+        depth, details = network_depth(files["weights"], read_rgb(files["rectified"]), rectification, grid, gcps, photos)
         info.update(details)
     elif source == "stereo":
         from .stereo import stereo_depth
@@ -170,7 +169,6 @@ def facade_depth(
         from ..resection import rejected_control_points
 
         rejected = rejected_control_points(json.loads(Path(files["resection"]).read_text())) if "resection" in files else []
-        gcps = read_gcp_list(files["gcp"])
         fit, names = fit_to_control_points(depth, grid, gcps, photos, scale_fit["with_shift"], rejected)
         depth = fit.apply(depth).astype(np.float32)
         info["scale_fit"] = scale_fit_record(fit, gcps, photos, names, rejected)
