@@ -242,7 +242,7 @@ def register_facade(
     from .depth.scale import sample_depth
 
     pairs, unused = {}, []
-    for role in ("control", "check"):
+    for role, of_photo in (("control", gcps.controls), ("check", gcps.checks)):
         pixels, geo, names = control_points_on_grid(grid, gcps, photos, role)
         camera = sample_depth(depth, pixels)[:, None] * grid.rays(pixels) if len(names) else np.zeros((0, 3))
         usable = np.isfinite(camera).all(axis=1)
@@ -252,7 +252,7 @@ def register_facade(
             for n, u in zip(names, usable)
             if not u
         ]
-        in_photos = [p.name for photo in photos for p in gcps.points if p.image == Path(photo).name and p.role == role]
+        in_photos = [p.name for photo in photos for p in of_photo(Path(photo).name)]
         unused += [
             {"name": n, "role": role, "reason": "outside the facade's grid (beyond its corners)"} for n in in_photos if n not in names
         ]
