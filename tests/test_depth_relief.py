@@ -163,6 +163,20 @@ def test_relief_set_parts_and_crops(relief_set):
         load_relief_set(relief_set / "nothing", "train")
 
 
+def test_cached_relief_crops_decode_each_view_once_and_cut_the_same_crops(relief_set, monkeypatch):
+    views = load_relief_set(relief_set, "train")
+    plain, cached = (ReliefCrops(views, augment=True, seed=1, size=(64, 80), cache=cache) for cache in (False, True))
+    reads = []
+    read = type(views).read
+    monkeypatch.setattr(type(views), "read", lambda self, index: reads.append(index) or read(self, index))
+    for epoch in range(3):
+        plain.set_epoch(epoch), cached.set_epoch(epoch)
+        for index in range(len(views)):
+            a, b = plain[index], cached[index]
+            assert torch.equal(a[0], b[0]) and torch.equal(a[1].isnan(), b[1].isnan()) and torch.equal(a[1].nan_to_num(), b[1].nan_to_num())
+    assert sorted(reads) == sorted(list(range(len(views))) * 4)  # plain: every epoch; cached: the first only
+
+
 def test_training_datasets_of_a_relief_set_crop_its_train_views_only(relief_set):
     settings = TrainingSettings(target="relief", seed=1, relief_crop=(64, 80))
     train, validation, record = training_datasets(relief_set, settings)

@@ -3,13 +3,15 @@
 import copy
 import re
 
+import pandas as pd
 import pytest
 import yaml
 from conftest import REPO
+from PIL import Image
 
 from facade3d.errors import InputError
 from facade3d.samples import read_sample_sheet
-from facade3d.targets import BROUGHT_WEIGHTS_CHECK, FACADE_PRODUCTS, Plan, campaign_files
+from facade3d.targets import BROUGHT_WEIGHTS_CHECK, FACADE_PRODUCTS, Plan, campaign_files, relief_cache_mb
 
 DEFAULTS = yaml.safe_load((REPO / "config" / "config.yaml").read_text())
 
@@ -183,3 +185,20 @@ def test_a_ground_truth_that_is_not_there_is_refused(demo):
         "results/table1.csv",
         "results/table1.md",
     ]
+
+
+def test_relief_training_asks_memory_for_its_decoded_views(tmp_path):
+    (tmp_path / "images").mkdir()
+    for name, size in (("a", (400, 300)), ("b", (12000, 12000))):  # b: a bilevel image, so that its file is small
+        Image.new("1", size).save(tmp_path / "images" / f"{name}.png")
+    index = tmp_path / "index.csv"
+    pd.DataFrame({"id": ["a", "b"], "image": ["images/a.png", "images/b.png"]}).to_csv(index, index=False)
+    assert relief_cache_mb(index) == pytest.approx((400 * 300 + 12000 * 12000) * 7 / 1e6)
+    relief = configured(depth={"train": {**DEFAULTS["depth"]["train"], "target": "relief", "batch_size": 8}})
+    plan = Plan(relief, read_sample_sheet(REPO / "config" / "samples.tsv"))
+    assert plan.train_depth_mem_mb(str(index)) == 4100  # 1.5 x 950 MB x 8 / 4 + 1.2 x 1 008.8 MB, to the hundred
+    assert plan.train_depth_mem_mb(str(tmp_path / "missing.csv")) == 2800  # a dry run before the set exists
+    relative = Plan(
+        configured(depth={"train": {**DEFAULTS["depth"]["train"], "batch_size": 8}}), read_sample_sheet(REPO / "config" / "samples.tsv")
+    )
+    assert relative.train_depth_mem_mb(str(index)) == 2800  # no views kept

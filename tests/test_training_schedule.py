@@ -1,9 +1,12 @@
-"""The networks' shared training helpers: learning-rate schedule and best-epoch selection."""
+"""The networks' shared training helpers: learning-rate schedule, best-epoch selection, compiling."""
+
+import shutil
 
 import pytest
 import torch
 
-from facade3d.training import BestEpoch, linear_decay
+from facade3d import training
+from facade3d.training import BestEpoch, linear_decay, training_module
 
 
 def test_linear_decay_falls_over_the_last_share():
@@ -27,3 +30,34 @@ def test_best_epoch_keeps_the_weights_of_the_best_score(lower, scores, kept):
     model.weight.data.fill_(9)
     resumed.offer(9, None if scores[0] is None else (10.0 if lower else -10.0), model)
     assert resumed.epoch == (9 if scores[0] is None else kept)
+
+
+def test_a_compiled_training_module_computes_what_the_model_does_and_trains_its_parameters():
+    if shutil.which(training.cxx_compiler()) is None:
+        pytest.skip(f"torch.compile needs the C++ compiler {training.cxx_compiler()!r}, which is not on PATH")
+    torch.manual_seed(0)
+    model = torch.nn.Sequential(torch.nn.Conv2d(3, 4, 3, padding=1), torch.nn.BatchNorm2d(4), torch.nn.ReLU())
+    assert training_module(model, compile=False) is model
+    forward, images = training_module(model, compile=True), torch.rand(2, 3, 8, 8)
+    with torch.no_grad():
+        expected = model(images)
+    output = forward(images)
+    assert torch.allclose(output, expected, atol=1e-5)
+    output.sum().backward()
+    assert model[0].weight.grad is not None and model[0].weight.grad.abs().sum() > 0
+    assert set(model.state_dict()) == {
+        "0.weight",
+        "0.bias",
+        "1.weight",
+        "1.bias",
+        "1.running_mean",
+        "1.running_var",
+        "1.num_batches_tracked",
+    }
+
+
+def test_compiling_without_a_cpp_compiler_is_refused_with_what_to_do(monkeypatch):
+    monkeypatch.setattr(training.shutil, "which", lambda name: None)
+    monkeypatch.delenv("CXX", raising=False)
+    with pytest.raises(RuntimeError, match="needs the C\\+\\+ compiler 'g\\+\\+' on PATH .* set compile: false"):
+        training_module(torch.nn.Linear(1, 1), compile=True)

@@ -173,6 +173,10 @@ properties:
             maxItems: 2
             description: Height and width of the random crops of relief views (target relief); inference tiles stay 228 x 304.
             default: [228, 304]
+          compile:
+            type: boolean
+            description: Train through torch.compile (fused kernels, same network; compiling takes a minute or two at the start; benchmarks/throughput.py measures it).
+            default: false
           rectified:
             type: boolean
             description: Warp the synthetic facades to their wall rectangles before training.
@@ -284,6 +288,10 @@ properties:
             additionalProperties: {type: integer, minimum: 1}
             description: "Times each epoch sees a dataset's training images, by dataset name (1 when not named), e.g. {labelmefacade: 3}."
             default: {}
+          compile:
+            type: boolean
+            description: Train the generator through torch.compile (fused kernels, same network; compiling takes a minute or two at the start; benchmarks/throughput.py measures it).
+            default: false
           device:
             type: string
             description: auto (GPU when torch sees one), cpu, cuda, cuda:N.

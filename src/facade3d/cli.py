@@ -3,7 +3,7 @@
 facade3d depth IMAGE... --weights W [--facade-size W_M H_M] [--out DIR] [--size H W]
 facade3d check-inputs [--samples config/samples.tsv] [--crs EPSG:2100] [--method resection|similarity]
 facade3d segment IMAGE... [--weights W] [--out DIR] [--reference]
-facade3d train-segmentation --data LAYOUT DIR [--data ...] [--repeat LAYOUT N] --weights W [--model pix2pix|unet_ce] [--ngf N] [--epochs N]
+facade3d train-segmentation --data LAYOUT DIR [--data ...] [--repeat LAYOUT N] [--compile] --weights W [--model pix2pix|unet_ce] [--ngf N] [--epochs N]
 facade3d eval-segmentation [--weights W] [--data-root DIR] [--synthetic LAYOUT=DIR] | [--dataset DIR --layout L] [--json F]
 facade3d fetch-data [--data-root DIR] [--dataset cmp labelmefacade] [--url NAME=URL]
 facade3d ship-segmentation --weights W --out resources/models/segmentation-vN.pt [--data-root DIR] [--synthetic LAYOUT=DIR]
@@ -117,6 +117,7 @@ def _train_segmentation(args: argparse.Namespace) -> int:
         seed=args.seed,
         threads=args.threads,
         repeat={layout: int(times) for layout, times in args.repeat or []},
+        compile=args.compile,
     )
     train, validation, record = training_tensors(data, settings)
     result = train_segmentation(train, validation, args.weights, settings, record, pick_device(args.device))
@@ -375,6 +376,7 @@ def main(argv: list[str] | None = None) -> int:
     train.add_argument("--scheme", default="etrims", help="output class scheme (labels are mapped onto it)")
     train.add_argument("--seed", type=int, default=2100, help="seed of the split, initial weights and augmentation")
     train.add_argument("--threads", type=int, default=2)
+    train.add_argument("--compile", action="store_true", help="train through torch.compile (compiles for a minute or two first)")
     train.add_argument("--device", default="auto")
     train.set_defaults(run=_train_segmentation)
     evaluate = commands.add_parser(

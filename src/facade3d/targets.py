@@ -44,6 +44,20 @@ FACADE_PRODUCTS = (
 FCRN_TRAINING_RSS_MB = {18: 950, 34: 1170, 50: 2710}
 
 
+def relief_cache_mb(index: str | os.PathLike[str]) -> float:
+    """Megabytes of the relief set under ``index`` (its index.csv) decoded, as the depth training keeps
+    its views (:class:`facade3d.depth.relief_data.ReliefCrops` with ``cache``): 3 bytes of colour and 4
+    of float32 relief per pixel of every view. Image sizes come from the files' headers."""
+    from PIL import Image
+
+    root = os.path.dirname(index)
+    pixels = 0
+    for name in pd.read_csv(index, usecols=["image"])["image"]:
+        with Image.open(os.path.join(root, name)) as image:
+            pixels += image.width * image.height
+    return pixels * 7 / 1e6
+
+
 def campaign_files(config: dict) -> list[str]:
     """The files the synthetic campaign rule writes (none when it is off)."""
     settings = config["synthetic_campaign"]
@@ -170,11 +184,14 @@ class Plan:
         """Wildcard pattern matching only the façades whose row lists several photos."""
         return "|".join(re.escape(f) for f in self.mosaic_facades) or "(?!)"
 
-    def train_depth_mem_mb(self) -> int:
+    def train_depth_mem_mb(self, training_set: str | None = None) -> int:
         """Memory request of train_depth: the measured peak for the configured encoder, scaled with the
-        batch size, plus half again."""
+        batch size, plus half again; for a relief target also the decoded views the training keeps
+        (:func:`relief_cache_mb` of ``training_set``, the set's index, once it exists)."""
         train = self.config["depth"]["train"]
-        return int(round(1.5 * FCRN_TRAINING_RSS_MB[train["resnet_depth"]] * max(1.0, train["batch_size"] / 4), -2))
+        network = 1.5 * FCRN_TRAINING_RSS_MB[train["resnet_depth"]] * max(1.0, train["batch_size"] / 4)
+        relief = train["target"] == "relief" and training_set is not None and os.path.isfile(training_set)
+        return int(round(network + (1.2 * relief_cache_mb(training_set) if relief else 0), -2))
 
     def depth_training_set(self) -> str:
         """The training set's index of the configured depth target."""

@@ -10,6 +10,8 @@ is refused.
 from __future__ import annotations
 
 import logging
+import os
+import shutil
 from os import PathLike
 from pathlib import Path
 
@@ -47,6 +49,27 @@ class BestEpoch:
     def selected_by(self, score_name: str) -> str:
         """How the kept epoch was chosen: by ``score_name``, or as the last epoch when there were no scores."""
         return score_name if self.saved["score"] is not None else "last epoch"
+
+
+def training_module(model, compile: bool):
+    """The module a training step calls: ``model`` itself, or ``torch.compile(model)`` (Inductor's fused
+    C++ kernels over the same parameters; the first steps, and each new batch shape, compile).
+    Checkpoints, validation and inference keep using ``model``."""
+    if not compile:
+        return model
+    compiler = cxx_compiler()
+    if shutil.which(compiler) is None:
+        raise RuntimeError(
+            f"compile: true needs the C++ compiler {compiler!r} on PATH (or CXX naming one); install it or set compile: false"
+        )
+    import torch
+
+    return torch.compile(model)
+
+
+def cxx_compiler() -> str:
+    """The C++ compiler torch.compile's CPU backend (Inductor) builds its kernels with: ``$CXX``, else g++."""
+    return os.environ.get("CXX", "g++")
 
 
 def linear_decay(learning_rate: float, epochs: int, decay_share: float, epoch: int) -> float:

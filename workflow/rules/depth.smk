@@ -10,7 +10,7 @@ rule train_depth:
         "../../environment.yml"
     threads: config["depth"]["train"]["threads"]
     resources:
-        mem_mb=PLAN.train_depth_mem_mb(),
+        mem_mb=lambda wildcards, input: PLAN.train_depth_mem_mb(input.training_set),
         runtime=240,
         gpu=0,
     params:

@@ -19,6 +19,7 @@ settings = TrainingSettings(
     seed=snakemake.params.seed,
     threads=snakemake.threads,
     relief_crop=tuple(options["relief_crop"]),
+    compile=options["compile"],
 )
 train, validation, record = training_datasets(
     Path(snakemake.input.training_set).parent, settings, options["rectified"], options["make3d"], options["nyu"]

@@ -22,7 +22,7 @@ import torch
 from ..checkpoint import load_checkpoint, pick_device, save_checkpoint
 from ..errors import InputError
 from ..splits import split
-from ..training import BestEpoch, PartialTraining, linear_decay
+from ..training import BestEpoch, PartialTraining, linear_decay, training_module
 from .datasets import ConcatDepth, DepthAugment, TorchDepthDataset, load_make3d, load_nyu, load_synthetic
 from .fcrn import FCRN, INPUT_SIZE, OUTPUT_SIZE, berhu_loss, normalize_image
 from .relief import OFF_WALL_M, ReliefErrors
@@ -46,6 +46,7 @@ class TrainingSettings:
     relief_crop : (height, width) of the random crops of relief views (the views are façades
         at 0.04 m/px, often smaller than the paper's 228x304: a smaller crop wastes less of each
         step on padding); inference tiles stay 228x304.
+    compile : train through :func:`facade3d.training.training_module` compiled (``benchmarks/throughput.py``).
     """
 
     resnet_depth: int = 18
@@ -57,6 +58,7 @@ class TrainingSettings:
     threads: int = 2
     decay_share: float = 0.0
     relief_crop: tuple[int, int] = INPUT_SIZE
+    compile: bool = False
 
     def learning_rate_at(self, epoch: int) -> float:
         """:func:`facade3d.training.linear_decay` of these settings."""
@@ -155,6 +157,7 @@ def train_fcrn(
     best = BestEpoch(lower=True, saved=resumed.get("best") if resumed else None)
     if resumed is None:
         _initial_bias(model, train, settings.target)
+    forward = training_module(model, settings.compile)
     for epoch in range(start, settings.epochs):
         for group in optimizer.param_groups:
             group["lr"] = settings.learning_rate_at(epoch)
@@ -165,7 +168,7 @@ def train_fcrn(
             images, depths = images.to(device), depths.to(device)
             if settings.target == "relative":
                 depths = relative(depths)
-            prediction = model(normalize_image(images))
+            prediction = forward(normalize_image(images))
             loss = relief_loss(prediction, depths) if settings.target == "relief" else berhu_loss(prediction, depths)
             optimizer.zero_grad()
             loss.backward()
@@ -227,8 +230,8 @@ def training_datasets(
     if settings.target == "relief":
         parts = {part: load_relief_set(folder, part) for part in ("train", "val")}  # test views are never used here
         data = {"relief": {part: views.sizes() for part, views in parts.items()}}
-        train = ReliefCrops(parts["train"], augment=True, seed=settings.seed, size=settings.relief_crop)
-        validation = ReliefCrops(parts["val"], augment=False)
+        train = ReliefCrops(parts["train"], augment=True, seed=settings.seed, size=settings.relief_crop, cache=True)
+        validation = ReliefCrops(parts["val"], augment=False, cache=True)
     else:
         datasets = [load_synthetic(folder, rectified=rectified)]
         if make3d:

@@ -73,6 +73,8 @@ class ReliefCrops(torch.utils.data.Dataset):
         ``np.random.default_rng([seed, epoch, index])`` (same run, same crops); without it the
         top-left window of each view (evaluation).
     size : (height, width) of the crop.
+    cache : keep each view decoded in memory after its first read (about 0.8 MB per view at the
+        relief sets' 0.04 m/px), so that later epochs do not decode the images again.
     """
 
     def __init__(
@@ -82,8 +84,10 @@ class ReliefCrops(torch.utils.data.Dataset):
         seed: int = 0,
         scale_jitter: float = 0.08,
         size: tuple[int, int] = INPUT_SIZE,
+        cache: bool = False,
     ) -> None:
         self.views = views
+        self.cache: dict[int, tuple[np.ndarray, np.ndarray]] | None = {} if cache else None
         self.size = tuple(size)
         self.augment = bool(augment)
         self.seed = int(seed)
@@ -96,8 +100,16 @@ class ReliefCrops(torch.utils.data.Dataset):
     def __len__(self) -> int:
         return len(self.views)
 
+    def view(self, index: int) -> tuple[np.ndarray, np.ndarray]:
+        """View ``index`` as :meth:`ReliefSet.read` gives it, from the cache when there is one."""
+        if self.cache is None:
+            return self.views.read(index)
+        if index not in self.cache:
+            self.cache[index] = self.views.read(index)
+        return self.cache[index]
+
     def __getitem__(self, index: int) -> tuple[torch.Tensor, torch.Tensor]:
-        image, relief = self.views.read(index)
+        image, relief = self.view(index)
         rng = np.random.default_rng([self.seed, self.epoch, index])
         if self.augment:
             scale = float(rng.uniform(1 - self.scale_jitter, 1 + self.scale_jitter))

@@ -42,7 +42,7 @@ from torch import nn
 from ..checkpoint import load_checkpoint, pick_device, save_checkpoint
 from ..classes import SCHEMES, ClassScheme
 from ..errors import InputError
-from ..training import BestEpoch, PartialTraining, linear_decay
+from ..training import BestEpoch, PartialTraining, linear_decay, training_module
 from .datasets import load_split, training_records
 from .pix2pix import (
     INPUT_SIZE,
@@ -78,6 +78,8 @@ class SegmentationSettings:
         input) or the shorter side (pixels) of the native-aspect façade the 256x256 crops and tiles cut.
         repeat : times each epoch sees a dataset's training images (``{layout: n}``; 1 when not named),
         to give a small dataset of the photos users bring its weight beside larger ones.
+        compile : train the generator through :func:`facade3d.training.training_module` compiled
+        (``benchmarks/throughput.py``).
     """
 
     model: str = "pix2pix"
@@ -96,6 +98,7 @@ class SegmentationSettings:
     short_side: int | None = None
     decay_share: float = 0.0
     repeat: dict[str, int] = field(default_factory=dict)
+    compile: bool = False
 
     def learning_rate_at(self, epoch: int) -> float:
         """:func:`facade3d.training.linear_decay` of these settings."""
@@ -274,6 +277,7 @@ def train_segmentation(
     resumed = partial.resume(device)
     history, start = (resumed["history"], resumed["epoch"]) if resumed else ([], 0)
     best = BestEpoch(lower=False, saved=resumed["best"] if resumed else None)
+    forward = training_module(model, settings.compile)
     for epoch in range(start, settings.epochs):
         for group in optimizer.param_groups + (optimizer_d.param_groups if gan else []):
             group["lr"] = settings.learning_rate_at(epoch)
@@ -284,7 +288,7 @@ def train_segmentation(
             images, labels = to_unit_range(images.to(device)), labels.to(device)
             if gan:
                 losses = pix2pix_step(
-                    model,
+                    forward,
                     discriminator,
                     optimizer,
                     optimizer_d,
@@ -294,7 +298,7 @@ def train_segmentation(
                     settings.lambda_l1,
                 )
             else:
-                loss = partial_label_loss(model(images), labels, sets, weights)
+                loss = partial_label_loss(forward(images), labels, sets, weights)
                 optimizer.zero_grad()
                 loss.backward()
                 optimizer.step()
