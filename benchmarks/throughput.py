@@ -1,8 +1,11 @@
 """Training and inference throughput of the two networks on this machine's CPU, beside its GEMM rate.
 
-    .venv/bin/python benchmarks/throughput.py [--rounds 7] [--variants eager compile ...]
+    .venv/bin/python benchmarks/throughput.py networks [--rounds 7] [--variants eager compile ...]
         [--relief-set results/training/relief]
+    .venv/bin/python benchmarks/throughput.py training --relief-set DIR --segmentation-data LAYOUT=DIR ...
+        [--epochs 4]
 
+``networks``:
 For FCRN-18 (relief, the shipped training's 128x160 crops, batch 8) and the U-Net (unet_ce,
 ngf 16, 256x256 crops, batch 8) it times a training step (forward, loss, backward, Adam) and a
 forward pass without gradients in each variant of how the same network runs:
@@ -20,6 +23,12 @@ point operations per image (``torch.utils.flop_counter``: convolutions and matri
 the share of the machine's fp32 GEMM rate (2048x2048 matrices, the same threads) they reach.
 ``--relief-set`` also times what the depth training's data loader does per image: decoding each
 view every epoch against decoding it once (``ReliefCrops(cache=True)``).
+
+``training``: each network trained twice by the workflow's own training functions, eager and
+compiled, from the same seed on the same data (a relief set; segmentation datasets by layout),
+one after the other: images per second (median over the epochs after the first, which compiles)
+and the validation score of each epoch (off-wall relief RMSE, lower is better; mean IoU, higher
+is better), so that a faster variant is kept only at the same accuracy.
 """
 
 from __future__ import annotations
@@ -178,15 +187,7 @@ def loader_table(args) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--rounds", type=int, default=7)
-    parser.add_argument("--steps", type=int, default=2, help="steps per variant and round")
-    parser.add_argument("--threads", type=int, default=2)
-    parser.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=VARIANTS)
-    parser.add_argument("--relief-set", help="a relief training set (rule relief_training_set) to time the data loader on")
-    parser.add_argument("--views", type=int, default=200, help="views of the relief set the loader reads per epoch")
-    args = parser.parse_args(argv)
+def networks(args) -> None:
     gemm = gemm_rate(args.threads)
     print(f"torch {torch.__version__}, {args.threads} threads, CPU capability {torch.backends.cpu.get_cpu_capability()}")
     print(f"fp32 GEMM (2048x2048): {gemm:.1f} GFLOP/s\n")
@@ -194,6 +195,66 @@ def main(argv: list[str] | None = None) -> int:
     if args.relief_set:
         print()
         print(loader_table(args).to_markdown(index=False))
+
+
+def _training_row(network: str, compile: bool, history: list[dict], score: str) -> dict:
+    rates = [epoch["images"] / epoch["seconds"] for epoch in history]
+    return {
+        "network": network,
+        "variant": "compile" if compile else "eager",
+        "images/s, epoch 1": round(rates[0], 2),
+        "images/s, later epochs (median)": round(statistics.median(rates[1:]), 2) if len(rates) > 1 else None,
+        f"validation {score} per epoch": " ".join(f"{epoch[f'validation_{score}']:.3f}" for epoch in history),
+    }
+
+
+def training(args) -> None:
+    import tempfile
+
+    from facade3d.depth.network import TrainingSettings, train_fcrn, training_datasets
+    from facade3d.segment.network import SegmentationSettings, train_segmentation, training_tensors
+
+    data = dict(item.split("=", 1) for item in args.segmentation_data)
+    rows = []
+    with tempfile.TemporaryDirectory() as scratch:
+        for compile in (False, True):
+            settings = TrainingSettings(
+                target="relief", epochs=args.epochs, learning_rate=1e-4, threads=args.threads, relief_crop=(128, 160), compile=compile
+            )
+            train, validation, record = training_datasets(args.relief_set, settings)
+            result = train_fcrn(train, validation, Path(scratch) / f"depth-{compile}.pt", settings, record, torch.device("cpu"))
+            rows.append(_training_row("FCRN-18 relief", compile, result["history"], "relief_rmse_off_wall"))
+        for compile in (False, True):
+            settings = SegmentationSettings(
+                model="unet_ce", ngf=16, epochs=args.epochs, batch_size=8, learning_rate=5e-4, beta1=0.9,
+                class_weighting="median_frequency", short_side=288, threads=args.threads, compile=compile,
+            )  # fmt: skip
+            train, validation, record = training_tensors(data, settings)
+            result = train_segmentation(train, validation, Path(scratch) / f"seg-{compile}.pt", settings, record, torch.device("cpu"))
+            rows.append(_training_row("U-Net ngf 16", compile, result["history"], "mean_iou"))
+    print(f"torch {torch.__version__}, {args.threads} threads; {args.epochs} epochs each, one training after another\n")
+    print(pd.DataFrame(rows).to_markdown(index=False))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    commands = parser.add_subparsers(dest="command", required=True)
+    net = commands.add_parser("networks", help="training steps and forward passes of each variant, side by side")
+    net.add_argument("--rounds", type=int, default=7)
+    net.add_argument("--steps", type=int, default=2, help="steps per variant and round")
+    net.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=VARIANTS)
+    net.add_argument("--relief-set", help="a relief training set (rule relief_training_set) to time the data loader on")
+    net.add_argument("--views", type=int, default=200, help="views of the relief set the loader reads per epoch")
+    net.set_defaults(run=networks)
+    train = commands.add_parser("training", help="each network trained eager and compiled: speed and validation scores")
+    train.add_argument("--relief-set", required=True, help="a relief training set with train and val parts")
+    train.add_argument("--segmentation-data", nargs="+", required=True, metavar="LAYOUT=DIR", help="datasets with train and val parts")
+    train.add_argument("--epochs", type=int, default=4)
+    train.set_defaults(run=training)
+    for command in (net, train):
+        command.add_argument("--threads", type=int, default=2)
+    args = parser.parse_args(argv)
+    args.run(args)
     return 0
 
 
