@@ -217,14 +217,14 @@ def training(args) -> None:
     data = dict(item.split("=", 1) for item in args.segmentation_data)
     rows = []
     with tempfile.TemporaryDirectory() as scratch:
-        for compile in (False, True):
+        for compile in (False, True) if "depth" in args.networks else ():
             settings = TrainingSettings(
                 target="relief", epochs=args.epochs, learning_rate=1e-4, threads=args.threads, relief_crop=(128, 160), compile=compile
             )
             train, validation, record = training_datasets(args.relief_set, settings)
             result = train_fcrn(train, validation, Path(scratch) / f"depth-{compile}.pt", settings, record, torch.device("cpu"))
             rows.append(_training_row("FCRN-18 relief", compile, result["history"], "relief_rmse_off_wall"))
-        for compile in (False, True):
+        for compile in (False, True) if "segmentation" in args.networks else ():
             settings = SegmentationSettings(
                 model="unet_ce", ngf=16, epochs=args.epochs, batch_size=8, learning_rate=5e-4, beta1=0.9,
                 class_weighting="median_frequency", short_side=288, threads=args.threads, compile=compile,
@@ -247,8 +247,9 @@ def main(argv: list[str] | None = None) -> int:
     net.add_argument("--views", type=int, default=200, help="views of the relief set the loader reads per epoch")
     net.set_defaults(run=networks)
     train = commands.add_parser("training", help="each network trained eager and compiled: speed and validation scores")
-    train.add_argument("--relief-set", required=True, help="a relief training set with train and val parts")
-    train.add_argument("--segmentation-data", nargs="+", required=True, metavar="LAYOUT=DIR", help="datasets with train and val parts")
+    train.add_argument("--networks", nargs="+", default=["depth", "segmentation"], choices=["depth", "segmentation"])
+    train.add_argument("--relief-set", help="a relief training set with train and val parts (depth)")
+    train.add_argument("--segmentation-data", nargs="+", default=[], metavar="LAYOUT=DIR", help="datasets with train and val parts")
     train.add_argument("--epochs", type=int, default=4)
     train.set_defaults(run=training)
     for command in (net, train):

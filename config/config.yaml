@@ -88,6 +88,9 @@ depth:
     # Extra real RGB-D folders (empty = none): Make3D layout and NYU-style layout.
     make3d: ""
     nyu: ""
+    # Train through torch.compile (needs g++; compiles for a minute or two, then ~1.2x faster
+    # steps on 2 CPU cores: docs/performance.md).
+    compile: false
     # auto = the GPU when torch sees one.
     device: auto
 
@@ -130,6 +133,9 @@ segmentation:
     # (results/training/synthetic), synthetic_variety (results/training/variety),
     # labelmefacade, cmp, ruemonge (under data_root).
     data: [synthetic]
+    # Train through torch.compile (needs g++; compiles for a minute or two, then ~1.2x faster
+    # steps on 2 CPU cores: docs/performance.md).
+    compile: false
     # auto = the GPU when torch sees one.
     device: auto
 

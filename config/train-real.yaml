@@ -6,6 +6,10 @@
 # then `facade3d ship-segmentation` (see docs/models.md) scores it on every test split and
 # writes the shipped file with its provenance. Resumable: a stopped run continues from
 # results/models/segmentation-real.pt.partial.
+#
+# `compile: true` under train: trains through torch.compile, about 1.2x faster here at the same
+# validation scores (docs/performance.md, needs g++), with another random stream for dropout than
+# the shipped run; left off so that this file is the shipped model's recipe.
 segmentation:
   weights: results/models/segmentation-real.pt
   train:

@@ -7,6 +7,10 @@
 # then `facade3d ship-depth` (see docs/models.md) scores it on the test views and writes the
 # shipped file with its provenance. Resumable: a stopped run continues from
 # results/models/depth-relief.pt.partial (with these same settings), also on another machine.
+#
+# `compile: true` under train: trains through torch.compile, about 1.15x faster here at the same
+# validation scores (docs/performance.md, needs g++), with another random stream for dropout than
+# the shipped run; left off so that this file is the shipped model's recipe.
 depth:
   weights: results/models/depth-relief.pt
   train:

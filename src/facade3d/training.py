@@ -53,7 +53,9 @@ class BestEpoch:
 
 def training_module(model, compile: bool):
     """The module a training step calls: ``model`` itself, or ``torch.compile(model)`` (Inductor's fused
-    C++ kernels over the same parameters; the first steps, and each new batch shape, compile).
+    C++ kernels over the same parameters; the first steps, and each new batch shape, compile: measured,
+    a graph made dynamic in the batch size after the first smaller batch ran the U-Net's steps at the
+    eager speed).
     Checkpoints, validation and inference keep using ``model``."""
     if not compile:
         return model
@@ -64,7 +66,7 @@ def training_module(model, compile: bool):
         )
     import torch
 
-    return torch.compile(model)
+    return torch.compile(model, dynamic=False)  # a static graph per batch shape: the last, smaller batch gets its own
 
 
 def cxx_compiler() -> str:
