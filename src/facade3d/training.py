@@ -53,9 +53,7 @@ class BestEpoch:
 
 def training_module(model, compile: bool):
     """The module a training step calls: ``model`` itself, or ``torch.compile(model)`` (Inductor's fused
-    C++ kernels over the same parameters; the first steps, and each new batch shape, compile: measured,
-    a graph made dynamic in the batch size after the first smaller batch ran the U-Net's steps at the
-    eager speed).
+    C++ kernels over the same parameters; the first steps, and each new batch shape, compile).
     Checkpoints, validation and inference keep using ``model``."""
     if not compile:
         return model
@@ -66,7 +64,7 @@ def training_module(model, compile: bool):
         )
     import torch
 
-    return torch.compile(model, dynamic=False)  # a static graph per batch shape: the last, smaller batch gets its own
+    return torch.compile(model)
 
 
 def cxx_compiler() -> str:
