@@ -15,7 +15,8 @@ survey's back faces take precedence), the model's distance to the true surface (
 all vertices, and those on the true wall by the exact labels), the share of the true visible
 wall and opening surfaces within 5 cm of the model, converged, the check points' RMSE, and how far the
 wall's surveyed outline projected by the resected camera falls from the true corners (px: the
-corners a row without them gets).
+corners a row without them gets); then the matched openings' errors by bins of their true
+protrusion (bias and MAE) and each class's correlation of estimate with truth.
 """
 
 from __future__ import annotations
@@ -40,6 +41,10 @@ TRAINING_SEEDS = {2100}
 WITHIN_M = 0.05
 #: True surfaces seen further than this from their normal cover under a pixel per reveal; they are not counted.
 GRAZING_DEG = 75.0
+
+
+#: Bins of the true protrusion (m) the openings' errors are summarised in.
+DEPTH_BINS = (-1.0, 0.2, 0.4, 0.6, 0.9, 3.0)
 
 
 #: What the surveyor measured besides the wall grid, corners and control points (recipe keys).
@@ -236,6 +241,28 @@ def measure(root: Path, facades: list[str]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def matched_openings(root: Path) -> pd.DataFrame:
+    """The openings of a finished run that Table 1 matched, with the estimate's signed error."""
+    table1 = pd.read_csv(root / "results" / "table1.csv")
+    matched = table1[table1["status"] == "matched"]
+    return matched.assign(error_m=matched["estimate_m"] - matched["truth_m"])
+
+
+def by_true_depth(matched: pd.DataFrame) -> pd.DataFrame:
+    """Per mode, class and bin of the true protrusion: openings, mean truth and estimate, the mean
+    signed error (bias), MAE, and the class's correlation of estimate with truth."""
+    binned = matched.assign(true_depth_m=pd.cut(matched["truth_m"], DEPTH_BINS))
+    table = binned.groupby(["mode", "class", "true_depth_m"], observed=True).agg(
+        openings=("error_m", "size"),
+        truth_m=("truth_m", "mean"),
+        estimate_m=("estimate_m", "mean"),
+        bias_m=("error_m", "mean"),
+        mae_m=("abs_error_m", "mean"),
+    )
+    correlation = matched.groupby(["mode", "class"]).apply(lambda g: g["estimate_m"].corr(g["truth_m"]), include_groups=False)
+    return table.join(correlation.rename("class_correlation"), on=["mode", "class"]).reset_index()
+
+
 def _depth_error(matched: pd.DataFrame, elements: pd.DataFrame, cls: str) -> float:
     """Mean absolute error of the depth source's own protrusions (before the survey's back faces took precedence)."""
     mine = matched[matched["class"] == cls].merge(
@@ -260,7 +287,7 @@ def main() -> None:
     args = parser.parse_args()
     if TRAINING_SEEDS & set(args.seeds):
         raise SystemExit(f"seeds {sorted(TRAINING_SEEDS & set(args.seeds))} configure the training: choose unseen seeds")
-    tables = []
+    tables, openings = [], []
     for mode in args.modes:
         for seed in args.seeds:
             base = Path(tempfile.mkdtemp(prefix=f"facade3d-gen-{mode}-{seed}-"))
@@ -272,6 +299,7 @@ def main() -> None:
             )
             table = measure(base, facades).assign(mode=mode, seed=seed)
             tables.append(table)
+            openings.append(matched_openings(base).assign(mode=mode, seed=seed))
             print(f"{mode} seed {seed}: {len(facades)} façades in {seconds:.0f} s", flush=True)
             if args.keep:
                 shutil.copytree(base, args.keep / base.name, dirs_exist_ok=True, ignore=shutil.ignore_patterns(".snakemake"))
@@ -321,6 +349,8 @@ def main() -> None:
     )
     print("\n## In total (p95 and check RMSE: the worst façade; within 5 cm: the lowest; MAE: the mean over façades)\n")
     print(total.reset_index().to_markdown(index=False, floatfmt=".3f"))
+    print("\n## Protrusion by true depth (matched openings; bias = mean of estimate - truth)\n")
+    print(by_true_depth(pd.concat(openings, ignore_index=True)).to_markdown(index=False, floatfmt=".3f"))
 
 
 if __name__ == "__main__":
