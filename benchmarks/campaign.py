@@ -5,6 +5,7 @@ Usage (after ``make demo``, which trains the depth model this reuses):
     .venv/bin/python benchmarks/campaign.py stages   [--max-size 1024]
     .venv/bin/python benchmarks/campaign.py scaling  [--facades 1 4 16] [--cores 1 2]
     .venv/bin/python benchmarks/campaign.py dryrun   [--facades 1000]
+    .venv/bin/python benchmarks/campaign.py oracle   [--size 1024 768] [--keep DIR]
 
 Each mode copies the workflow (not its results) into a temporary folder, together
 with the demo's generated campaign and trained depth model, so only the per-façade
@@ -17,6 +18,12 @@ and the rest (compute and writing), with the heavy packages it loaded. ``scaling
 repeated under new ids) with each core count and prints wall time and speed-up.
 ``dryrun`` times ``snakemake -n`` on a sheet of N façades, with and without Table 1's compared
 depth sources, and a generated workflow of as many empty rules per façade (Snakemake's floor).
+``oracle`` renders the demo campaign afresh at ``--size`` (needs no ``make demo``) and runs it in
+oracle mode (exact depth and labels) to every façade's heritage outputs, then prints the feature
+clearing (features.json), the mesh accuracy of both methods (``benchmarks/mesh.py`` on the run)
+and the heritage outputs' accuracy (:mod:`facade3d.heritage.accuracy`): the DXF's opening outlines
+against the true ones, and the orthophoto's scale from the photo's control points marked in the
+model's texture and found again in its orthophoto.
 """
 
 from __future__ import annotations
@@ -252,6 +259,139 @@ def floor_workflow(root: Path, facades: int, rules: int) -> Path:
     return root
 
 
+DEMO_RECIPE = "resources/demo_campaign.v1.yaml"
+
+
+def oracle_workdir(root: Path, size: tuple[int, int], max_size: int) -> list[str]:
+    """A copy of the workflow in ``root`` that renders the demo campaign at ``size`` and runs it in
+    oracle mode; returns the façade ids."""
+    from facade3d.synth.campaign import CampaignSettings, load_recipe, sample_sheet
+
+    for name in ("Snakefile", "workflow", "config", "resources", "environment.yml", "src"):
+        source = REPO / name
+        (shutil.copytree if source.is_dir() else shutil.copy)(source, root / name)
+    seed = yaml.safe_load((REPO / "config" / "config.yaml").read_text())["seed"]
+    recipe = load_recipe(root / DEMO_RECIPE, seed, size)
+    sheet = sample_sheet(recipe, "results/campaign", CampaignSettings(width=size[0], height=size[1], seed=seed))
+    sheet.to_csv(root / "config" / "bench.tsv", sep="\t", index=False)
+    config = {
+        "samples": "config/bench.tsv",
+        "synthetic_campaign": {"enabled": True, "recipe": DEMO_RECIPE, "width": size[0], "height": size[1]},
+        "rectify": {"max_size": max_size},
+        "depth": {"source": "ground_truth"},
+        "segmentation": {"source": "ground_truth"},
+        "training_set": {"enabled": False},
+        "table1": {"compare_sources": []},
+    }
+    (root / "config" / "bench.yaml").write_text(yaml.safe_dump(config))
+    return list(sheet["facade"])
+
+
+def oracle(args) -> None:
+    if args.keep:
+        args.keep.mkdir(parents=True, exist_ok=False)
+        run_oracle(args.keep.resolve(), args)
+    else:
+        with tempfile.TemporaryDirectory() as tmp:
+            run_oracle(Path(tmp), args)
+
+
+def run_oracle(root: Path, args) -> None:
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    import mesh as mesh_benchmark
+
+    facades = oracle_workdir(root, tuple(args.size), args.max_size)
+    seconds = snakemake(root, args.cores, *targets(root))
+    print(f"demo campaign {args.size[0]}x{args.size[1]}, rectified at most {args.max_size} px, oracle mode; {seconds:.0f} s\n")
+    features = []
+    for facade in facades:
+        summary = json.loads((root / "results" / facade / "features.json").read_text())
+        features.append(
+            {
+                "façade": facade,
+                "candidates": summary["candidates"],
+                "behind the wall": summary["behind_wall"],
+                "regions": summary["regions"],
+                "features": summary["features"],
+                "areas (m²)": ", ".join(f"{a:.2f}" for a in summary["feature_areas_m2"]) or "-",
+            }
+        )
+    print("Feature clearing (features.json)\n")
+    print(pd.DataFrame(features).to_markdown(index=False))
+    print("\nMesh (benchmarks/mesh.py on the run)\n")
+    mesh_benchmark.main(["--results", str(root / "results"), "--repeat", "1"])
+    print("\nHeritage outputs against the truth\n")
+    print(heritage_table(root, facades).to_markdown(index=False))
+
+
+def heritage_table(root: Path, facades: list[str]) -> pd.DataFrame:
+    """Per façade of a finished oracle run: the DXF's openings against the true outlines and the
+    orthophoto's scale from the control points of its photo (:mod:`facade3d.heritage.accuracy`)."""
+    import numpy as np
+
+    from facade3d.exchange import read_ply, read_rgb
+    from facade3d.gcp import read_gcp_list
+    from facade3d.heritage import load_frame
+    from facade3d.heritage.accuracy import control_point_scale, dxf_opening_rings, outline_errors, true_opening_rings
+    from facade3d.rectify import Rectification
+
+    config = yaml.safe_load((root / "config" / "config.yaml").read_text())
+    width, height = config["grid"]
+    sheet = pd.read_csv(root / "config" / "bench.tsv", sep="\t", dtype=str).set_index("facade")
+    rows = []
+    for facade in facades:
+        results = root / "results" / facade
+        scene_name, wall = facade.rsplit("_", 1)
+        scene = json.loads((root / "results" / "campaign" / scene_name / "scene.json").read_text())
+        frame, origin, _ = load_frame(
+            results / "cloud_registered.ply", results / "registration.json", results / "rectify.json", (height, width)
+        )
+        errors = pd.DataFrame(outline_errors(dxf_opening_rings(results / "elevation.dxf"), true_opening_rings(scene, wall, frame)))
+        matched = errors.dropna(subset=["true_opening"])
+        # the photo's control and check points on this wall (a photo can show two walls)
+        photo = sheet.loc[facade, "image"]
+        points = read_gcp_list(root / sheet.loc[facade, "gcp"]).for_image(Path(photo).name)
+        surveyed = np.array([p.geo for p in points], dtype=np.float64).reshape(-1, 3)
+        stn = frame.to_frame(surveyed)
+        on_wall = (
+            (np.abs(stn[:, 2]) < 0.25) & (stn[:, 0] >= 0) & (stn[:, 0] <= frame.width_m) & (stn[:, 1] >= 0) & (stn[:, 1] <= frame.height_m)
+        )
+        rectification = Rectification.load(results / "rectify.json")
+        pixels = np.array([p.pixel for p in points], dtype=np.float64).reshape(-1, 2)[on_wall]
+        rectified = (
+            rectification.photo_to_rectified(Path(photo).name, pixels) if rectification.sources else rectification.to_rectified(pixels)
+        )
+        texture = read_rgb(results / "diffuse.png")
+        factor = np.array([texture.shape[1] / rectification.width, texture.shape[0] / rectification.height])
+        model = read_ply(results / "mesh.ply")
+        uv = np.column_stack([model.fields["texture_u"], 1.0 - model.fields["texture_v"]])
+        scale = control_point_scale(
+            model.vertices,
+            model.triangles,
+            uv,
+            texture,
+            origin,
+            frame,
+            config["heritage"]["gsd_m"],
+            (rectified + 0.5) * factor - 0.5,
+            surveyed[on_wall],
+        )
+        rows.append(
+            {
+                "façade": facade,
+                "openings drawn": len(errors),
+                "on a true one": len(matched),
+                "true openings": len(true_opening_rings(scene, wall, frame)),
+                "outline distance (mm, mean per opening)": ", ".join(f"{1000 * d:.1f}" for d in matched["mean_boundary_distance_m"]) or "-",
+                "control points found": f"{scale['found']} of {scale['marks']}",
+                "orthophoto scale": round(scale["scale"], 5),
+                "worst pair off (%)": round(100 * scale["max_ratio_off"], 3),
+                "worst position (mm)": round(1000 * scale["max_error_m"], 1),
+            }
+        )
+    return pd.DataFrame(rows)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     modes = parser.add_subparsers(dest="mode", required=True)
@@ -266,6 +406,12 @@ def main(argv=None) -> int:
     dag.add_argument("--facades", type=int, nargs="+", default=[1000])
     dag.add_argument("--repeat", type=int, default=3)
     dag.set_defaults(run=dryrun)
+    orc = modes.add_parser("oracle")
+    orc.add_argument("--size", type=int, nargs=2, default=[1024, 768], metavar=("WIDTH", "HEIGHT"), help="photo size")
+    orc.add_argument("--max-size", type=int, default=1024, help="rectify.max_size of the run")
+    orc.add_argument("--cores", type=int, default=1)
+    orc.add_argument("--keep", type=Path, help="run in this new folder and keep it (default: a temporary one)")
+    orc.set_defaults(run=oracle)
     args = parser.parse_args(argv)
     args.run(args)
     return 0

@@ -541,3 +541,56 @@ def test_dxf_preview_shows_the_drawing(tmp_path, door_seen_as_window):
     (tmp_path / "broken.dxf").write_text("not a drawing")
     with pytest.raises(InputError, match="broken.dxf.*not a readable DXF"):
         write_dxf_preview(tmp_path / "broken.dxf", tmp_path / "broken.png")
+
+
+# ---------------------------------------------------------------- accuracy against the truth (benchmarks)
+
+
+def test_dxf_opening_rings_join_the_arched_head_and_match_the_truth(tmp_path, elements_csv):
+    from facade3d.heritage.accuracy import dxf_opening_rings, outline_errors
+
+    write_elevation_dxf(tmp_path / "elevation.dxf", true_frame(), read_openings(elements_csv, GRID, (WIDTH, HEIGHT)), None, "f", scale=50)
+    drawn = dxf_opening_rings(tmp_path / "elevation.dxf")
+    assert sorted(cls for cls, _ in drawn) == ["door", "window"]
+    truth = [("w1", "window", TRUE_RINGS["window"]), ("d1", "door", TRUE_RINGS["door"])]
+    rows = {row["true_opening"]: row for row in outline_errors(drawn, truth)}
+    assert set(rows) == {"w1", "d1"} and rows["d1"]["class"] == "door"
+    assert all(0 < row["mean_boundary_distance_m"] <= 0.02 for row in rows.values())
+
+
+def test_true_opening_rings_on_the_frame():
+    from facade3d.heritage.accuracy import true_opening_rings
+
+    frame = true_frame()
+    origin = LocalOrigin.around(frame.origin[None])
+    local = origin.to_local(frame.origin[None])[0]
+    scene = {
+        "local_origin": dict(zip("ENH", origin.offset)),
+        "walls": {
+            "front": {
+                "origin_local": local.tolist(),
+                "axis": S_AXIS.tolist(),
+                "openings": [
+                    {"name": "w1", "kind": "window", "s0": 1.0, "t0": 1.0, "width": 1.0, "height": 1.2, "arch": False},
+                    {"name": "d1", "kind": "door", "s0": 2.6, "t0": 0.0, "width": 1.0, "height": 2.4, "arch": True},
+                ],
+            }
+        },
+    }
+    rings = true_opening_rings(scene, "front", frame)
+    assert [(n, k) for n, k, _ in rings] == [("w1", "window"), ("d1", "door")]
+    assert np.allclose(rings[0][2], rectangle_ring(*WINDOW), atol=1e-6)
+    assert np.allclose(rings[1][2], TRUE_RINGS["door"], atol=1e-6)
+
+
+def test_control_point_scale_finds_the_marks_at_their_survey():
+    from facade3d.heritage.accuracy import control_point_scale
+
+    frame, origin, vertices, faces, uv, texture = textured_facade()
+    wall_points = DOTS[:4]  # on the wall, not in the recess
+    texture_px = np.column_stack([wall_points[:, 0] * 100 - 0.5, (HEIGHT - wall_points[:, 1]) * 100 - 0.5])
+    result = control_point_scale(
+        vertices, faces, uv, texture, origin, frame, 0.01, texture_px, campaign(wall_points[:, 0], wall_points[:, 1])
+    )
+    assert result["marks"] == result["found"] == 4
+    assert abs(result["scale"] - 1) < 0.002 and result["max_ratio_off"] < 0.005 and result["max_error_m"] < 0.005

@@ -31,7 +31,7 @@ of Snakemake. Modules by topic:
 - :mod:`facade3d.mesh`     Delaunay mesh, textures, OBJ / glTF / PLY export
 - :mod:`facade3d.deviation` deviation from the survey and the true mesh (distances, statistics, figures, files, summaries)
 - :mod:`facade3d.table1`   the paper's Table 1
-- :mod:`facade3d.heritage` elevation frame, orthophoto, DXF drawing, CityJSON
+- :mod:`facade3d.heritage` elevation frame, orthophoto, DXF drawing, CityJSON (``heritage.accuracy``: against a synthetic truth, for benchmarks)
 - :mod:`facade3d.report`   figures of the HTML report
 - :mod:`facade3d.exchange` PLY, image and JSON writers (all or nothing)
 - :mod:`facade3d.synth`    synthetic campaigns with exact ground truth (``synth.variety``: recipes drawn from a seed; ``synth.relief``: relief training views)
