@@ -324,6 +324,9 @@ def run_oracle(root: Path, args) -> None:
     print(heritage_table(root, facades).to_markdown(index=False))
 
 
+OUTLINE_COLUMNS = ["class", "true_opening", "true_class", "mean_boundary_distance_m"]
+
+
 def heritage_table(root: Path, facades: list[str]) -> pd.DataFrame:
     """Per façade of a finished oracle run: the DXF's openings against the true outlines and the
     orthophoto's scale from the control points of its photo (:mod:`facade3d.heritage.accuracy`)."""
@@ -346,7 +349,8 @@ def heritage_table(root: Path, facades: list[str]) -> pd.DataFrame:
         frame, origin, _ = load_frame(
             results / "cloud_registered.ply", results / "registration.json", results / "rectify.json", (height, width)
         )
-        errors = pd.DataFrame(outline_errors(dxf_opening_rings(results / "elevation.dxf"), true_opening_rings(scene, wall, frame)))
+        truth = true_opening_rings(scene, wall, frame)
+        errors = pd.DataFrame(outline_errors(dxf_opening_rings(results / "elevation.dxf"), truth), columns=OUTLINE_COLUMNS)
         matched = errors.dropna(subset=["true_opening"])
         # the photo's control and check points on this wall (a photo can show two walls)
         photo = sheet.loc[facade, "image"]
@@ -381,7 +385,7 @@ def heritage_table(root: Path, facades: list[str]) -> pd.DataFrame:
                 "façade": facade,
                 "openings drawn": len(errors),
                 "on a true one": len(matched),
-                "true openings": len(true_opening_rings(scene, wall, frame)),
+                "true openings": len(truth),
                 "outline distance (mm, mean per opening)": ", ".join(f"{1000 * d:.1f}" for d in matched["mean_boundary_distance_m"]) or "-",
                 "control points found": f"{scale['found']} of {scale['marks']}",
                 "orthophoto scale": round(scale["scale"], 5),
