@@ -105,9 +105,8 @@ segmentation:
   reference_weights: false
   train:
     # pix2pix (the paper's: U-Net-256 + PatchGAN, GAN + 100 x L1; config/paper.yaml) or
-    # unet_ce (the same U-Net with cross-entropy, no GAN). The demo uses unet_ce: with
-    # minutes of CPU, pix2pix labelled the demo's stone side view as road and sky
-    # (building 1 % of the grid), unet_ce gets 96 % of its pixels right.
+    # unet_ce (the same U-Net with cross-entropy, no GAN). The demo uses unet_ce, a plain
+    # per-pixel loss for minutes of CPU (docs/decisions.md, docs/models.md).
     model: unet_ce
     # Generator / discriminator widths: 64 is the reference's (5 s per batch on 2 CPU
     # cores, a GPU job); 8 trains the demo in about 3 minutes.
