@@ -16,7 +16,8 @@ all vertices, and those on the true wall by the exact labels), the share of the 
 wall and opening surfaces within 5 cm of the model, converged, the check points' RMSE, and how far the
 wall's surveyed outline projected by the resected camera falls from the true corners (px: the
 corners a row without them gets); then the matched openings' errors by bins of their true
-protrusion (bias and MAE) and each class's correlation of estimate with truth.
+protrusion (bias and MAE) and each class's correlation of estimate with truth, and how far the
+estimates tell openings apart (beside one constant depth, and the best one depth per façade).
 """
 
 from __future__ import annotations
@@ -263,6 +264,29 @@ def by_true_depth(matched: pd.DataFrame) -> pd.DataFrame:
     return table.join(correlation.rename("class_correlation"), on=["mode", "class"]).reset_index()
 
 
+def discrimination(matched: pd.DataFrame) -> pd.DataFrame:
+    """Per mode and class, how far the estimates tell openings apart: their MAE beside that of one
+    constant (the median estimate) for every opening and that of the best one depth per façade (its
+    openings' true median), and the median over façades of the slope of estimate on truth."""
+    rows = []
+    for (mode, cls), group in matched.groupby(["mode", "class"]):
+        per_facade = group.groupby(["seed", "facade"])
+        slopes = [np.polyfit(g["truth_m"], g["estimate_m"], 1)[0] for _, g in per_facade if len(g) >= 3 and g["truth_m"].std() > 0.05]
+        rows.append(
+            {
+                "mode": mode,
+                "class": cls,
+                "openings": len(group),
+                "mae_m": group["abs_error_m"].mean(),
+                "constant_mae_m": (group["truth_m"] - group["estimate_m"].median()).abs().mean(),
+                "one_per_facade_mae_m": (group["truth_m"] - per_facade["truth_m"].transform("median")).abs().mean(),
+                "facades_with_slope": len(slopes),
+                "median_slope": float(np.median(slopes)) if slopes else float("nan"),
+            }
+        )
+    return pd.DataFrame(rows)
+
+
 def _depth_error(matched: pd.DataFrame, elements: pd.DataFrame, cls: str) -> float:
     """Mean absolute error of the depth source's own protrusions (before the survey's back faces took precedence)."""
     mine = matched[matched["class"] == cls].merge(
@@ -350,7 +374,10 @@ def main() -> None:
     print("\n## In total (p95 and check RMSE: the worst façade; within 5 cm: the lowest; MAE: the mean over façades)\n")
     print(total.reset_index().to_markdown(index=False, floatfmt=".3f"))
     print("\n## Protrusion by true depth (matched openings; bias = mean of estimate - truth)\n")
-    print(by_true_depth(pd.concat(openings, ignore_index=True)).to_markdown(index=False, floatfmt=".3f"))
+    matched = pd.concat(openings, ignore_index=True)
+    print(by_true_depth(matched).to_markdown(index=False, floatfmt=".3f"))
+    print("\n## Telling openings apart (constant: the median estimate for all; one per façade: its true median)\n")
+    print(discrimination(matched).to_markdown(index=False, floatfmt=".3f"))
 
 
 if __name__ == "__main__":
