@@ -1,6 +1,6 @@
 """Mutation testing of the geometry core (mutmut, pinned in pyproject's ``mutation`` extra): a score per module.
 
-Usage: .venv/bin/python benchmarks/mutation.py [MODULE ...] [--fast] [--max-children 1] [--report]   (or ``make mutation``)
+Usage: .venv/bin/python benchmarks/mutation.py [MODULE ...] [--fast] [--survivors] [--max-children 1] [--report]   (or ``make mutation``)
 
 Each module is mutated on its own in ``build/mutation/<module>`` (a copy of src/,
 tests/ and resources/) and only its own test files run against its mutants, so a
@@ -13,6 +13,9 @@ the last run's table again without running. Slow: minutes
 per module on two cores; not part of ``make test``. ``--fast`` leaves out the tests marked ``campaign``
 (tests/conftest.py: those that render a synthetic campaign, which every forked mutant would render again),
 so a module's mutants meet only its tests on small in-memory inputs; the table's ``tests`` column says which.
+``--survivors`` tests again, against the current tests, only the mutants the module's last finished run left alive
+(survived or not reached): with the module's source unchanged (checked) and tests only added, a killed mutant stays
+killed, so the score is the one a full run would give; the table's ``run`` column names the full run's commit.
 """
 
 from __future__ import annotations
@@ -115,13 +118,35 @@ def run(name: str, max_children: int, fast: bool = False) -> None:
     """Mutate one module and run its tests on every mutant."""
     measured = commit()  # of the sources copied now, not of the tree when the run ends
     work = prepare(name, fast)
-    for record in ("commit.txt", "selection.txt"):
+    for record in ("commit.txt", "selection.txt", "basis.txt"):
         (work / record).unlink(missing_ok=True)
     shutil.rmtree(work / "mutants", ignore_errors=True)
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}  # mutmut puts mutants/src first itself
     subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(max_children)], cwd=work, env=env, check=True)
     (work / "commit.txt").write_text(measured)
     (work / "selection.txt").write_text("fast" if fast else "all")
+
+
+def rerun_survivors(name: str, max_children: int, fast: bool = False) -> None:
+    """Test the mutants the last finished run of one module left alive again, against the current tests."""
+    source = MODULES[name][0]
+    work = REPO / "build" / "mutation" / name
+    done, selection = work / "commit.txt", work / "selection.txt"
+    if not done.exists():
+        raise SystemExit(f"{name}: no finished run to take the survivors of; run it in full first")
+    if selection.read_text() != ("fast" if fast else "all"):
+        raise SystemExit(f"{name}: the last run used the {selection.read_text()!r} tests; --survivors must use the same")
+    if (work / source).read_bytes() != (REPO / source).read_bytes():
+        raise SystemExit(f"{name}: {source} changed since the last run (its killed mutants may differ now); run it in full")
+    basis = (work / "basis.txt").read_text() if (work / "basis.txt").exists() else done.read_text()
+    left = score(name)["left"]
+    measured = commit()
+    prepare(name, fast)  # the current tests; the source is the same
+    if left:
+        env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+        subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(max_children), *left], cwd=work, env=env, check=True)
+    done.write_text(measured)
+    (work / "basis.txt").write_text(basis)
 
 
 def commit() -> str:
@@ -141,11 +166,12 @@ def score(name: str) -> dict:
     counted = {key: value for key, value in status.items() if key not in equivalent}
     killed = sum(value in ("killed", "timeout", "segfault") for value in counted.values())
     survivors = sorted((key for key, value in counted.items() if value != "killed" and value not in ("timeout", "segfault")), key=natural)
-    measured, selection = (REPO / "build" / "mutation" / name / f for f in ("commit.txt", "selection.txt"))
+    measured, selection, basis = (REPO / "build" / "mutation" / name / f for f in ("commit.txt", "selection.txt", "basis.txt"))
     return {
         "module": name,
         "commit": measured.read_text() if measured.exists() else "?",
         "tests": selection.read_text() if selection.exists() else "?",
+        "run": f"survivors of {basis.read_text()}" if basis.exists() else "all mutants",
         "mutants": len(status),
         "killed": killed,
         "survived": sum(value == "survived" for value in counted.values()),
@@ -175,6 +201,7 @@ def main(argv=None) -> int:
     parser.add_argument("modules", nargs="*", metavar="MODULE", help=f"some of {', '.join(MODULES)} (default all)")
     parser.add_argument("--max-children", type=int, default=1, help="mutants tested at once (default 1)")
     parser.add_argument("--fast", action="store_true", help='only the tests not marked campaign (-m "not campaign")')
+    parser.add_argument("--survivors", action="store_true", help="test again only the mutants the last run left alive")
     parser.add_argument("--report", action="store_true", help="only print the last run's table")
     args = parser.parse_args(argv)
     unknown = set(args.modules) - set(MODULES)
@@ -184,7 +211,7 @@ def main(argv=None) -> int:
 
     names = args.modules or list(MODULES)
     for name in [] if args.report else names:
-        run(name, args.max_children, args.fast)
+        (rerun_survivors if args.survivors else run)(name, args.max_children, args.fast)
     rows = [score(name) for name in names]
     print(f"\nmutmut {mutmut.__version__}, now at commit {commit()}\n")
     print(pd.DataFrame(rows).drop(columns=["left", "stale"]).to_markdown(index=False))

@@ -444,3 +444,87 @@ def test_signed_distances_equal_a_brute_force_float64_search_over_every_face(sma
         points = local[rng.choice(len(local), 300, replace=False)] + rng.normal(0, 0.03, (300, 3))
         brute, _ = brute_signed_distance(points, faces)
         assert np.allclose(signed_distance_to_mesh(points, truth.vertices, truth.triangles, origin), brute, rtol=0, atol=1e-9), name
+
+
+# Tests on small in-memory inputs that state what the mutation run of distances.py found untested.
+ZERO = LocalOrigin((0.0, 0.0, 0.0))  # no offset: coordinates pass through to_local exactly
+
+
+@pytest.mark.parametrize(
+    "call, other",
+    [
+        (lambda v, s: facade_survey_mask(v, s, ZERO), "survey points"),
+        (lambda v, s: distance_to_survey(v, s, ZERO), "survey points"),
+        (lambda v, s: baseline_vertices(v, s, ZERO), "survey points"),
+        (lambda v, s: signed_distance_to_mesh(v, s, [[0, 1, 2]], ZERO), "mesh vertices"),
+    ],
+)
+def test_bad_coordinates_are_named(call, other):
+    good = grid_points(1.0, 3, 3)
+    with pytest.raises(ValueError, match=r"^model vertices must be \(n, 3\), got \(9, 2\)$"):
+        call(good[:, :2], good)
+    bad = good.copy()
+    bad[4, 1] = np.nan
+    with pytest.raises(ValueError, match=r"^model vertices contain non-finite coordinates$"):
+        call(bad, good)
+    with pytest.raises(ValueError, match=rf"^{other} contain non-finite coordinates$"):
+        call(good, bad)
+
+
+def test_the_messages_of_an_empty_survey_and_of_bad_triangles():
+    with pytest.raises(ValueError, match=r"^no survey points to measure the model against$"):
+        distance_to_survey(grid_points(1.0, 3, 3), np.zeros((0, 3)), ZERO)
+    for triangles, shape in (([[0, 1, 2, 0]], r"\(1, 4\)"), ([0, 1, 2], r"\(3,\)"), (np.zeros((0, 3), int), r"\(0, 3\)")):
+        with pytest.raises(ValueError, match=rf"^triangles must be \(t, 3\) with t > 0, got {shape}$"):
+            signed_distance_to_mesh(grid_points(1.0, 2, 2), UNIT_TRIANGLE, triangles, ZERO)
+    with pytest.raises(ValueError, match=r"^triangle indices must lie in 0\.\.2$"):
+        signed_distance_to_mesh(grid_points(1.0, 2, 2), UNIT_TRIANGLE, [[0, 1, 3]], ZERO)
+    with pytest.raises(ValueError, match=r"^triangle indices must lie in 0\.\.2$"):
+        signed_distance_to_mesh(grid_points(1.0, 2, 2), UNIT_TRIANGLE, [[0, -1, 2]], ZERO)
+    # triangles given as floats (a PLY reader's) index as integers
+    points = np.array([[0.2, 0.2, 0.5]])
+    assert signed_distance_to_mesh(points, UNIT_TRIANGLE, np.array([[0.0, 1.0, 2.0]]), ZERO) == pytest.approx([0.5])
+
+
+def test_survey_selection_defaults_bounds_and_the_wall_mask():
+    model = grid_points(0.5, 21, 7)  # a 10 x 3 m wall at z = 0: extent on its plane [-5, 5] x [-1.5, 1.5] about its centre
+    centre = model.mean(axis=0)
+    survey = centre + np.array(
+        [
+            [0.0, 0.0, 0.99],  # within the default 1 m of the plane
+            [0.0, 0.0, 1.01],
+            [5.49, 0.0, 0.0],  # within the default 0.5 m margin beyond the ends
+            [5.51, 0.0, 0.0],
+            [0.0, -1.99, 0.0],  # beyond the short side: its own extent, not the long side's
+            [0.0, 1.99, 0.0],
+            [-5.49, 1.99, 0.0],
+            [0.0, 2.01, 0.0],
+        ]
+    )
+    assert facade_survey_mask(model, survey, ZERO).tolist() == [True, False, True, False, True, True, True, False]
+    on_edge = np.vstack([model[np.argmin(model[:, 0])], model[np.argmax(model[:, 0])], centre + [0, 0, 0.5], centre - [0, 0, 0.5]])
+    assert facade_survey_mask(model, on_edge, ZERO, plane_distance_m=0.5, margin_m=0.0).tolist() == [True, True, True, True]
+    # a window recessed 0.8 m tilts the plane of every vertex; the wall's own plane keeps the survey on it
+    window = (np.abs(model[:, 0] - 2.5) < 1.6) & (model[:, 1] < 1.6)
+    model[window, 2] -= 0.8
+    wall = (~window).astype(int).tolist()  # 0/1 as a list: a mask, not indices
+    on_wall = np.column_stack([[0.5, 5.0, 9.5], [2.5, 2.5, 2.5], [0.0, 0.0, 0.0]])
+    assert facade_survey_mask(model, on_wall, ZERO, plane_distance_m=0.01, wall=wall).tolist() == [True, True, True]
+    assert not facade_survey_mask(model, on_wall, ZERO, plane_distance_m=0.01).all()
+
+
+def test_baseline_of_three_points_and_of_the_wall_alone():
+    model = grid_points(0.5, 9, 7)
+    three = np.array([[0.0, 0, 0.3], [4, 0, 0.3], [0, 3, 0.3]])
+    assert np.allclose(baseline_vertices(model, three, ZERO)[:, 2], 0.3, atol=1e-9)
+    with pytest.raises(ValueError, match=r"^2 survey point\(s\): the baseline surface needs 3$"):
+        baseline_vertices(model, three[:2], ZERO)
+    with pytest.raises(ValueError, match=r"^the survey points lie on one line on the facade plane: no surface to interpolate$"):
+        baseline_vertices(model, np.column_stack([np.arange(4.0), np.zeros(4), np.zeros(4)]), ZERO)
+    window = (model[:, 0] > 1.2) & (model[:, 0] < 2.8) & (model[:, 1] > 0.8)
+    model[window, 2] -= 0.8  # recessed: the wall's plane is z = 0, every vertex's is tilted
+    survey = grid_points(1.0, 5, 4, z=0.1)
+    wall = (~window).astype(int).tolist()
+    on_wall = baseline_vertices(model, survey, ZERO, wall=wall)
+    assert np.allclose(on_wall[:, 2], 0.1, atol=1e-9) and np.allclose(on_wall[:, :2], model[:, :2], atol=1e-9)
+    assert not np.allclose(baseline_vertices(model, survey, ZERO)[:, :2], model[:, :2], atol=1e-3)
