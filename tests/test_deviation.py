@@ -528,3 +528,19 @@ def test_baseline_of_three_points_and_of_the_wall_alone():
     on_wall = baseline_vertices(model, survey, ZERO, wall=wall)
     assert np.allclose(on_wall[:, 2], 0.1, atol=1e-9) and np.allclose(on_wall[:, :2], model[:, :2], atol=1e-9)
     assert not np.allclose(baseline_vertices(model, survey, ZERO)[:, :2], model[:, :2], atol=1e-3)
+
+
+def test_normals_and_degenerate_faces_away_from_the_origin():
+    """Faces with no vertex at the origin (a normal taken from the vertices themselves, not their differences, would
+    pass at the origin); a sliver of twice-area 2.5e-12 m2 is kept, one of exactly 2e-12 is left out."""
+    shift = np.array([-2.0, -2.0, 1.0])
+    points = np.array([[0.2, 0.2, 0.5], [0.2, 0.3, -0.3]]) + shift
+    assert signed_distance_to_mesh(points, UNIT_TRIANGLE + shift, [[0, 1, 2]], ZERO) == pytest.approx([0.5, -0.3], abs=1e-9)
+    far = np.array([[0.0, 0.0, -1.0], [1.0, 0.0, -1.0], [0.0, 1.0, -1.0]])  # 1 m below, normal +z
+    above = np.array([[0.5, 0.0, 0.3]])
+    for height, expected in ((2.5e-12, 0.3), (2e-12, 1.3)):
+        sliver = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, height, 0.0]])  # twice its area: height
+        got = signed_distance_to_mesh(above, np.vstack([sliver, far]), [[0, 1, 2], [3, 4, 5]], ZERO)
+        assert got == pytest.approx([expected], abs=1e-9), height
+    with pytest.raises(ValueError, match=r"^every triangle of the mesh is degenerate \(zero area\)$"):
+        signed_distance_to_mesh(above, np.vstack([UNIT_TRIANGLE, [[5.0, 5.0, 5.0]]]), [[3, 3, 3], [0, 1, 1]], ZERO)

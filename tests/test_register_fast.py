@@ -515,3 +515,10 @@ def test_umeyama_refuses_mismatched_shapes():
     assert umeyama(nearly, nearly).scale == pytest.approx(1.0)  # 1e-4 off the line is not collinear
     with pytest.raises(ValueError, match="collinear"):
         umeyama(np.outer(np.arange(4.0), [1, 2, 3]) * 1e-13, np.outer(np.arange(4.0), [1, 2, 3]))
+
+
+def test_without_check_points_or_control_points():
+    _, record, _ = run(gcps=make_gcps(checks={}))
+    assert record["converged"] and record["check_points"] == [] and record["check_accuracy"] == {"points": 0}
+    with pytest.raises(ValueError, match=r"^0 control point\(s\); a similarity needs at least 3$"):
+        run(gcps=make_gcps(controls={}))
