@@ -145,3 +145,131 @@ def test_read_rgb_names_the_file(tmp_path):
     (tmp_path / "x.jpg").write_text("not an image")
     with pytest.raises(ValueError, match="x.jpg: not a readable image"):
         read_rgb(tmp_path / "x.jpg")
+
+
+# In-memory checks of every part of homography.py (the mutation run's survivors were in these).
+SOURCE = np.array([[1.02, 0.01, 30.0], [-0.02, 0.98, -12.0], [1e-5, -2e-5, 1.0]])  # a photo -> mosaic homography
+
+
+def test_photo_pixels_pass_through_their_source_homography():
+    rect = rectify_from_corners(CORNERS, (14.0, 9.0), 1000, sources={"a.jpg": np.eye(3), "b.jpg": SOURCE})
+    points = np.array([[10.0, 20.0], [300.0, 200.0], [550.0, 410.0]])
+    in_mosaic = (np.column_stack([points, np.ones(3)]) @ SOURCE.T)[:, :2] / (np.column_stack([points, np.ones(3)]) @ SOURCE.T)[:, 2:]
+    assert np.allclose(rect.photo_to_rectified("b.jpg", points), rect.to_rectified(in_mosaic), atol=1e-9)
+    assert np.allclose(rect.rectified_to_photo("b.jpg", rect.to_rectified(in_mosaic)), points, atol=1e-9)
+    assert np.allclose(rect.to_original(rect.to_rectified(in_mosaic)), in_mosaic, atol=1e-9)
+    assert np.allclose(rect.inverse @ rect.homography, np.eye(3), atol=1e-12)
+    with pytest.raises(ValueError, match=r"^photo 'c.jpg' is not part of this view; photos: a.jpg, b.jpg$"):
+        rect.rectified_to_photo("c.jpg", points)
+    with pytest.raises(ValueError, match=r"^photo 'a.jpg' is not part of this view; photos: none$"):
+        rectify_from_corners(CORNERS).photo_to_rectified("a.jpg", points)
+    with pytest.raises(ValueError, match=r"^points must be \(n, 2\), got \(3,\)$"):
+        rect.to_rectified(np.zeros(3))
+    with pytest.raises(ValueError, match=r"^points must be \(n, 2\), got \(2, 3\)$"):
+        rect.to_rectified(np.zeros((2, 3)))
+
+
+def test_warp_bilinear_nearest_and_fill():
+    image = np.array([[0.0, 10.0, 20.0, 30.0], [40.0, 50.0, 60.0, 70.0]], np.float32)
+    half = Rectification(np.array([[1.0, 0.0, 0.5], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]), 3, 2, CORNERS, None)  # half a pixel right
+    assert half.warp(image).shape == (2, 3)
+    assert np.allclose(half.warp(image)[:, 1:], [[5.0, 15.0], [45.0, 55.0]])  # bilinear: the mean of the two
+    assert set(np.unique(half.warp(image, nearest=True))) <= set(image.ravel())  # nearest: a value of the image
+    away = Rectification(np.array([[1.0, 0.0, 50.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]), 3, 2, CORNERS, None)
+    assert np.array_equal(away.warp(image, fill=7), np.full((2, 3), 7.0)) and np.array_equal(away.warp(image), np.zeros((2, 3)))
+    labels = np.array([[1, 9], [9, 1]], np.uint8)
+    assert np.array_equal(Rectification(np.eye(3), 2, 2, CORNERS, None).warp(labels, nearest=True), labels)
+
+
+def test_resized_maps_every_point_keeps_the_fields_and_refuses_an_empty_grid():
+    rect = rectify_from_corners(CORNERS, (14.0, 9.0), 1000, "auto", 0.8, {"k": 1}, {"a.jpg": SOURCE})
+    grid = rect.resized(200, 50)
+    points = np.random.default_rng(1).uniform(0, 500, (20, 2))
+    a, b = 200 / rect.width, 50 / rect.height
+    expected = (rect.to_rectified(points) + 0.5) * [a, b] - 0.5  # pixel edges scale, centres sit on integers
+    assert np.allclose(grid.to_rectified(points), expected, atol=1e-9)
+    assert (grid.width, grid.height, grid.method, grid.confidence, grid.details) == (200, 50, "auto", 0.8, {"k": 1})
+    assert grid.sources is rect.sources and grid.corners is rect.corners
+    assert grid.metres_per_pixel == pytest.approx((rect.metres_per_pixel[0] / a, rect.metres_per_pixel[1] / b), rel=1e-12)
+    assert rectify_from_corners(CORNERS).resized(64, 32).metres_per_pixel is None
+    assert rect.resized(1, 1).width == 1
+    for width, height in ((0, 5), (5, 0)):
+        with pytest.raises(ValueError, match=rf"^grid size must be positive, got {width}x{height}$"):
+            rect.resized(width, height)
+
+
+def test_as_dict_and_load_keep_every_field(tmp_path):
+    rect = rectify_from_corners(CORNERS, (14.0, 9.0), 1000, "auto", 0.8, {"k": 1}, {"a.jpg": np.eye(3), "b.jpg": SOURCE})
+    data = rect.as_dict()
+    assert list(data) == [
+        "method",
+        "confidence",
+        "corners",
+        "homography",
+        "homography_inverse",
+        "width",
+        "height",
+        "metres_per_pixel",
+        "pixel_convention",
+        "details",
+        "sources",
+    ]
+    assert data["method"] == "auto" and data["confidence"] == 0.8 and data["corners"] == CORNERS.tolist()
+    assert data["homography"] == rect.homography.tolist() and np.allclose(data["homography_inverse"], np.linalg.inv(rect.homography))
+    assert (data["width"], data["height"]) == (rect.width, rect.height) and data["metres_per_pixel"] == list(rect.metres_per_pixel)
+    assert data["pixel_convention"] == "pixel centres on integers; facade corners map to (-0.5, -0.5) and (W - 0.5, H - 0.5)"
+    assert data["details"] == {"k": 1} and data["sources"] == {"a.jpg": np.eye(3).tolist(), "b.jpg": SOURCE.tolist()}
+    plain = rectify_from_corners(CORNERS).as_dict()
+    assert plain["metres_per_pixel"] is None and plain["details"] == {} and plain["sources"] == {}
+    rect.save(tmp_path / "r.json")
+    loaded = Rectification.load(tmp_path / "r.json")
+    assert np.array_equal(loaded.homography, rect.homography) and np.array_equal(loaded.corners, CORNERS)
+    assert (loaded.width, loaded.height, loaded.method, loaded.confidence, loaded.details) == (
+        rect.width,
+        rect.height,
+        "auto",
+        0.8,
+        {"k": 1},
+    )
+    assert type(loaded.width) is int and type(loaded.confidence) is float and type(loaded.metres_per_pixel) is tuple
+    assert loaded.metres_per_pixel == rect.metres_per_pixel and set(loaded.sources) == {"a.jpg", "b.jpg"}
+    assert np.array_equal(loaded.sources["b.jpg"], SOURCE) and isinstance(loaded.sources["b.jpg"], np.ndarray)
+    old = {k: v for k, v in plain.items() if k not in ("details", "sources")}  # written before they existed
+    old.update(width="320", confidence="1")
+    (tmp_path / "old.json").write_text(json.dumps(old))
+    loaded = Rectification.load(tmp_path / "old.json")
+    assert loaded.details == {} and loaded.sources == {} and loaded.metres_per_pixel is None and loaded.width == 320
+    assert type(loaded.confidence) is float and type(loaded.height) is int
+
+
+def test_output_size_limits_and_rounding():
+    corners = np.array([[0.0, 0.0], [1000.0, 0.0], [1000.0, 400.0], [0.0, 400.0]])
+    assert output_size(corners, None, 500) == (500, 200, None)  # the longer side to max_size
+    assert output_size(corners, None, 2000) == (1000, 400, None)  # never enlarged
+    assert output_size(corners * [1, 0.001], None, 2000) == (1000, 1, None)  # at least one pixel
+    assert output_size(corners, (20.0, 5.0), 4000) == (1600, 400, (0.0125, 0.0125))  # 80 px/m, the finer of 50 and 80
+    assert output_size(corners, (20.0, 5.0), 800) == (800, 200, (0.025, 0.025))
+    assert output_size(corners, (0.5, 2000.0), 4000)[:2] == (1, 4000)
+    trapezoid = np.array([[0.0, 0.0], [600.0, 0.0], [500.0, 300.0], [100.0, 300.0]])  # top 600, bottom 400: width 500
+    assert output_size(trapezoid, None, 4000)[:2] == (500, round(np.hypot(100, 300)))
+
+
+def test_rectify_from_corners_checks_its_input_and_keeps_its_fields():
+    text = ";".join(f"{x:g},{y:g}" for x, y in CORNERS)
+    assert np.array_equal(rectify_from_corners(text).corners, CORNERS)
+    with pytest.raises(ValueError, match=r"^no corners given$"):
+        rectify_from_corners("")
+    with pytest.raises(ValueError, match=r"^corners must be \(4, 2\), got \(3, 2\)$"):
+        rectify_from_corners(CORNERS[:3])
+    with pytest.raises(ValueError, match=r"^max_size must be >= 2, got 1$"):
+        rectify_from_corners(CORNERS, max_size=1)
+    assert max(rectify_from_corners(CORNERS, max_size=2).width, rectify_from_corners(CORNERS, max_size=2).height) == 2
+    with pytest.raises(ValueError, match=r"^corners \[\[0\.0, 0\.0\], \[100\.0, 0\.0\].* do not define a homography$"):
+        rectify_from_corners(np.array([[0.0, 0.0], [100.0, 0.0], [200.0, 0.0], [300.0, 0.0]]))  # on one line
+    sources = {"a.jpg": np.eye(3)}
+    rect = rectify_from_corners(CORNERS.astype(int), None, 300, "auto", 0.5, {"k": 2}, sources)
+    assert rect.corners.dtype == np.float64 and (rect.method, rect.confidence, rect.details) == ("auto", 0.5, {"k": 2})
+    assert rect.sources == sources and rect.sources is not sources and max(rect.width, rect.height) == 300
+    assert rectify_from_corners(CORNERS).sources == {} and rectify_from_corners(CORNERS).method == "corners"
+    assert rectify_from_corners(CORNERS).confidence == 1.0 and rectify_from_corners(CORNERS).details is None
+    assert max(rectify_from_corners(CORNERS * 5).width, rectify_from_corners(CORNERS * 5).height) == 2048
