@@ -1,12 +1,15 @@
 """Labelled clouds (PLY read back exactly, by plyfile and open3d), element instances and protrusions."""
 
+import logging
+
 import cv2
 import numpy as np
 import pytest
+from scipy import ndimage
 
 from facade3d.classes import ETRIMS
 from facade3d.cloud import labelled_cloud, read_cloud_ply, write_cloud_ply
-from facade3d.elements import elements_table, find_elements, with_protrusions
+from facade3d.elements import back_face_depth, elements_table, find_elements, survey_protrusions, with_protrusions
 
 WINDOW, DOOR, BUILDING = ETRIMS.index("window"), ETRIMS.index("door"), ETRIMS.index("building")
 
@@ -190,3 +193,260 @@ def test_las_reads_in_pdal(tmp_path):
     by_name = {s["name"]: s for s in pdal_info("--stats")["stats"]["statistic"]}
     assert by_name["ReturnNumber"]["minimum"] == by_name["ReturnNumber"]["maximum"] == 1
     assert by_name["facade_class"]["maximum"] == int(cloud["class"].max())
+
+
+# In-memory checks of every part of elements.py (find_elements, back_face_depth, with_protrusions,
+# survey_protrusions, elements_table): what the mutation run of the module asks of its tests.
+def test_instances_are_numbered_windows_first_in_raster_order_with_their_rectangles():
+    labels = np.full((60, 80), BUILDING, np.uint8)
+    labels[40:50, 5:25] = DOOR  # 20 x 10, numbered after the windows though it comes first in no order
+    labels[30:40, 60:70] = WINDOW  # lower window: second in raster order
+    labels[5:15, 40:60] = WINDOW  # upper window: first
+    elements, instances = find_elements(labels, ETRIMS)
+    assert [(e.instance, e.cls, e.name) for e in elements] == [(1, "window", "window_1"), (2, "window", "window_2"), (3, "door", "door_3")]
+    upper = elements[0]
+    assert upper.area_px == 200 and upper.rectangular is True and isinstance(upper.rect[0], float)
+    assert sorted(upper.rect[2:4]) == [9.0, 19.0] and upper.rect[:2] == (49.5, 9.5)  # pixel centres: 19 x 9 apart
+    assert upper.polygon.dtype == np.float64 and sorted(map(tuple, upper.polygon.tolist())) == [(40, 5), (40, 14), (59, 5), (59, 14)]
+    upper_mask = np.zeros(labels.shape, bool)
+    upper_mask[5:15, 40:60] = True
+    assert np.array_equal(instances == 1, upper_mask)
+    assert instances.dtype == np.int32 and set(np.unique(instances)) == {0, 1, 2, 3} and (instances == 3).sum() == 200
+    only_doors, _ = find_elements(labels, ETRIMS, classes=("door",))
+    assert [(e.instance, e.cls) for e in only_doors] == [(1, "door")]
+    with pytest.raises(ValueError, match=r"^labels must be \(h, w\), got \(60, 80, 1\)$"):
+        find_elements(labels[..., None], ETRIMS)
+
+
+def test_the_minimum_area_and_the_rectangle_share():
+    labels = np.full((40, 60), BUILDING, np.uint8)
+    labels[5:8, 5:15] = WINDOW  # 30 pixels: kept at the default minimum
+    labels[20:23, 5:14] = WINDOW  # 27: dropped
+    assert [e.area_px for e in find_elements(labels, ETRIMS)[0]] == [30]
+    assert [e.area_px for e in find_elements(labels, ETRIMS, min_area_px=27)[0]] == [30, 27]
+    holed = np.full((40, 60), BUILDING, np.uint8)
+    holed[10:20, 20:40] = WINDOW  # 200 pixels in its rectangle
+    holed[14:16, 25:30] = BUILDING  # a 10-pixel hole: 190 = 95 % of the rectangle, still rectangular
+    (element,) = find_elements(holed, ETRIMS)[0]
+    assert element.area_px == 190 and element.rectangular is True
+    holed[14:16, 30] = BUILDING  # 188: below 95 %
+    assert find_elements(holed, ETRIMS)[0][0].rectangular is False
+
+
+def test_a_blob_one_pixel_high_takes_its_rectangle_as_outline():
+    labels = np.full((20, 60), BUILDING, np.uint8)
+    labels[10, 5:45] = WINDOW
+    (element,) = find_elements(labels, ETRIMS)[0]
+    box = cv2.boxPoints(((element.rect[0], element.rect[1]), (element.rect[2], element.rect[3]), element.rect[4]))
+    assert element.polygon.shape == (4, 2) and element.polygon.dtype == np.float64 and np.allclose(element.polygon, box)
+
+
+def test_back_face_depth_is_the_densest_centimetre_and_its_spread():
+    rng = np.random.default_rng(7)
+    back = rng.normal(0.52, 0.004, 400)
+    reveals = rng.uniform(0.0, 0.5, 300)  # between the wall and the back face: they neither form the mode nor pull it
+    value, spread = back_face_depth(np.concatenate([reveals, back]))
+    assert value == pytest.approx(0.52, abs=0.001) and spread == pytest.approx(0.004, rel=0.2)
+    assert back_face_depth([0.3] * 5) == (0.3, 0.0)
+    far = np.concatenate([np.full(50, 0.10), np.full(20, 0.135), np.full(30, 0.2)])  # 3.5 cm from the mode: not near it
+    assert back_face_depth(far) == (0.10, 0.0)
+    near = np.concatenate([np.full(50, 0.10), np.full(20, 0.125), np.full(30, 0.2)])  # 2.5 cm: near it, pulls the median
+    assert back_face_depth(near)[0] == pytest.approx(0.10) and back_face_depth(np.append(near, [0.125] * 40))[0] == pytest.approx(0.125)
+
+
+def recessed(labels, depths):
+    """Wall points 10 m ahead with each element class's recess; pixel = 5 cm."""
+    return plane_points(labels, lambda lab: np.vectorize(lambda c: depths.get(c, 0.0))(lab))
+
+
+def test_protrusion_methods_band_and_hollow_openings(caplog):
+    labels = drawn_labels()
+    elements, instances = find_elements(labels, ETRIMS)
+    wall = labels == BUILDING
+    points = recessed(labels, {WINDOW: 0.52, DOOR: 2.5})  # the door deeper than hollow_depth_m: a room behind it
+    rng = np.random.default_rng(0)
+    points[..., 2] += np.where(labels == WINDOW, rng.normal(0, 0.01, labels.shape), 0.0)
+    by = {e.name: e for e in with_protrusions(elements, instances, points, wall, band_px=3)}
+    door = next(e for e in by.values() if e.cls == "door")
+    window = next(e for e in by.values() if e.cls == "window")
+    door_distance = points[instances == door.instance][:, 2] - 10.0
+    assert door.protrusion_m == pytest.approx(2.5) and door.spread_m == pytest.approx(float(np.std(door_distance)), abs=1e-9)
+    assert window.protrusion_m == pytest.approx(0.52, abs=0.003) and 0.005 < window.spread_m < 0.015
+    assert window.depth_protrusion_m == window.protrusion_m and window.source == "depth"
+    band = ndimage.binary_dilation(instances == window.instance, iterations=3) & (instances == 0) & wall
+    assert window.wall_points == int(band.sum())
+    for method, reduce in (("median", np.median), ("mean", np.mean)):
+        got = {e.name: e for e in with_protrusions(elements, instances, points, wall, band_px=3, method=method)}[window.name]
+        distance = points[instances == window.instance][:, 2] - 10.0
+        assert got.protrusion_m == pytest.approx(float(reduce(distance)), abs=1e-9)
+        assert got.spread_m == pytest.approx(float(np.std(distance)), abs=1e-9)
+    deep = {e.name: e for e in with_protrusions(elements, instances, points, wall, band_px=3, hollow_depth_m=3.0)}
+    assert deep[door.name].spread_m < 1e-6  # 2.5 m is not hollow now: the back face's spread, not the std of every point
+    # the wall's normal points away from the camera whichever way the fit returns it
+    flipped = points.copy()
+    flipped[..., 2] *= -1  # the scene behind the camera: the wall at z = -10, openings further back
+    assert {e.name: e for e in with_protrusions(elements, instances, flipped, wall, band_px=3)}[door.name].protrusion_m == pytest.approx(
+        2.5
+    )
+    with pytest.raises(ValueError, match=r"^protrusion method 'deepest' is not one of back_face, median, mean$"):
+        with_protrusions(elements, instances, points, wall, method="deepest")
+    sky = points.copy()
+    sky[instances == window.instance] = np.nan
+    with caplog.at_level(logging.WARNING, logger="facade3d.elements"):
+        kept = {e.name: e for e in with_protrusions(elements, instances, sky, wall, band_px=3)}[window.name]
+    assert np.isnan(kept.protrusion_m) and kept.wall_points == 0
+    assert f"{window.name}: too few points for a protrusion (0 inside, {int(band.sum())} wall)" in caplog.messages
+
+
+def test_a_band_of_too_few_wall_points_leaves_the_protrusion_unknown():
+    labels = np.full((20, 20), BUILDING, np.uint8)
+    labels[5:15, 5:15] = WINDOW
+    elements, instances = find_elements(labels, ETRIMS)
+    points = recessed(labels, {WINDOW: 0.4})
+    wall = np.zeros(labels.shape, bool)
+    wall[4, 5:7] = True  # two wall points in the band
+    assert np.isnan(with_protrusions(elements, instances, points, wall, band_px=1)[0].protrusion_m)
+    wall[5, 4] = True  # three, not on one line: a plane
+    assert with_protrusions(elements, instances, points, wall, band_px=1)[0].protrusion_m == pytest.approx(0.4)
+    inside = np.zeros(labels.shape, bool)
+    inside[5, 5:8] = True  # three points inside
+    few = np.where((labels == WINDOW)[..., None] & ~inside[..., None], np.nan, points)
+    assert with_protrusions(elements, instances, few, labels == BUILDING, band_px=1)[0].protrusion_m == pytest.approx(0.4)
+    few[5, 7] = np.nan
+    assert np.isnan(with_protrusions(elements, instances, few, labels == BUILDING, band_px=1)[0].protrusion_m)
+
+
+class FlatPlane:
+    """A wall plane z = 10 (camera frame); signed distance positive towards the camera."""
+
+    def signed_distance(self, points):
+        return 10.0 - np.asarray(points)[:, 2]
+
+
+class Pinhole:
+    """Projection through f = 20 px per metre at 1 m, centre (80, 60): the grid of drawn_labels() at 10 m, 5 cm a pixel."""
+
+    def project(self, points):
+        points = np.asarray(points, dtype=np.float64)
+        return points[:, :2] / points[:, 2:3] * 200.0 + [80.0, 60.0], points[:, 2]
+
+
+class SameGrid:
+    reference = "front.jpg"
+
+    def from_photo(self, photo, pixels):
+        assert photo == "front.jpg"
+        return np.asarray(pixels)
+
+
+def on_pixel(u, v, depth):
+    """The camera-frame point seen at grid pixel (u, v), ``depth`` m behind the wall."""
+    z = 10.0 + depth
+    return [(u - 80) / 200.0 * z, (v - 60) / 200.0 * z, z]
+
+
+def test_survey_points_on_a_back_face_give_the_protrusion():
+    labels = drawn_labels()
+    elements, instances = find_elements(labels, ETRIMS)
+    window = next(e for e in elements if e.cls == "window" and e.rect[0] < 50)  # the left one, columns 20-44
+    survey = np.array(
+        [
+            on_pixel(30, 30, 0.40),  # inside the left window, behind the wall
+            on_pixel(32, 35, 0.44),
+            on_pixel(46, 30, 0.42),  # one pixel right of it: within the default 2-pixel growth
+            on_pixel(49, 30, 9.0),  # beyond it
+            on_pixel(30, 40, 0.01),  # less than min_depth_m behind the wall: a point on the wall
+            on_pixel(35, 40, 3.5),  # more than max_depth_m behind
+            on_pixel(300, 40, 0.4),  # off the grid
+            on_pixel(-300, 40, 0.4),
+            on_pixel(30, 400, 0.4),
+            on_pixel(30, -400, 0.4),
+            on_pixel(160, 30, 0.4),  # one past the last column
+            on_pixel(30, 120, 0.4),  # one past the last row
+        ]
+    )
+    codes = np.array(["opening"] * len(survey))
+    out = survey_protrusions(elements, instances, SameGrid(), Pinhole(), [FlatPlane()], survey, codes)
+    got = next(e for e in out if e.instance == window.instance)
+    assert got.protrusion_m == pytest.approx(0.42) and got.source == "survey"
+    assert got.spread_m == pytest.approx(1.4826 * 0.02) and np.isnan(got.depth_protrusion_m)  # the depth's estimate kept
+    assert [e.source for e in out if e.instance != window.instance] == ["depth", "depth"]
+    assert next(
+        e
+        for e in survey_protrusions(elements, instances, SameGrid(), Pinhole(), [FlatPlane()], survey, codes, band_px=0)
+        if e.instance == window.instance
+    ).protrusion_m == pytest.approx(0.42)
+    only = survey_protrusions(
+        elements, instances, SameGrid(), Pinhole(), [FlatPlane()], survey[:2], codes[:2], min_depth_m=0.41, max_depth_m=0.45
+    )
+    assert next(e for e in only if e.instance == window.instance).protrusion_m == pytest.approx(0.44)
+    exact = np.array([on_pixel(30, 30, 0.40)])
+    depth = float(FlatPlane().signed_distance(exact)[0] * -1)
+    bounded = survey_protrusions(
+        elements, instances, SameGrid(), Pinhole(), [FlatPlane()], exact, codes[:1], min_depth_m=depth, max_depth_m=depth
+    )
+    assert next(e for e in bounded if e.instance == window.instance).source == "survey"  # the bounds are inclusive
+    walls = np.array(["wall"] * len(codes))
+    assert survey_protrusions(elements, instances, SameGrid(), Pinhole(), [FlatPlane()], survey, walls) is elements
+    assert survey_protrusions(elements, instances, SameGrid(), Pinhole(), [], survey, codes) is elements
+    ledges = survey_protrusions(elements, instances, SameGrid(), Pinhole(), [FlatPlane()], survey, np.array(["ledge"] * len(survey)), ("ledge",))
+    assert next(e for e in ledges if e.instance == window.instance).source == "survey"
+    behind_camera = survey * [1, 1, -1]
+    assert all(
+        e.source == "depth" for e in survey_protrusions(elements, instances, SameGrid(), Pinhole(), [FlatPlane()], behind_camera, codes)
+    )
+
+
+def test_survey_points_take_the_nearest_of_several_walls():
+    labels = drawn_labels()
+    elements, instances = find_elements(labels, ETRIMS)
+
+    class Far:
+        def signed_distance(self, points):
+            return 30.0 - np.asarray(points)[:, 2]
+
+    survey = np.array([on_pixel(30, 30, 0.40)])
+    out = survey_protrusions(elements, instances, SameGrid(), Pinhole(), [Far(), FlatPlane()], survey, np.array(["opening"]))
+    assert [e.protrusion_m for e in out if e.source == "survey"] == [pytest.approx(0.40)]
+
+
+def test_elements_table_rows_extents_and_hollow():
+    labels = np.full((60, 80), BUILDING, np.uint8)
+    labels[10:20, 40:60] = WINDOW  # columns 40-59, rows 10-19
+    elements, instances = find_elements(labels, ETRIMS)
+    measured = with_protrusions(elements, instances, recessed(labels, {WINDOW: 2.5}), labels == BUILDING, band_px=2)
+    table = elements_table("f1", measured, (0.05, 0.1), labels.shape, "back_face")
+    assert list(table.columns) == [
+        "facade", "element", "class", "instance", "cx_px", "cy_px", "width_px", "height_px", "angle_deg", "rectangular",
+        "polygon_px", "area_px", "area_m2", "s_min_m", "s_max_m", "t_min_m", "t_max_m", "protrusion_m", "protrusion_method",
+        "protrusion_source", "protrusion_spread_m", "depth_protrusion_m", "wall_points", "hollow",
+    ]  # fmt: skip
+    row = table.iloc[0].to_dict()
+    assert {k: row[k] for k in ("facade", "element", "class", "instance", "cx_px", "cy_px", "area_px", "rectangular")} == {
+        "facade": "f1", "element": "window_1", "class": "window", "instance": 1, "cx_px": 49.5, "cy_px": 14.5, "area_px": 200,
+        "rectangular": True,
+    }  # fmt: skip
+    assert sorted([row["width_px"], row["height_px"]]) == [9.0, 19.0] and row["angle_deg"] in (0.0, 90.0, -90.0)
+    assert sorted(row["polygon_px"].split(";")) == ["40,10", "40,19", "59,10", "59,19"]
+    # pixel (i, j) covers [i, i + 1] x metres from the left and rows from the top; t up from the bottom edge
+    assert (row["area_m2"], row["s_min_m"], row["s_max_m"], row["t_min_m"], row["t_max_m"]) == (1.0, 2.0, 3.0, 4.0, 5.0)
+    assert row["protrusion_m"] == 2.5 and row["protrusion_method"] == "back_face" and row["protrusion_source"] == "depth"
+    assert row["depth_protrusion_m"] == 2.5 and row["wall_points"] == measured[0].wall_points > 0 and row["hollow"] is True
+    assert bool(elements_table("f1", measured, (0.05, 0.1), labels.shape, "x", hollow_depth_m=2.5).iloc[0]["hollow"]) is False
+    assert (
+        elements_table("f1", [measured[0].__class__(**{**measured[0].__dict__, "protrusion_m": 1.23456})], None, labels.shape, "m").iloc[0][
+            "protrusion_m"
+        ]
+        == 1.2346
+    )
+    no_size = elements_table("f1", measured, None, labels.shape, "back_face").iloc[0]
+    assert all(np.isnan(no_size[k]) for k in ("area_m2", "s_min_m", "s_max_m", "t_min_m", "t_max_m"))
+    assert list(elements_table("f1", [], None, labels.shape, "m").columns) == list(table.columns)
+    odd = measured[0].__class__(**{**measured[0].__dict__, "rect": (1.23456, 2.34567, 3.45678, 4.56789, 5.67891)})
+    assert elements_table("f1", [odd], None, labels.shape, "m").iloc[0][
+        ["cx_px", "cy_px", "width_px", "height_px", "angle_deg"]
+    ].tolist() == [1.23, 2.35, 3.46, 4.57, 5.68]
+    spread = measured[0].__class__(**{**measured[0].__dict__, "spread_m": 0.123456, "depth_protrusion_m": 0.654321})
+    got = elements_table("f1", [spread], (0.012345, 0.012345), labels.shape, "m").iloc[0]
+    assert (got["protrusion_spread_m"], got["depth_protrusion_m"], got["area_m2"]) == (0.1235, 0.6543, round(200 * 0.012345**2, 4))
+    assert got["s_min_m"] == round(40 * 0.012345, 4) and got["t_max_m"] == round(50 * 0.012345, 4)
