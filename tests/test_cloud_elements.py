@@ -389,7 +389,9 @@ def test_survey_points_on_a_back_face_give_the_protrusion():
     walls = np.array(["wall"] * len(codes))
     assert survey_protrusions(elements, instances, SameGrid(), Pinhole(), [FlatPlane()], survey, walls) is elements
     assert survey_protrusions(elements, instances, SameGrid(), Pinhole(), [], survey, codes) is elements
-    ledges = survey_protrusions(elements, instances, SameGrid(), Pinhole(), [FlatPlane()], survey, np.array(["ledge"] * len(survey)), ("ledge",))
+    ledges = survey_protrusions(
+        elements, instances, SameGrid(), Pinhole(), [FlatPlane()], survey, np.array(["ledge"] * len(survey)), ("ledge",)
+    )
     assert next(e for e in ledges if e.instance == window.instance).source == "survey"
     behind_camera = survey * [1, 1, -1]
     assert all(
