@@ -544,3 +544,56 @@ def test_normals_and_degenerate_faces_away_from_the_origin():
         assert got == pytest.approx([expected], abs=1e-9), height
     with pytest.raises(ValueError, match=r"^every triangle of the mesh is degenerate \(zero area\)$"):
         signed_distance_to_mesh(above, np.vstack([UNIT_TRIANGLE, [[5.0, 5.0, 5.0]]]), [[3, 3, 3], [0, 1, 1]], ZERO)
+
+
+def brute_force_signed_distance(points, mesh, triangles):
+    """The module notes' definition, face by face in float64: the closest face's distance, in front (positive) when
+    the vertex is in front of any equally close face or level with it (within LEVEL_M)."""
+    faces = mesh[np.asarray(triangles)]
+    normals = np.cross(faces[:, 1] - faces[:, 0], faces[:, 2] - faces[:, 0])
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    out = []
+    for point in points:
+        closest = closest_points_on_triangles(faces, np.repeat(point[None], len(faces), axis=0))
+        distance = np.linalg.norm(point - closest, axis=1)
+        tied = distance <= distance.min() + TIE_M
+        side = np.einsum("ij,ij->i", point - closest[tied], normals[tied]).max()
+        out.append(distance.min() if side >= -LEVEL_M else -distance.min())
+    return np.array(out)
+
+
+def test_signed_distances_equal_a_brute_force_search_on_a_random_mesh():
+    """Faces of 1 cm to 20 m (several of _faces_within's size classes), some centred near the origin, some far from
+    it, and points near them and far from them: every distance and sign as the face-by-face search gives it."""
+    rng = np.random.default_rng(11)
+    sizes = rng.choice([0.01, 0.3, 2.0, 20.0], 60)
+    corners = rng.uniform(-10, 10, (60, 1, 3)) + rng.normal(0, 1, (60, 3, 3)) * sizes[:, None, None]
+    mesh = corners.reshape(-1, 3)
+    triangles = np.arange(len(mesh)).reshape(-1, 3)
+    near = corners[rng.integers(0, 60, 200), rng.integers(0, 3, 200)] + rng.normal(0, 0.05, (200, 3))
+    points = np.vstack([near, rng.uniform(-30, 30, (100, 3))])
+    assert np.allclose(
+        signed_distance_to_mesh(points, mesh, triangles, ZERO), brute_force_signed_distance(points, mesh, triangles), atol=1e-9
+    )
+
+
+def test_far_faces_and_large_faces_about_the_origin_are_found():
+    across = np.array([[-1.0, -1.0, -1.0], [-1.0, 1.0, -1.0], [-1.0, 0.0, 1.0]])  # on the plane x = -1, normal +x
+    assert signed_distance_to_mesh(np.array([[1.0, 0.0, 0.0]]), across, [[0, 1, 2]], ZERO) == pytest.approx([2.0], abs=1e-9)
+    large = np.array([[-10.0, -10.0, 0.0], [10.0, -10.0, 0.0], [0.0, 10.0, 0.0]])  # its box centred on the origin
+    points = np.array([[9.5, -9.9, 0.1], [-9.5, -9.9, -0.2], [0.0, 9.8, 0.3]])
+    assert signed_distance_to_mesh(points, large, [[0, 1, 2]], ZERO) == pytest.approx([0.1, -0.2, 0.3], abs=1e-9)
+
+
+def test_a_vertex_exactly_level_tolerance_behind_a_face_counts_as_in_front():
+    points = np.array([[0.2, 0.2, -LEVEL_M], [0.2, 0.2, -2 * LEVEL_M]])
+    assert signed_distance_to_mesh(points, UNIT_TRIANGLE, [[0, 1, 2]], ZERO).tolist() == [LEVEL_M, -2 * LEVEL_M]
+
+
+def test_closest_points_compute_in_float64():
+    rng = np.random.default_rng(4)
+    triangles = rng.uniform(-1000, 1000, (50, 3, 3)).astype(np.float32)
+    points = rng.uniform(-1000, 1000, (50, 3)).astype(np.float32)
+    got = closest_points_on_triangles(triangles, points)
+    assert got.dtype == np.float64
+    assert np.array_equal(got, closest_points_on_triangles(triangles.astype(np.float64), points.astype(np.float64)))
