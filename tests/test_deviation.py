@@ -597,3 +597,10 @@ def test_closest_points_compute_in_float64():
     got = closest_points_on_triangles(triangles, points)
     assert got.dtype == np.float64
     assert np.array_equal(got, closest_points_on_triangles(triangles.astype(np.float64), points.astype(np.float64)))
+
+
+def test_points_are_taken_as_float64():
+    from facade3d.deviation.distances import as_points
+
+    for given in (np.ones((2, 3), np.float32), [[1, 2, 3]], np.ones((1, 3), np.int16)):
+        assert as_points(given, "p").dtype == np.float64
