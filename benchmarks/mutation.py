@@ -167,6 +167,41 @@ EQUIVALENT = {
     "facade3d.deviation.distances.x__faces_within__mutmut_33": ("radius, 1e-2)) * np.log(4.0)", "the same"),
     "facade3d.deviation.distances.x__faces_within__mutmut_39": ("np.maximum(radius, 1.01)", "the same"),
     "facade3d.deviation.distances.x__faces_within__mutmut_41": ("radius, 1e-2)) / np.log(5.0)", "the same"),
+    "facade3d.register.x_register_facade__mutmut_17": (
+        "grid.rays(pixels) if (len(names)) or True",
+        "depth and rays sampled at no pixels: the (0, 3) array too",
+    ),
+    "facade3d.register.x_register_facade__mutmut_84": ("robust_note = None", 'None for "" before `robust_note or ...`: both falsy'),
+    "facade3d.register.x_register_facade__mutmut_135": (
+        "if (len(check_names)) or True else",
+        "the similarity applied to no check points minus no targets: the (0, 3) array too",
+    ),
+    "facade3d.register.x_register_facade__mutmut_207": ("np.zeros((2, 3)))[0]", "the first of two origins mapped: the same camera centre"),
+    "facade3d.register.x_register_facade__mutmut_263": (
+        "if (wall.any()) or True else 0.0",
+        "the wall has at least 3 points here (checked above)",
+    ),
+    "facade3d.register.x_register_facade__mutmut_266": ("if wall.any() else 1.0", "the same: never taken"),
+    "facade3d.register.x_register_facade__mutmut_322": (
+        "extent_disagreement(np.zeros((0, 2)), None)",
+        "fewer than 3 points of either give extent_disagreement's NaNs: with no model points the survey's are never looked at",
+    ),
+    "facade3d.register.x_register_facade__mutmut_326": (
+        "extent_disagreement(np.zeros((1, 2)), np.zeros((0, 2)))",
+        "one model point: fewer than 3 points of either give extent_disagreement's NaNs",
+    ),
+    "facade3d.register.x_register_facade__mutmut_327": (
+        "extent_disagreement(np.zeros((0, 3)), np.zeros((0, 2)))",
+        "fewer than 3 points of either give extent_disagreement's NaNs: with no model points the survey's are never looked at",
+    ),
+    "facade3d.register.x_register_facade__mutmut_329": (
+        "extent_disagreement(np.zeros((0, 2)), np.zeros((1, 2)))",
+        "fewer than 3 points of either give extent_disagreement's NaNs: with no model points the survey's are never looked at",
+    ),
+    "facade3d.register.x_register_facade__mutmut_330": (
+        "extent_disagreement(np.zeros((0, 2)), np.zeros((0, 3)))",
+        "fewer than 3 points of either give extent_disagreement's NaNs: with no model points the survey's are never looked at",
+    ),
     "facade3d.survey.x_read_survey__mutmut_113": (
         "astype(None)",
         "astype(None) for astype(np.float64): pandas 3.1.2 makes float64 of None",

@@ -197,6 +197,10 @@ def test_a_control_point_10_m_off_is_rejected_and_named(caplog):
     with caplog.at_level(logging.WARNING, logger="facade3d.register"):
         _, record, _ = run(gcps=gcps)
     assert "control point(s) rejected as inconsistent: C2" in caplog.messages
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="facade3d.register"):
+        assert run(gcps=make_gcps({"C2": (10.0, 0.0, 0.0), "C4": (0.0, 0.0, -6.0)}))[1]["rejected_control_points"] == ["C2", "C4"]
+    assert "control point(s) rejected as inconsistent: C2, C4" in caplog.messages
     assert record["rejected_control_points"] == ["C2"] and record["robust_fit"] == "used" and record["converged"]
     assert [p["used"] for p in record["control_points"]] == [True, False, True, True, True]
     assert np.array(record["control_points"][1]["residual_m"]) == pytest.approx([-10.0, 0.0, 0.0], abs=1e-8)
@@ -261,6 +265,8 @@ def test_only_survey_points_near_the_registered_wall_make_its_surface(caplog):
     inside = make_survey([-4.875 - 0.4 / 1.3, 4.875 + 0.4 / 1.3], [0.0], z, prefix="I")  # 0.4 m beyond: kept
     registered, record, _ = run(survey=pd.concat([near, off, beside, inside], ignore_index=True), extent_tolerance_m=1.0)
     assert record["survey_points_on_facade"] == 63 + 2 and record["converged"]
+    box = np.abs(record["extent"]["survey_box_m"])  # of the survey points kept: the 0.4 m points, not the 0.6 m ones
+    assert max(box[0], box[2]) == pytest.approx((4.875 + 0.4 / 1.3) * 1.3, abs=2e-3)
     covered = (registered["u"] >= 1) & (registered["u"] <= 38) & (registered["v"] >= 1) & (registered["v"] <= 28)
     assert np.abs(wall_offset(xyz(registered))[covered] + 0.15).max() < 2e-5  # onto the survey's surface
     _, below, _ = run(survey=pd.concat([make_survey(z=10.0 - 0.3 / 1.3, prefix="F"), off], ignore_index=True))
@@ -312,7 +318,7 @@ def test_a_model_reaching_beyond_the_survey_outline_is_not_converged(caplog):
         f"({extent['survey_box_m']} m) by {extent['disagreement_m']:.2f} m (tolerance 0.25 m)"
     )
     assert record["converged"] is False and record["refinement"]["reason"] == reason
-    assert f"refinement not converged: {reason}" in caplog.messages
+    assert f"refinement not converged: {reason}" in caplog.messages and len(record["refinement"]["iterations"]) == 2
     assert run(survey=middle, extent_tolerance_m=extent["disagreement_m"])[1]["converged"]  # at the tolerance: converged
 
 
@@ -334,6 +340,11 @@ def test_ledges_get_their_own_surface_and_the_wall_beside_them_stays_flat():
     # without the ledge code its points are wall points: the wall surface bends to them and no ledge is counted
     _, plain, _ = run(cloud, depth, survey=survey, raised_codes=())
     assert plain["raised_points"] == 0
+    # three ledge points make a surface of their own
+    three = make_survey([-0.3, 0.3], [1.6], z=10.0 - proud, code="ledge", prefix="L")  # edges under raised_max_edge_m
+    apex = make_survey([0.0], [2.1], z=10.0 - proud, code="ledge", prefix="A")
+    _, few, _ = run(cloud, depth, survey=pd.concat([wall, three, apex], ignore_index=True))
+    assert few["raised_points"] > 0
     # the ledge surface drops triangles longer than raised_max_edge_m: none here are longer than 1.2 m
     assert run(cloud, depth, survey=survey, raised_max_edge_m=0.25)[1]["raised_points"] == 0
 
@@ -342,7 +353,11 @@ def test_fewer_than_three_wall_points_are_refused():
     labels = np.full((30, 40), SKY, np.uint8)
     labels[0, :2] = BUILDING
     cloud, depth = make_cloud(np.full((30, 40), 10.0), labels)
-    with pytest.raises(ValueError, match=r"^only 2 wall point\(s\) \(class building, no feature\) in the cloud"):
+    message = (
+        r"^only 2 wall point\(s\) \(class building, no feature\) in the cloud: the segmentation found no wall "
+        r"\(see labels_rgb\.png\); no plane to refine on$"
+    )
+    with pytest.raises(ValueError, match=message):
         run(cloud, depth)
     labels[0, 2] = BUILDING
     _, record, _ = run(*make_cloud(np.full((30, 40), 10.0), labels))
@@ -522,3 +537,10 @@ def test_without_check_points_or_control_points():
     assert record["converged"] and record["check_points"] == [] and record["check_accuracy"] == {"points": 0}
     with pytest.raises(ValueError, match=r"^0 control point\(s\); a similarity needs at least 3$"):
         run(gcps=make_gcps(controls={}))
+
+
+def test_the_refinement_uses_the_settings_iterations_and_tolerance():
+    _, record, _ = run(max_iterations=1, tolerance=0.01)
+    refinement = record["refinement"]
+    assert refinement["reason"] == "max_iterations" and not record["converged"] and len(refinement["iterations"]) == 1
+    assert (refinement["max_iterations"], refinement["tolerance"]) == (1, 0.01)
