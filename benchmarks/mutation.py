@@ -202,6 +202,11 @@ EQUIVALENT = {
         "extent_disagreement(np.zeros((0, 2)), np.zeros((0, 3)))",
         "fewer than 3 points of either give extent_disagreement's NaNs: with no model points the survey's are never looked at",
     ),
+    "facade3d.deviation.distances.x_closest_points_on_triangles__mutmut_8": (
+        "points = np.asarray(points, dtype=None)",
+        "the points only meet the float64 vertices in differences (points - a, - b, - c): float32 or integer points are promoted exactly",
+    ),
+    "facade3d.deviation.distances.x_closest_points_on_triangles__mutmut_10": ("points = np.asarray(points, )", "the same"),
     "facade3d.survey.x_read_survey__mutmut_113": (
         "astype(None)",
         "astype(None) for astype(np.float64): pandas 3.1.2 makes float64 of None",

@@ -499,9 +499,10 @@ def test_survey_selection_defaults_bounds_and_the_wall_mask():
             [0.0, 1.99, 0.0],
             [-5.49, 1.99, 0.0],
             [0.0, 2.01, 0.0],
+            [0.0, -2.01, 0.0],  # beyond the other side
         ]
     )
-    assert facade_survey_mask(model, survey, ZERO).tolist() == [True, False, True, False, True, True, True, False]
+    assert facade_survey_mask(model, survey, ZERO).tolist() == [True, False, True, False, True, True, True, False, False]
     on_edge = np.vstack([model[np.argmin(model[:, 0])], model[np.argmax(model[:, 0])], centre + [0, 0, 0.5], centre - [0, 0, 0.5]])
     assert facade_survey_mask(model, on_edge, ZERO, plane_distance_m=0.5, margin_m=0.0).tolist() == [True, True, True, True]
     # a window recessed 0.8 m tilts the plane of every vertex; the wall's own plane keeps the survey on it
