@@ -207,6 +207,21 @@ EQUIVALENT = {
         "the points only meet the float64 vertices in differences (points - a, - b, - c): float32 or integer points are promoted exactly",
     ),
     "facade3d.deviation.distances.x_closest_points_on_triangles__mutmut_10": ("points = np.asarray(points, )", "the same"),
+    "facade3d.rectify.homography.xǁRectificationǁwarp__mutmut_12": (
+        "borderMode=None",
+        "warpPerspective's borderMode None or left out is its default, BORDER_CONSTANT",
+    ),
+    "facade3d.rectify.homography.xǁRectificationǁwarp__mutmut_18": ("flags=flags, borderValue=fill", "the same"),
+    "facade3d.rectify.homography.xǁRectificationǁload__mutmut_8": (
+        'encoding="UTF-8"',
+        'encoding "UTF-8" for "utf-8": codec names ignore case',
+    ),
+    "facade3d.rectify.homography.x_rectify_from_corners__mutmut_51": (
+        "cv2.findHomography(corners, target, None)",
+        "findHomography's method None, left out or 1 for 0: through exactly four points every method gives the exact homography",
+    ),
+    "facade3d.rectify.homography.x_rectify_from_corners__mutmut_54": ("cv2.findHomography(corners, target, )", "the same"),
+    "facade3d.rectify.homography.x_rectify_from_corners__mutmut_55": ("cv2.findHomography(corners, target, 1)", "the same"),
     "facade3d.survey.x_read_survey__mutmut_113": (
         "astype(None)",
         "astype(None) for astype(np.float64): pandas 3.1.2 makes float64 of None",

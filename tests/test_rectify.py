@@ -247,6 +247,7 @@ def test_output_size_limits_and_rounding():
     assert output_size(corners, None, 500) == (500, 200, None)  # the longer side to max_size
     assert output_size(corners, None, 2000) == (1000, 400, None)  # never enlarged
     assert output_size(corners * [1, 0.001], None, 2000) == (1000, 1, None)  # at least one pixel
+    assert output_size(corners * [0.0001, 1], None, 2000) == (1, 400, None)
     assert output_size(corners, (20.0, 5.0), 4000) == (1600, 400, (0.0125, 0.0125))  # 80 px/m, the finer of 50 and 80
     assert output_size(corners, (20.0, 5.0), 800) == (800, 200, (0.025, 0.025))
     assert output_size(corners, (0.5, 2000.0), 4000)[:2] == (1, 4000)
@@ -273,3 +274,24 @@ def test_rectify_from_corners_checks_its_input_and_keeps_its_fields():
     assert rectify_from_corners(CORNERS).sources == {} and rectify_from_corners(CORNERS).method == "corners"
     assert rectify_from_corners(CORNERS).confidence == 1.0 and rectify_from_corners(CORNERS).details is None
     assert max(rectify_from_corners(CORNERS * 5).width, rectify_from_corners(CORNERS * 5).height) == 2048
+
+
+@pytest.fixture
+def ascii_locale():
+    """The C locale's ASCII as Python's default text encoding (a user's LANG=C)."""
+    import locale
+
+    saved = locale.setlocale(locale.LC_CTYPE)
+    locale.setlocale(locale.LC_CTYPE, "C")
+    try:
+        if locale.getpreferredencoding(False).lower() in ("utf-8", "utf8"):
+            pytest.skip("Python runs in UTF-8 mode here: the locale cannot change the default text encoding")
+        yield
+    finally:
+        locale.setlocale(locale.LC_CTYPE, saved)
+
+
+def test_a_rectification_written_in_utf8_loads_whatever_the_locale(tmp_path, ascii_locale):
+    data = rectify_from_corners(CORNERS, sources={"πρόσοψη.jpg": np.eye(3)}).as_dict()
+    (tmp_path / "r.json").write_bytes(json.dumps(data, ensure_ascii=False).encode("utf-8"))  # by hand, not by save()
+    assert set(Rectification.load(tmp_path / "r.json").sources) == {"πρόσοψη.jpg"}
