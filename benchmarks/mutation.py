@@ -222,6 +222,15 @@ EQUIVALENT = {
     ),
     "facade3d.rectify.homography.x_rectify_from_corners__mutmut_54": ("cv2.findHomography(corners, target, )", "the same"),
     "facade3d.rectify.homography.x_rectify_from_corners__mutmut_55": ("cv2.findHomography(corners, target, 1)", "the same"),
+    "facade3d.register.x_register_facade__mutmut_377": (
+        "np.zeros(len(cloud), dtype=None), []",
+        "hollow as float zeros: stored into the u1 field hollow, 0 either way (protrude_features returns its own)",
+    ),
+    "facade3d.register.x_register_facade__mutmut_379": ("np.zeros(len(cloud), ), []", "the same"),
+    "facade3d.register.x_register_facade__mutmut_425": (
+        "local = refined[keep].astype(None)",
+        "float64 for float32 before the assignment into the cloud's f4 fields, which cast to float32 anyway",
+    ),
     "facade3d.survey.x_read_survey__mutmut_113": (
         "astype(None)",
         "astype(None) for astype(np.float64): pandas 3.1.2 makes float64 of None",
