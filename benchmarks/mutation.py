@@ -231,6 +231,12 @@ EQUIVALENT = {
         "local = refined[keep].astype(None)",
         "float64 for float32 before the assignment into the cloud's f4 fields, which cast to float32 anyway",
     ),
+    "facade3d.rectify.homography.x__apply__mutmut_3": (
+        "points = np.asarray(points, dtype=None)",
+        "column_stack with np.ones (float64) makes float64 of any points",
+    ),
+    "facade3d.rectify.homography.x__apply__mutmut_5": ("points = np.asarray(points, )", "the same"),
+    "facade3d.rectify.homography.x__apply__mutmut_19": ("mapped[:, 2:4]", "2:4 of three columns is 2:3"),
     "facade3d.survey.x_read_survey__mutmut_113": (
         "astype(None)",
         "astype(None) for astype(np.float64): pandas 3.1.2 makes float64 of None",

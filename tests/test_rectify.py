@@ -250,7 +250,7 @@ def test_output_size_limits_and_rounding():
     assert output_size(corners * [0.0001, 1], None, 2000) == (1, 400, None)
     assert output_size(corners, (20.0, 5.0), 4000) == (1600, 400, (0.0125, 0.0125))  # 80 px/m, the finer of 50 and 80
     assert output_size(corners, (20.0, 5.0), 800) == (800, 200, (0.025, 0.025))
-    assert output_size(corners, (0.5, 2000.0), 4000)[:2] == (1, 4000)
+    assert output_size(corners, (0.5, 2000.0), 4000)[:2] == (1, 4000) and output_size(corners, (2000.0, 0.5), 4000)[:2] == (4000, 1)
     trapezoid = np.array([[0.0, 0.0], [600.0, 0.0], [500.0, 300.0], [100.0, 300.0]])  # top 600, bottom 400: width 500
     assert output_size(trapezoid, None, 4000)[:2] == (500, round(np.hypot(100, 300)))
 
