@@ -288,3 +288,45 @@ def test_points_are_sorted_by_photo_and_role_and_the_rest_say_why_they_are_unuse
     ]
     assert unused[2]["reason"] == "pixel (99.6, 10.0) outside the photo (100x50)"
     assert unused[0]["reason"] == "photo c.jpg is not one of this facade's (a.jpg, b.jpg)"
+
+
+@pytest.mark.parametrize(
+    "text, row, problem",
+    [
+        ("id,E,N,code\nP1,1,2,wall\n", None, "missing column(s) H; expected header id,E,N,H,code"),
+        ("id,E,N,H,code\n", None, "no survey points"),
+        ("id,E,N,H,code\nP1,1, ,3,wall\n", "line 2 (id 'P1')", "missing N coordinate"),
+        ("id,E,N,H,code\nP1,1,2,3,wall\nP2,abc,2,3,wall\n", "line 3 (id 'P2')", "E coordinate 'abc' is not a number"),
+        ("id,E,N,H,code\nP1,1,2,-inf,wall\n", "line 2 (id 'P1')", "H coordinate '-inf' is not finite"),
+        ("id,E,N,H,code\nP1,1,2,3,wall\n  ,1,2,3,wall\n", "line 3", "empty point id"),
+        ("id,E,N,H,code\nP2,1,2,3,a\nP1,1,2,3,b\nP2,1,2,3,c\nP1,1,2,3,d\nP1,1,2,3,e\n", None, "duplicated point id(s): P1, P2"),
+    ],
+)
+def test_survey_messages_whole(tmp_path, text, row, problem):
+    path = write(tmp_path, "bad.csv", text)
+    with pytest.raises(InputError) as info:
+        read_survey(path)
+    assert (info.value.row, info.value.problem) == (row, problem)
+    assert str(info.value) == (f"{path}: {problem}" if row is None else f"{path}, {row}: {problem}")
+
+
+def test_survey_columns_are_chosen_stripped_and_typed(tmp_path):
+    text = "code,H,extra,N,E,id\n wall ,4.5,x,3931000.25,502000.5,  P1 \nopening,5,y,3931001,502001,P2\n"
+    table = read_survey(write(tmp_path, "s.csv", text))
+    assert list(table.columns) == ["id", "E", "N", "H", "code"]
+    assert table["id"].tolist() == ["P1", "P2"] and table["code"].tolist() == ["wall", "opening"]
+    assert [table[axis].dtype for axis in "ENH"] == [np.float64] * 3 and table.loc[1, "H"] == 5.0
+    assert table.loc[0, ["E", "N", "H"]].tolist() == [502000.5, 3931000.25, 4.5]
+    assert read_survey(write(tmp_path, "na.csv", "id,E,N,H,code\nNA,1,2,3,\n"))[["id", "code"]].values.tolist() == [["NA", ""]]
+    with pytest.raises(InputError, match=r"empty\.csv: not a readable CSV \(.+\)$"):  # pandas' own words inside
+        read_survey(write(tmp_path, "empty.csv", ""))
+
+
+def test_write_survey_bytes(tmp_path):
+    table = read_survey(write(tmp_path, "s.csv", GOOD_SURVEY))
+    table.loc[1, "H"] = 5.00004
+    table["extra"] = "dropped"
+    write_survey(tmp_path / "out.csv", table[["code", "extra", "H", "N", "E", "id"]])
+    assert (tmp_path / "out.csv").read_bytes() == (
+        b"id,E,N,H,code\nP1,502000.1234,3931000.5000,4.2000,wall\nP2,502001.0000,3931001.0000,5.0000,opening\n"
+    )
