@@ -449,6 +449,7 @@ def test_elements_table_rows_extents_and_hollow():
         ["cx_px", "cy_px", "width_px", "height_px", "angle_deg"]
     ].tolist() == [1.23, 2.35, 3.46, 4.57, 5.68]
     spread = measured[0].__class__(**{**measured[0].__dict__, "spread_m": 0.123456, "depth_protrusion_m": 0.654321})
-    got = elements_table("f1", [spread], (0.012345, 0.012345), labels.shape, "m").iloc[0]
-    assert (got["protrusion_spread_m"], got["depth_protrusion_m"], got["area_m2"]) == (0.1235, 0.6543, round(200 * 0.012345**2, 4))
-    assert got["s_min_m"] == round(40 * 0.012345, 4) and got["t_max_m"] == round(50 * 0.012345, 4)
+    got = elements_table("f1", [spread], (0.0123456, 0.0123457), labels.shape, "m").iloc[0]
+    assert (got["protrusion_spread_m"], got["depth_protrusion_m"], got["area_m2"]) == (0.1235, 0.6543, 0.0305)
+    # columns 40-59 and rows 10-19 of 60: s over [40, 60] pixels, t over [60 - 20, 60 - 10], to 0.1 mm
+    assert (got["s_min_m"], got["s_max_m"], got["t_min_m"], got["t_max_m"]) == (0.4938, 0.7407, 0.4938, 0.6173)
