@@ -237,6 +237,45 @@ EQUIVALENT = {
     ),
     "facade3d.rectify.homography.x__apply__mutmut_5": ("points = np.asarray(points, )", "the same"),
     "facade3d.rectify.homography.x__apply__mutmut_19": ("mapped[:, 2:4]", "2:4 of three columns is 2:3"),
+    "facade3d.register.x_robust_similarity__mutmut_1": (
+        "best = None",
+        "the initial best mask: the first triple that fits replaces the initial best; when none does, fewer than 3 inliers raise either way",
+    ),
+    "facade3d.register.x_robust_similarity__mutmut_3": ("best = np.ones(len(source), dtype=None)", "the same"),
+    "facade3d.register.x_robust_similarity__mutmut_5": ("best = np.ones(len(source), )", "the same"),
+    "facade3d.register.x_robust_similarity__mutmut_7": (
+        "best_count, best_error = +1, np.inf",
+        "the initial count +1 or -2 for -1: the first triple that fits replaces the initial best; when none does, fewer than 3 inliers raise either way",
+    ),
+    "facade3d.register.x_robust_similarity__mutmut_8": ("best_count, best_error = -2, np.inf", "the same"),
+    "facade3d.register.x_umeyama__mutmut_29": ("target + mu_t", "xt.T @ xs with xs centred: a constant added to xt's rows adds nothing"),
+    "facade3d.register.x_umeyama__mutmut_32": ("np.linalg.svd(xs, compute_uv=None)", "svd(compute_uv=None) for False: both falsy"),
+    "facade3d.register.x_umeyama__mutmut_59": (
+        "or 2.0])",
+        "the sign of an orthogonal matrix's determinant is never 0: the `or` is never taken",
+    ),
+    "facade3d.register.xǁSurveySurfaceǁ__init____mutmut_30": (
+        "(i - 1) % 3",
+        "the triangle's three edges in another order: the same longest",
+    ),
+    "facade3d.register.xǁSurveySurfaceǁ__init____mutmut_31": ("(i + 2) % 3", "the same"),
+    "facade3d.register.xǁSurveySurfaceǁ__init____mutmut_49": (
+        "self.triangles.astype(None)",
+        "open3d's triangle indices as int64 instead of int32: the same triangles",
+    ),
+    "facade3d.register.xǁSurveySurfaceǁsigned_distance__mutmut_14": (
+        'closest["points"].numpy().astype(None)',
+        "open3d's float32 closest points kept float32: every use is a difference with float64, promoted exactly",
+    ),
+    "facade3d.register.xǁSurveySurfaceǁsigned_distance__mutmut_26": (
+        'np.einsum("IJ,IJ->I", normals, towards - nearest)',
+        "einsum's subscripts in upper case: the same labels",
+    ),
+    "facade3d.register.xǁSurveySurfaceǁsigned_distance__mutmut_31": ("normals[flip] /= -1", "/= -1 for *= -1: the same"),
+    "facade3d.register.xǁSurveySurfaceǁsigned_distance__mutmut_41": (
+        'np.einsum("IJ,IJ->I", points - nearest, normals)',
+        "einsum's subscripts in upper case",
+    ),
     "facade3d.survey.x_read_survey__mutmut_113": (
         "astype(None)",
         "astype(None) for astype(np.float64): pandas 3.1.2 makes float64 of None",

@@ -544,3 +544,67 @@ def test_the_refinement_uses_the_settings_iterations_and_tolerance():
     refinement = record["refinement"]
     assert refinement["reason"] == "max_iterations" and not record["converged"] and len(refinement["iterations"]) == 1
     assert (refinement["max_iterations"], refinement["tolerance"]) == (1, 0.01)
+
+
+def test_refine_defaults_and_float64_points():
+    _, outcome = refine(POINTS, np.ones(3, bool), ScriptedSurface([1.0, 0.996]), np.zeros(3))
+    assert outcome.converged is True and outcome.reason == "largest distance changed by <= 0.5%"  # the default 0.5 %
+    _, outcome = refine(POINTS, np.ones(3, bool), ScriptedSurface([1.0, 0.99, 0.5, 0.25]), np.zeros(3), max_iterations=3)
+    assert outcome.converged is False and len(outcome.iterations) == 3  # 1 % is more than the default tolerance
+    _, outcome = refine(POINTS, np.ones(3, bool), ScriptedSurface([1e6 / 2**k for k in range(25)]), np.zeros(3))
+    assert outcome.converged is False and outcome.reason == "max_iterations" and len(outcome.iterations) == 20  # the default
+    moved, _ = refine(POINTS.astype(np.float32), np.ones(3, bool), ScriptedSurface([0.1, 0.0]), np.zeros(3))
+    assert moved.dtype == np.float64 and moved[0, 2] == -0.1
+    moved, _ = refine(POINTS.astype(int), np.ones(3, bool), ScriptedSurface([0.25, 0.0]), np.zeros(3))
+    assert moved[0, 2] == -0.25
+
+
+def test_the_control_rms_is_over_the_used_points():
+    _, record, _ = run(gcps=make_gcps({"C1": (0.01, 0.0, 0.0), "C3": (0.0, -0.02, 0.0)}))
+    residuals = np.array([p["residual_m"] for p in record["control_points"]])
+    assert all(p["used"] for p in record["control_points"]) and np.abs(residuals).max() > 1e-3
+    assert record["control_rms_m"] == pytest.approx(np.sqrt((residuals**2).sum(axis=1).mean()), rel=1e-12)
+
+
+def test_float32_and_integer_inputs_give_the_float64_results():
+    rng = np.random.default_rng(8)
+    source = rng.uniform(-50, 50, (6, 3)).astype(np.float32)
+    target = (1.7 * source.astype(np.float64) @ turn(33).T + 1000.0).astype(np.float32)
+    fit, exact = umeyama(source, target), umeyama(source.astype(np.float64), target.astype(np.float64))
+    assert fit.scale == exact.scale and np.array_equal(fit.rotation, exact.rotation) and np.array_equal(fit.translation, exact.translation)
+    assert np.array_equal(exact.apply(source), exact.apply(source.astype(np.float64)))
+    x, y = np.meshgrid(np.arange(0.0, 6.1, 1.5), np.arange(0.0, 4.1, 1.0))
+    flat = np.column_stack([x.ravel(), y.ravel(), 0.1 * x.ravel() + 0.01 * y.ravel()]) + [1000.3, 2000.7, 0.0]
+    query = np.array([[1003.1, 2002.2, 0.9]])
+    towards = np.array([1003.0, 2002.0, 50.0])
+    single = SurveySurface(flat.astype(np.float32)).signed_distance(query, towards)[0]
+    assert single == SurveySurface(flat.astype(np.float32).astype(np.float64)).signed_distance(query, towards)[0]
+    assert np.array_equal(SurveySurface(flat).vertices, flat)
+
+
+def test_umeyama_collinearity_is_relative_to_the_spread_and_named():
+    line = np.outer(np.linspace(0.0, 1000.0, 5), [0.6, 0.8, 0.0])
+    bent = line + np.array([[0, 0, 0], [0, 0, 1e-4], [0, 0, 0], [0, 0, -1e-4], [0, 0, 0]])  # 0.1 mm off a 1 km line
+    message = r"^the control points are collinear: no rotation about their line can be found$"
+    with pytest.raises(ValueError, match=message):
+        umeyama(bent, bent)
+    tiny = np.array([[0.0, 0, 0], [0.01, 0, 0], [0, 1e-4, 0], [0.01, 1e-4, 0]])  # 1 cm by 0.1 mm
+    assert umeyama(tiny, tiny).scale == pytest.approx(1.0)
+    nearly = line + np.array([[0, 0, 0], [0, 0, 1e-5], [0, 0, 0], [0, 0, -1e-5], [0, 0, 0]]) * 1e-3  # 1e-8 m off 1 km
+    with pytest.raises(ValueError, match=message):
+        umeyama(nearly, nearly)
+    modest = np.array([[0.0, 0, 0], [0.5, 0, 0], [0, 7e-7, 0], [0.5, 7e-7, 0]])  # 0.5 m by 0.7 micron: s1/s0 above 1e-6
+    assert umeyama(modest, modest).scale == pytest.approx(1.0)
+
+
+def test_survey_surface_default_edge_and_a_camera_close_to_a_shifted_plane():
+    triangle = np.array([[0.0, 0.0, -50.0], [3.5, 0.0, -50.0], [0.0, 1.0, -50.0]])  # longest edge 3.64 m: dropped by default
+    assert not SurveySurface(triangle).covers(np.array([[0.5, 0.3, -50.0]]))[0]
+    assert SurveySurface(triangle, max_edge_m=3.7).covers(np.array([[0.5, 0.3, -50.0]]))[0]
+    x, y = np.meshgrid(np.arange(0.0, 6.1, 1.0), np.arange(0.0, 4.1, 1.0))
+    plane = np.column_stack([x.ravel(), y.ravel(), np.full(x.size, -50.0)])  # far from the origin
+    surface = SurveySurface(plane)
+    point = np.array([[2.5, 1.5, -49.8]])
+    for camera, sign in (([3.0, 2.0, -40.0], 1.0), ([3.0, 2.0, -49.5], 1.0), ([3.0, 2.0, -60.0], -1.0)):
+        distance, normals = surface.signed_distance(point, np.array(camera))
+        assert distance == pytest.approx([0.2 * sign], abs=1e-5) and normals[0] == pytest.approx([0, 0, sign]), camera
