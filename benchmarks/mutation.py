@@ -276,6 +276,25 @@ EQUIVALENT = {
         'np.einsum("IJ,IJ->I", points - nearest, normals)',
         "einsum's subscripts in upper case",
     ),
+    "facade3d.elements.x_back_face_depth__mutmut_14": (
+        "distance.max() + 2 / BACK_FACE_BIN_M",
+        "the histogram runs further beyond the last distance: empty bins, the same densest one",
+    ),
+    "facade3d.elements.x_back_face_depth__mutmut_15": ("distance.max() + 3 * BACK_FACE_BIN_M", "the same: one more empty bin"),
+    "facade3d.elements.x_find_elements__mutmut_33": (
+        "cv2.findContours(mask.astype(np.uint8), None, cv2.CHAIN_APPROX_SIMPLE)",
+        "findContours' mode None is 0, RETR_EXTERNAL",
+    ),
+    "facade3d.elements.x_find_elements__mutmut_41": (
+        "max(contours, key=None)",
+        "an ndimage.label component (4-connected) has one external contour: max of one whatever the key",
+    ),
+    "facade3d.elements.x_find_elements__mutmut_43": ("max(contours, )", "the same"),
+    "facade3d.elements.x_find_elements__mutmut_55": ("[:, 0, :].astype(None)", "astype(None) is astype(float64)"),
+    "facade3d.elements.x_find_elements__mutmut_68": ("angle)).astype(None)", "the same"),
+    "facade3d.survey.x_write_survey__mutmut_2": ("index=None", "to_csv(index=None) writes no index, as False (checked byte for byte)"),
+    "facade3d.survey.x_write_survey__mutmut_4": ("lineterminator=None", 'lineterminator None or left out is os.linesep: "\\n" on POSIX'),
+    "facade3d.survey.x_write_survey__mutmut_8": ('float_format="%.4f", )', "the same"),
     "facade3d.survey.x_read_survey__mutmut_113": (
         "astype(None)",
         "astype(None) for astype(np.float64): pandas 3.1.2 makes float64 of None",

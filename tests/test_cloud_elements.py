@@ -353,7 +353,8 @@ def test_survey_points_on_a_back_face_give_the_protrusion():
         [
             on_pixel(30, 30, 0.40),  # inside the left window, behind the wall
             on_pixel(32, 35, 0.44),
-            on_pixel(46, 30, 0.42),  # one pixel right of it: within the default 2-pixel growth
+            on_pixel(46, 30, 0.45),  # two pixels right of it: within the default 2-pixel growth
+            on_pixel(47, 30, 0.9),  # three: beyond it
             on_pixel(49, 30, 9.0),  # beyond it
             on_pixel(30, 40, 0.01),  # less than min_depth_m behind the wall: a point on the wall
             on_pixel(35, 40, 3.5),  # more than max_depth_m behind
@@ -368,12 +369,12 @@ def test_survey_points_on_a_back_face_give_the_protrusion():
     codes = np.array(["opening"] * len(survey))
     out = survey_protrusions(elements, instances, SameGrid(), Pinhole(), [FlatPlane()], survey, codes)
     got = next(e for e in out if e.instance == window.instance)
-    assert got.protrusion_m == pytest.approx(0.42) and got.source == "survey"
-    assert got.spread_m == pytest.approx(1.4826 * 0.02) and np.isnan(got.depth_protrusion_m)  # the depth's estimate kept
+    assert got.protrusion_m == pytest.approx(0.44) and got.source == "survey"
+    assert got.spread_m == pytest.approx(1.4826 * 0.01) and np.isnan(got.depth_protrusion_m)  # the depth's estimate kept
     assert [e.source for e in out if e.instance != window.instance] == ["depth", "depth"]
     assert next(
         e
-        for e in survey_protrusions(elements, instances, SameGrid(), Pinhole(), [FlatPlane()], survey, codes, band_px=0)
+        for e in survey_protrusions(elements, instances, SameGrid(), Pinhole(), [FlatPlane()], survey, codes, band_px=1)
         if e.instance == window.instance
     ).protrusion_m == pytest.approx(0.42)
     only = survey_protrusions(
@@ -453,3 +454,78 @@ def test_elements_table_rows_extents_and_hollow():
     assert (got["protrusion_spread_m"], got["depth_protrusion_m"], got["area_m2"]) == (0.1235, 0.6543, 0.0305)
     # columns 40-59 and rows 10-19 of 60: s over [40, 60] pixels, t over [60 - 20, 60 - 10], to 0.1 mm
     assert (got["s_min_m"], got["s_max_m"], got["t_min_m"], got["t_max_m"]) == (0.4938, 0.7407, 0.4938, 0.6173)
+
+
+def test_outlines_specks_triangles_and_arches():
+    labels = drawn_labels()
+    assert len(find_elements(labels, ETRIMS, min_area_px=0)[0]) == 4  # the 2 x 2 speck too, nothing more
+    triangle = np.full((40, 40), BUILDING, np.uint8)
+    cv2.fillPoly(triangle, [np.array([[5, 5], [30, 5], [5, 30]])], int(WINDOW))
+    (element,) = find_elements(triangle, ETRIMS)[0]
+    assert len(element.polygon) == 3 and element.rectangular is False  # three corners: an outline, not a box
+    door = next(e for e in find_elements(labels, ETRIMS)[0] if e.cls == "door")
+    contours, _ = cv2.findContours((labels == DOOR).astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    outline = contours[0][:, 0, :].astype(np.float64)
+    closed = np.vstack([door.polygon, door.polygon[:1]])
+    a, b = closed[:-1], closed[1:]  # the polygon's edges, the closing one included
+    t = np.clip(np.einsum("ekd,ed->ek", outline[None] - a[:, None], b - a) / ((b - a) ** 2).sum(axis=1)[:, None], 0, 1)
+    gap = np.linalg.norm(outline[None] - (a[:, None] + t[..., None] * (b - a)[:, None]), axis=2).min(axis=0)
+    assert len(door.polygon) < len(outline) and gap.max() <= 1.0 and gap.max() > 0.5  # simplified to within one pixel
+
+
+def test_protrusion_defaults_a_near_wall_and_every_element_after_a_short_one(caplog):
+    labels = drawn_labels()
+    elements, instances = find_elements(labels, ETRIMS)
+    wall = labels == BUILDING
+    rng = np.random.default_rng(3)
+    points = recessed(labels, {WINDOW: 0.52, DOOR: 2.5})
+    window_1 = instances == 1
+    reveal = window_1 & (np.arange(labels.shape[1]) < 28)[None, :]  # its left third: reveals between wall and back face
+    points[..., 2] += np.where(labels == DOOR, rng.normal(0, 0.02, labels.shape), 0.0)
+    points[reveal, 2] = 10.0 + rng.uniform(0.0, 0.5, reveal.sum())
+    out = with_protrusions(elements, instances, points, wall)  # band 6, back face, hollow beyond 2 m
+    by = {e.instance: e for e in out}
+    distance = points[window_1][:, 2] - 10.0
+    assert by[1].protrusion_m == pytest.approx(0.52, abs=1e-6) and by[1].protrusion_m - np.mean(distance) > 0.05
+    band = ndimage.binary_dilation(window_1, iterations=6) & (instances == 0) & wall
+    assert by[1].wall_points == int(band.sum())
+    door = next(e for e in out if e.cls == "door")
+    door_distance = points[instances == door.instance][:, 2] - 10.0
+    assert door.spread_m == pytest.approx(float(np.std(door_distance)), abs=1e-9) and door.spread_m > 0.015  # hollow: std
+    at = float(np.median(door_distance))
+    edge = {e.instance: e for e in with_protrusions(elements, instances, points, wall, hollow_depth_m=at)}[door.instance]
+    assert edge.spread_m < 0.9 * door.spread_m  # exactly at hollow_depth_m: still a back face
+    near = recessed(labels, {WINDOW: 0.3})
+    near[..., 2] *= 0.05  # the wall 0.5 m ahead, the window 1.5 cm behind it
+    assert with_protrusions(elements, instances, near, wall)[0].protrusion_m == pytest.approx(0.015, abs=1e-6)
+    sky = points.copy()
+    sky[window_1] = np.nan
+    with caplog.at_level(logging.WARNING, logger="facade3d.elements"):
+        after = with_protrusions(elements, instances, sky, wall)
+    assert [e.instance for e in after] == [1, 2, 3] and np.isnan(after[0].protrusion_m) and np.isfinite(after[1].protrusion_m)
+
+
+def test_back_face_depth_of_float32_distances_is_the_float64_one():
+    rng = np.random.default_rng(9)
+    distance = np.concatenate([rng.normal(0.4, 0.005, 301), rng.uniform(0, 0.4, 200)]).astype(np.float32)
+    assert back_face_depth(distance) == back_face_depth(distance.astype(np.float64))
+
+
+def test_survey_points_at_the_grid_edges_close_to_the_camera_and_logged(caplog):
+    labels = np.full((40, 60), BUILDING, np.uint8)
+    labels[0:10, 0:10] = WINDOW  # in the top left corner
+    labels[20:30, 30:40] = WINDOW
+    elements, instances = find_elements(labels, ETRIMS)
+
+    class Near:
+        def signed_distance(self, points):
+            return 0.5 - np.asarray(points)[:, 2]  # a wall 0.5 m ahead
+
+    survey = np.array([[(0 - 80) / 200.0 * 0.9, (5 - 60) / 200.0 * 0.9, 0.9], [(5 - 80) / 200.0 * 0.9, (0 - 60) / 200.0 * 0.9, 0.9]])
+    with caplog.at_level(logging.INFO, logger="facade3d.elements"):
+        out = survey_protrusions(elements, instances, SameGrid(), Pinhole(), [Near()], survey, np.array(["opening"] * 2))
+    assert out[0].source == "survey" and out[0].protrusion_m == pytest.approx(0.4) and out[1].source == "depth"
+    assert caplog.messages == ["window_1: back face from 2 survey point(s): 0.400 m (depth source: nan m)"]
+    across = np.array([on_pixel(35, 25, 0.6)])  # column 35, row 25: in the second window only
+    swapped = survey_protrusions(elements, instances, SameGrid(), Pinhole(), [FlatPlane()], across, np.array(["opening"]))
+    assert [e.source for e in swapped] == ["depth", "survey"]
