@@ -295,6 +295,10 @@ EQUIVALENT = {
     "facade3d.survey.x_write_survey__mutmut_2": ("index=None", "to_csv(index=None) writes no index, as False (checked byte for byte)"),
     "facade3d.survey.x_write_survey__mutmut_4": ("lineterminator=None", 'lineterminator None or left out is os.linesep: "\\n" on POSIX'),
     "facade3d.survey.x_write_survey__mutmut_8": ('float_format="%.4f", )', "the same"),
+    "facade3d.register.x_register_facade__mutmut_141": (
+        "else np.zeros((0, 4))",
+        "no check errors as (0, 4): accuracy reshapes them to (-1, 3), no errors either way",
+    ),
     "facade3d.survey.x_read_survey__mutmut_113": (
         "astype(None)",
         "astype(None) for astype(np.float64): pandas 3.1.2 makes float64 of None",
