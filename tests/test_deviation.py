@@ -605,3 +605,16 @@ def test_points_are_taken_as_float64():
 
     for given in (np.ones((2, 3), np.float32), [[1, 2, 3]], np.ones((1, 3), np.int16)):
         assert as_points(given, "p").dtype == np.float64
+
+
+def test_points_beyond_a_knife_edge_take_the_sign_of_either_equally_close_face():
+    """Two faces meeting at a sharp edge (a wedge opening 11 degrees): beyond the edge both are equally close, and a
+    point in front of either is in front (module notes). Open3d's first face alone, or the last tied face alone,
+    gets the sign of some of these points wrong."""
+    mesh = np.array([[0.0, 0.0, 0.0], [10.0, 0.0, 0.0], [0.0, 5.0, 0.0], [0.0, 5.0, -1.0]])
+    triangles = [[0, 1, 2], [0, 3, 1]]  # normals +z and about -z
+    y, z = np.meshgrid(-np.linspace(0.2, 2.0, 10), np.linspace(-1.0, 1.0, 21))
+    points = np.column_stack([np.full(y.size, 3.0), y.ravel(), z.ravel()])
+    expected = brute_force_signed_distance(points, mesh, triangles)
+    assert (expected > 0).sum() > 150  # in front of one face or the other nearly everywhere beyond the edge
+    assert np.allclose(signed_distance_to_mesh(points, mesh, triangles, ZERO), expected, atol=1e-9)
