@@ -1,6 +1,6 @@
 """Mutation testing of the geometry core (mutmut, pinned in pyproject's ``mutation`` extra): a score per module.
 
-Usage: .venv/bin/python benchmarks/mutation.py [MODULE ...] [--fast] [--max-children 1] [--report]   (or ``make mutation``)
+Usage: .venv/bin/python benchmarks/mutation.py [MODULE ...] [--fast] [--survivors] [--max-children 1] [--report]   (or ``make mutation``)
 
 Each module is mutated on its own in ``build/mutation/<module>`` (a copy of src/,
 tests/ and resources/) and only its own test files run against its mutants, so a
@@ -13,6 +13,9 @@ the last run's table again without running. Slow: minutes
 per module on two cores; not part of ``make test``. ``--fast`` leaves out the tests marked ``campaign``
 (tests/conftest.py: those that render a synthetic campaign, which every forked mutant would render again),
 so a module's mutants meet only its tests on small in-memory inputs; the table's ``tests`` column says which.
+``--survivors`` tests again, against the current tests, only the mutants the module's last finished run left alive
+(survived or not reached): with the module's source unchanged (checked) and tests only added, a killed mutant stays
+killed, so the score is the one a full run would give; the table's ``run`` column names the full run's commit.
 """
 
 from __future__ import annotations
@@ -31,7 +34,7 @@ import pandas as pd
 REPO = Path(__file__).resolve().parents[1]
 #: module -> (its source file, the test files that run against its mutants)
 MODULES = {
-    "register": ("src/facade3d/register.py", ["tests/test_register.py"]),
+    "register": ("src/facade3d/register.py", ["tests/test_register.py", "tests/test_register_fast.py"]),
     "resection": ("src/facade3d/resection.py", ["tests/test_resection.py"]),
     "deviation": ("src/facade3d/deviation/distances.py", ["tests/test_deviation.py"]),
     "protrusion": ("src/facade3d/protrusion.py", ["tests/test_protrusion.py", "tests/test_register.py", "tests/test_cloud_elements.py"]),
@@ -76,6 +79,226 @@ EQUIVALENT = {
         "to_markdown(index=None) for False: pandas passes showindex=None, and tabulate shows no index",
     ),
     "facade3d.table1.x_table1_markdown__mutmut_126": ("PAPER.to_markdown(index=None)", "the same"),
+    "facade3d.deviation.distances.x_signed_distance_to_mesh__mutmut_48": (
+        "faces[:, 2] - faces[:, 1]",
+        "(b - a) x (c - b) = (b - a) x (c - a): the same normal",
+    ),
+    "facade3d.deviation.distances.x_signed_distance_to_mesh__mutmut_66": (
+        "vertices.mean(axis=None)",
+        "open3d's coordinates centred on one number instead of the centroid: open3d's first face only bounds the distance from above; every face within that bound is measured in float64 after it, so another first face costs time, not a different result",
+    ),
+    "facade3d.deviation.distances.x_signed_distance_to_mesh__mutmut_72": (
+        "(faces.reshape(-1, 3) + centre)",
+        "the mesh given to open3d shifted: open3d's first face only bounds the distance from above; every face within that bound is measured in float64 after it, so another first face costs time, not a different result",
+    ),
+    "facade3d.deviation.distances.x_signed_distance_to_mesh__mutmut_78": (
+        "faces.reshape(-2, 3)",
+        "reshape(-2, 3) for (-1, 3): numpy 2 takes any negative size as the unknown one",
+    ),
+    "facade3d.deviation.distances.x_signed_distance_to_mesh__mutmut_87": (
+        "np.arange(3 * len(faces), dtype=None)",
+        "open3d's triangle indices as int64 instead of int32: the same triangles",
+    ),
+    "facade3d.deviation.distances.x_signed_distance_to_mesh__mutmut_89": (
+        "np.arange(3 * len(faces), )",
+        "the same (dtype left out: int64)",
+    ),
+    "facade3d.deviation.distances.x_signed_distance_to_mesh__mutmut_93": (
+        "dtype=np.int32).reshape(-2, 3)",
+        "reshape(-2, 3) for (-1, 3): the same",
+    ),
+    "facade3d.deviation.distances.x_signed_distance_to_mesh__mutmut_101": (
+        "(vertices + centre).astype(np.float32)",
+        "open3d queried at shifted points: open3d's first face only bounds the distance from above; every face within that bound is measured in float64 after it, so another first face costs time, not a different result",
+    ),
+    "facade3d.deviation.distances.x_signed_distance_to_mesh__mutmut_169": (
+        'np.einsum("IJ,IJ->I", offset[tied]',
+        "einsum's subscripts in upper case: the same labels",
+    ),
+    "facade3d.deviation.distances.x_baseline_vertices__mutmut_40": ("flat[:, :2], )", "griddata's method left out: its default is linear"),
+    "facade3d.deviation.distances.x_closest_points_on_triangles__mutmut_34": (
+        'np.einsum("IJ,IJ->I", ab, points - a)',
+        "einsum's subscripts in upper case: the same labels",
+    ),
+    "facade3d.deviation.distances.x_closest_points_on_triangles__mutmut_43": ('np.einsum("IJ,IJ->I", ac, points - a)', "the same"),
+    "facade3d.deviation.distances.x_closest_points_on_triangles__mutmut_53": ('np.einsum("IJ,IJ->I", ab, points - b)', "the same"),
+    "facade3d.deviation.distances.x_closest_points_on_triangles__mutmut_62": ('np.einsum("IJ,IJ->I", ac, points - b)', "the same"),
+    "facade3d.deviation.distances.x_closest_points_on_triangles__mutmut_72": ('np.einsum("IJ,IJ->I", ab, points - c)', "the same"),
+    "facade3d.deviation.distances.x_closest_points_on_triangles__mutmut_81": ('np.einsum("IJ,IJ->I", ac, points - c)', "the same"),
+    "facade3d.deviation.distances.x_closest_points_on_triangles__mutmut_119": (
+        "(d1 < 0) & (d2 <= 0)",
+        "a Voronoi region's test made strict: on the boundary of two regions the next region that holds gives the same closest point (its feature's formula agrees there; no difference over 30,000 integer points on and around 45 integer triangles, where the boundaries are hit exactly)",
+    ),
+    "facade3d.deviation.distances.x_closest_points_on_triangles__mutmut_121": ("(d1 <= 0) & (d2 < 0)", "the same, another region's bound"),
+    "facade3d.deviation.distances.x_closest_points_on_triangles__mutmut_124": ("(d3 > 0) & (d4 <= d3)", "the same, another region's bound"),
+    "facade3d.deviation.distances.x_closest_points_on_triangles__mutmut_126": ("(d3 >= 0) & (d4 < d3)", "the same, another region's bound"),
+    "facade3d.deviation.distances.x_closest_points_on_triangles__mutmut_129": ("(vc < 0) & (d1 >= 0)", "the same, another region's bound"),
+    "facade3d.deviation.distances.x_closest_points_on_triangles__mutmut_131": ("(d1 > 0) & (d3 <= 0)", "the same, another region's bound"),
+    "facade3d.deviation.distances.x_closest_points_on_triangles__mutmut_133": ("(d1 >= 0) & (d3 < 0)", "the same, another region's bound"),
+    "facade3d.deviation.distances.x_closest_points_on_triangles__mutmut_136": ("(d6 > 0) & (d5 <= d6)", "the same, another region's bound"),
+    "facade3d.deviation.distances.x_closest_points_on_triangles__mutmut_138": ("(d6 >= 0) & (d5 < d6)", "the same, another region's bound"),
+    "facade3d.deviation.distances.x_closest_points_on_triangles__mutmut_141": ("(vb < 0) & (d2 >= 0)", "the same, another region's bound"),
+    "facade3d.deviation.distances.x_closest_points_on_triangles__mutmut_143": ("(d2 > 0) & (d6 <= 0)", "the same, another region's bound"),
+    "facade3d.deviation.distances.x_closest_points_on_triangles__mutmut_145": ("(d2 >= 0) & (d6 < 0)", "the same, another region's bound"),
+    "facade3d.deviation.distances.x_closest_points_on_triangles__mutmut_149": (
+        "(va < 0) & (d4 - d3 >= 0)",
+        "the same, another region's bound",
+    ),
+    "facade3d.deviation.distances.x_closest_points_on_triangles__mutmut_152": ("(d4 - d3 > 0)", "the same, another region's bound"),
+    "facade3d.deviation.distances.x_closest_points_on_triangles__mutmut_155": ("(d5 - d6 > 0)", "the same, another region's bound"),
+    "facade3d.deviation.distances.x__faces_within__mutmut_10": (
+        "np.linalg.norm(high - low, axis=1) * 2",
+        "the faces' reach 4x too long: more pairs tried, the gap test then keeps the same ones",
+    ),
+    "facade3d.deviation.distances.x__faces_within__mutmut_19": (
+        "half, 1e-2)) / np.log(4.0)).astype(None)",
+        "size classes as floats: _faces_within's size classes only group the kd-tree queries; each group is searched to its own largest reach, so any grouping pairs every face within reach",
+    ),
+    "facade3d.deviation.distances.x__faces_within__mutmut_21": (
+        "half, 1e-2)) * np.log(4.0)",
+        "other size classes: _faces_within's size classes only group the kd-tree queries; each group is searched to its own largest reach, so any grouping pairs every face within reach",
+    ),
+    "facade3d.deviation.distances.x__faces_within__mutmut_27": ("np.maximum(half, 1.01)", "the same"),
+    "facade3d.deviation.distances.x__faces_within__mutmut_29": ("half, 1e-2)) / np.log(5.0)", "the same"),
+    "facade3d.deviation.distances.x__faces_within__mutmut_31": (
+        "radius, 1e-2)) / np.log(4.0)).astype(None)",
+        "the same, for the points' classes",
+    ),
+    "facade3d.deviation.distances.x__faces_within__mutmut_33": ("radius, 1e-2)) * np.log(4.0)", "the same"),
+    "facade3d.deviation.distances.x__faces_within__mutmut_39": ("np.maximum(radius, 1.01)", "the same"),
+    "facade3d.deviation.distances.x__faces_within__mutmut_41": ("radius, 1e-2)) / np.log(5.0)", "the same"),
+    "facade3d.register.x_register_facade__mutmut_17": (
+        "grid.rays(pixels) if (len(names)) or True",
+        "depth and rays sampled at no pixels: the (0, 3) array too",
+    ),
+    "facade3d.register.x_register_facade__mutmut_84": ("robust_note = None", 'None for "" before `robust_note or ...`: both falsy'),
+    "facade3d.register.x_register_facade__mutmut_135": (
+        "if (len(check_names)) or True else",
+        "the similarity applied to no check points minus no targets: the (0, 3) array too",
+    ),
+    "facade3d.register.x_register_facade__mutmut_207": ("np.zeros((2, 3)))[0]", "the first of two origins mapped: the same camera centre"),
+    "facade3d.register.x_register_facade__mutmut_263": (
+        "if (wall.any()) or True else 0.0",
+        "the wall has at least 3 points here (checked above)",
+    ),
+    "facade3d.register.x_register_facade__mutmut_266": ("if wall.any() else 1.0", "the same: never taken"),
+    "facade3d.register.x_register_facade__mutmut_322": (
+        "extent_disagreement(np.zeros((0, 2)), None)",
+        "fewer than 3 points of either give extent_disagreement's NaNs: with no model points the survey's are never looked at",
+    ),
+    "facade3d.register.x_register_facade__mutmut_326": (
+        "extent_disagreement(np.zeros((1, 2)), np.zeros((0, 2)))",
+        "one model point: fewer than 3 points of either give extent_disagreement's NaNs",
+    ),
+    "facade3d.register.x_register_facade__mutmut_327": (
+        "extent_disagreement(np.zeros((0, 3)), np.zeros((0, 2)))",
+        "fewer than 3 points of either give extent_disagreement's NaNs: with no model points the survey's are never looked at",
+    ),
+    "facade3d.register.x_register_facade__mutmut_329": (
+        "extent_disagreement(np.zeros((0, 2)), np.zeros((1, 2)))",
+        "fewer than 3 points of either give extent_disagreement's NaNs: with no model points the survey's are never looked at",
+    ),
+    "facade3d.register.x_register_facade__mutmut_330": (
+        "extent_disagreement(np.zeros((0, 2)), np.zeros((0, 3)))",
+        "fewer than 3 points of either give extent_disagreement's NaNs: with no model points the survey's are never looked at",
+    ),
+    "facade3d.deviation.distances.x_closest_points_on_triangles__mutmut_8": (
+        "points = np.asarray(points, dtype=None)",
+        "the points only meet the float64 vertices in differences (points - a, - b, - c): float32 or integer points are promoted exactly",
+    ),
+    "facade3d.deviation.distances.x_closest_points_on_triangles__mutmut_10": ("points = np.asarray(points, )", "the same"),
+    "facade3d.rectify.homography.xǁRectificationǁwarp__mutmut_12": (
+        "borderMode=None",
+        "warpPerspective's borderMode None or left out is its default, BORDER_CONSTANT",
+    ),
+    "facade3d.rectify.homography.xǁRectificationǁwarp__mutmut_18": ("flags=flags, borderValue=fill", "the same"),
+    "facade3d.rectify.homography.xǁRectificationǁload__mutmut_8": (
+        'encoding="UTF-8"',
+        'encoding "UTF-8" for "utf-8": codec names ignore case',
+    ),
+    "facade3d.rectify.homography.x_rectify_from_corners__mutmut_51": (
+        "cv2.findHomography(corners, target, None)",
+        "findHomography's method None, left out or 1 for 0: through exactly four points every method gives the exact homography",
+    ),
+    "facade3d.rectify.homography.x_rectify_from_corners__mutmut_54": ("cv2.findHomography(corners, target, )", "the same"),
+    "facade3d.rectify.homography.x_rectify_from_corners__mutmut_55": ("cv2.findHomography(corners, target, 1)", "the same"),
+    "facade3d.register.x_register_facade__mutmut_377": (
+        "np.zeros(len(cloud), dtype=None), []",
+        "hollow as float zeros: stored into the u1 field hollow, 0 either way (protrude_features returns its own)",
+    ),
+    "facade3d.register.x_register_facade__mutmut_379": ("np.zeros(len(cloud), ), []", "the same"),
+    "facade3d.register.x_register_facade__mutmut_425": (
+        "local = refined[keep].astype(None)",
+        "float64 for float32 before the assignment into the cloud's f4 fields, which cast to float32 anyway",
+    ),
+    "facade3d.rectify.homography.x__apply__mutmut_3": (
+        "points = np.asarray(points, dtype=None)",
+        "column_stack with np.ones (float64) makes float64 of any points",
+    ),
+    "facade3d.rectify.homography.x__apply__mutmut_5": ("points = np.asarray(points, )", "the same"),
+    "facade3d.rectify.homography.x__apply__mutmut_19": ("mapped[:, 2:4]", "2:4 of three columns is 2:3"),
+    "facade3d.register.x_robust_similarity__mutmut_1": (
+        "best = None",
+        "the initial best mask: the first triple that fits replaces the initial best; when none does, fewer than 3 inliers raise either way",
+    ),
+    "facade3d.register.x_robust_similarity__mutmut_3": ("best = np.ones(len(source), dtype=None)", "the same"),
+    "facade3d.register.x_robust_similarity__mutmut_5": ("best = np.ones(len(source), )", "the same"),
+    "facade3d.register.x_robust_similarity__mutmut_7": (
+        "best_count, best_error = +1, np.inf",
+        "the initial count +1 or -2 for -1: the first triple that fits replaces the initial best; when none does, fewer than 3 inliers raise either way",
+    ),
+    "facade3d.register.x_robust_similarity__mutmut_8": ("best_count, best_error = -2, np.inf", "the same"),
+    "facade3d.register.x_umeyama__mutmut_29": ("target + mu_t", "xt.T @ xs with xs centred: a constant added to xt's rows adds nothing"),
+    "facade3d.register.x_umeyama__mutmut_32": ("np.linalg.svd(xs, compute_uv=None)", "svd(compute_uv=None) for False: both falsy"),
+    "facade3d.register.x_umeyama__mutmut_59": (
+        "or 2.0])",
+        "the sign of an orthogonal matrix's determinant is never 0: the `or` is never taken",
+    ),
+    "facade3d.register.xǁSurveySurfaceǁ__init____mutmut_30": (
+        "(i - 1) % 3",
+        "the triangle's three edges in another order: the same longest",
+    ),
+    "facade3d.register.xǁSurveySurfaceǁ__init____mutmut_31": ("(i + 2) % 3", "the same"),
+    "facade3d.register.xǁSurveySurfaceǁ__init____mutmut_49": (
+        "self.triangles.astype(None)",
+        "open3d's triangle indices as int64 instead of int32: the same triangles",
+    ),
+    "facade3d.register.xǁSurveySurfaceǁsigned_distance__mutmut_14": (
+        'closest["points"].numpy().astype(None)',
+        "open3d's float32 closest points kept float32: every use is a difference with float64, promoted exactly",
+    ),
+    "facade3d.register.xǁSurveySurfaceǁsigned_distance__mutmut_26": (
+        'np.einsum("IJ,IJ->I", normals, towards - nearest)',
+        "einsum's subscripts in upper case: the same labels",
+    ),
+    "facade3d.register.xǁSurveySurfaceǁsigned_distance__mutmut_31": ("normals[flip] /= -1", "/= -1 for *= -1: the same"),
+    "facade3d.register.xǁSurveySurfaceǁsigned_distance__mutmut_41": (
+        'np.einsum("IJ,IJ->I", points - nearest, normals)',
+        "einsum's subscripts in upper case",
+    ),
+    "facade3d.elements.x_back_face_depth__mutmut_14": (
+        "distance.max() + 2 / BACK_FACE_BIN_M",
+        "the histogram runs further beyond the last distance: empty bins, the same densest one",
+    ),
+    "facade3d.elements.x_back_face_depth__mutmut_15": ("distance.max() + 3 * BACK_FACE_BIN_M", "the same: one more empty bin"),
+    "facade3d.elements.x_find_elements__mutmut_33": (
+        "cv2.findContours(mask.astype(np.uint8), None, cv2.CHAIN_APPROX_SIMPLE)",
+        "findContours' mode None is 0, RETR_EXTERNAL",
+    ),
+    "facade3d.elements.x_find_elements__mutmut_41": (
+        "max(contours, key=None)",
+        "an ndimage.label component (4-connected) has one external contour: max of one whatever the key",
+    ),
+    "facade3d.elements.x_find_elements__mutmut_43": ("max(contours, )", "the same"),
+    "facade3d.elements.x_find_elements__mutmut_55": ("[:, 0, :].astype(None)", "astype(None) is astype(float64)"),
+    "facade3d.elements.x_find_elements__mutmut_68": ("angle)).astype(None)", "the same"),
+    "facade3d.survey.x_write_survey__mutmut_2": ("index=None", "to_csv(index=None) writes no index, as False (checked byte for byte)"),
+    "facade3d.survey.x_write_survey__mutmut_4": ("lineterminator=None", 'lineterminator None or left out is os.linesep: "\\n" on POSIX'),
+    "facade3d.survey.x_write_survey__mutmut_8": ('float_format="%.4f", )', "the same"),
+    "facade3d.register.x_register_facade__mutmut_141": (
+        "else np.zeros((0, 4))",
+        "no check errors as (0, 4): accuracy reshapes them to (-1, 3), no errors either way",
+    ),
     "facade3d.survey.x_read_survey__mutmut_113": (
         "astype(None)",
         "astype(None) for astype(np.float64): pandas 3.1.2 makes float64 of None",
@@ -115,13 +338,35 @@ def run(name: str, max_children: int, fast: bool = False) -> None:
     """Mutate one module and run its tests on every mutant."""
     measured = commit()  # of the sources copied now, not of the tree when the run ends
     work = prepare(name, fast)
-    for record in ("commit.txt", "selection.txt"):
+    for record in ("commit.txt", "selection.txt", "basis.txt"):
         (work / record).unlink(missing_ok=True)
     shutil.rmtree(work / "mutants", ignore_errors=True)
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}  # mutmut puts mutants/src first itself
     subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(max_children)], cwd=work, env=env, check=True)
     (work / "commit.txt").write_text(measured)
     (work / "selection.txt").write_text("fast" if fast else "all")
+
+
+def rerun_survivors(name: str, max_children: int, fast: bool = False) -> None:
+    """Test the mutants the last finished run of one module left alive again, against the current tests."""
+    source = MODULES[name][0]
+    work = REPO / "build" / "mutation" / name
+    done, selection = work / "commit.txt", work / "selection.txt"
+    if not done.exists():
+        raise SystemExit(f"{name}: no finished run to take the survivors of; run it in full first")
+    if selection.read_text() != ("fast" if fast else "all"):
+        raise SystemExit(f"{name}: the last run used the {selection.read_text()!r} tests; --survivors must use the same")
+    if (work / source).read_bytes() != (REPO / source).read_bytes():
+        raise SystemExit(f"{name}: {source} changed since the last run (its killed mutants may differ now); run it in full")
+    basis = (work / "basis.txt").read_text() if (work / "basis.txt").exists() else done.read_text()
+    left = score(name)["left"]
+    measured = commit()
+    prepare(name, fast)  # the current tests; the source is the same
+    if left:
+        env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+        subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(max_children), *left], cwd=work, env=env, check=True)
+    done.write_text(measured)
+    (work / "basis.txt").write_text(basis)
 
 
 def commit() -> str:
@@ -141,11 +386,12 @@ def score(name: str) -> dict:
     counted = {key: value for key, value in status.items() if key not in equivalent}
     killed = sum(value in ("killed", "timeout", "segfault") for value in counted.values())
     survivors = sorted((key for key, value in counted.items() if value != "killed" and value not in ("timeout", "segfault")), key=natural)
-    measured, selection = (REPO / "build" / "mutation" / name / f for f in ("commit.txt", "selection.txt"))
+    measured, selection, basis = (REPO / "build" / "mutation" / name / f for f in ("commit.txt", "selection.txt", "basis.txt"))
     return {
         "module": name,
         "commit": measured.read_text() if measured.exists() else "?",
         "tests": selection.read_text() if selection.exists() else "?",
+        "run": f"survivors of {basis.read_text()}" if basis.exists() else "all mutants",
         "mutants": len(status),
         "killed": killed,
         "survived": sum(value == "survived" for value in counted.values()),
@@ -175,6 +421,7 @@ def main(argv=None) -> int:
     parser.add_argument("modules", nargs="*", metavar="MODULE", help=f"some of {', '.join(MODULES)} (default all)")
     parser.add_argument("--max-children", type=int, default=1, help="mutants tested at once (default 1)")
     parser.add_argument("--fast", action="store_true", help='only the tests not marked campaign (-m "not campaign")')
+    parser.add_argument("--survivors", action="store_true", help="test again only the mutants the last run left alive")
     parser.add_argument("--report", action="store_true", help="only print the last run's table")
     args = parser.parse_args(argv)
     unknown = set(args.modules) - set(MODULES)
@@ -184,7 +431,7 @@ def main(argv=None) -> int:
 
     names = args.modules or list(MODULES)
     for name in [] if args.report else names:
-        run(name, args.max_children, args.fast)
+        (rerun_survivors if args.survivors else run)(name, args.max_children, args.fast)
     rows = [score(name) for name in names]
     print(f"\nmutmut {mutmut.__version__}, now at commit {commit()}\n")
     print(pd.DataFrame(rows).drop(columns=["left", "stale"]).to_markdown(index=False))

@@ -444,3 +444,177 @@ def test_signed_distances_equal_a_brute_force_float64_search_over_every_face(sma
         points = local[rng.choice(len(local), 300, replace=False)] + rng.normal(0, 0.03, (300, 3))
         brute, _ = brute_signed_distance(points, faces)
         assert np.allclose(signed_distance_to_mesh(points, truth.vertices, truth.triangles, origin), brute, rtol=0, atol=1e-9), name
+
+
+# Tests on small in-memory inputs that state what the mutation run of distances.py found untested.
+ZERO = LocalOrigin((0.0, 0.0, 0.0))  # no offset: coordinates pass through to_local exactly
+
+
+@pytest.mark.parametrize(
+    "call, other",
+    [
+        (lambda v, s: facade_survey_mask(v, s, ZERO), "survey points"),
+        (lambda v, s: distance_to_survey(v, s, ZERO), "survey points"),
+        (lambda v, s: baseline_vertices(v, s, ZERO), "survey points"),
+        (lambda v, s: signed_distance_to_mesh(v, s, [[0, 1, 2]], ZERO), "mesh vertices"),
+    ],
+)
+def test_bad_coordinates_are_named(call, other):
+    good = grid_points(1.0, 3, 3)
+    with pytest.raises(ValueError, match=r"^model vertices must be \(n, 3\), got \(9, 2\)$"):
+        call(good[:, :2], good)
+    bad = good.copy()
+    bad[4, 1] = np.nan
+    with pytest.raises(ValueError, match=r"^model vertices contain non-finite coordinates$"):
+        call(bad, good)
+    with pytest.raises(ValueError, match=rf"^{other} contain non-finite coordinates$"):
+        call(good, bad)
+
+
+def test_the_messages_of_an_empty_survey_and_of_bad_triangles():
+    with pytest.raises(ValueError, match=r"^no survey points to measure the model against$"):
+        distance_to_survey(grid_points(1.0, 3, 3), np.zeros((0, 3)), ZERO)
+    for triangles, shape in (([[0, 1, 2, 0]], r"\(1, 4\)"), ([0, 1, 2], r"\(3,\)"), (np.zeros((0, 3), int), r"\(0, 3\)")):
+        with pytest.raises(ValueError, match=rf"^triangles must be \(t, 3\) with t > 0, got {shape}$"):
+            signed_distance_to_mesh(grid_points(1.0, 2, 2), UNIT_TRIANGLE, triangles, ZERO)
+    with pytest.raises(ValueError, match=r"^triangle indices must lie in 0\.\.2$"):
+        signed_distance_to_mesh(grid_points(1.0, 2, 2), UNIT_TRIANGLE, [[0, 1, 3]], ZERO)
+    with pytest.raises(ValueError, match=r"^triangle indices must lie in 0\.\.2$"):
+        signed_distance_to_mesh(grid_points(1.0, 2, 2), UNIT_TRIANGLE, [[0, -1, 2]], ZERO)
+    # triangles given as floats (a PLY reader's) index as integers
+    points = np.array([[0.2, 0.2, 0.5]])
+    assert signed_distance_to_mesh(points, UNIT_TRIANGLE, np.array([[0.0, 1.0, 2.0]]), ZERO) == pytest.approx([0.5])
+
+
+def test_survey_selection_defaults_bounds_and_the_wall_mask():
+    model = grid_points(0.5, 21, 7)  # a 10 x 3 m wall at z = 0: extent on its plane [-5, 5] x [-1.5, 1.5] about its centre
+    centre = model.mean(axis=0)
+    survey = centre + np.array(
+        [
+            [0.0, 0.0, 0.99],  # within the default 1 m of the plane
+            [0.0, 0.0, 1.01],
+            [5.49, 0.0, 0.0],  # within the default 0.5 m margin beyond the ends
+            [5.51, 0.0, 0.0],
+            [0.0, -1.99, 0.0],  # beyond the short side: its own extent, not the long side's
+            [0.0, 1.99, 0.0],
+            [-5.49, 1.99, 0.0],
+            [0.0, 2.01, 0.0],
+            [0.0, -2.01, 0.0],  # beyond the other side
+        ]
+    )
+    assert facade_survey_mask(model, survey, ZERO).tolist() == [True, False, True, False, True, True, True, False, False]
+    on_edge = np.vstack([model[np.argmin(model[:, 0])], model[np.argmax(model[:, 0])], centre + [0, 0, 0.5], centre - [0, 0, 0.5]])
+    assert facade_survey_mask(model, on_edge, ZERO, plane_distance_m=0.5, margin_m=0.0).tolist() == [True, True, True, True]
+    # a window recessed 0.8 m tilts the plane of every vertex; the wall's own plane keeps the survey on it
+    window = (np.abs(model[:, 0] - 2.5) < 1.6) & (model[:, 1] < 1.6)
+    model[window, 2] -= 0.8
+    wall = (~window).astype(int).tolist()  # 0/1 as a list: a mask, not indices
+    on_wall = np.column_stack([[0.5, 5.0, 9.5], [2.5, 2.5, 2.5], [0.0, 0.0, 0.0]])
+    assert facade_survey_mask(model, on_wall, ZERO, plane_distance_m=0.01, wall=wall).tolist() == [True, True, True]
+    assert not facade_survey_mask(model, on_wall, ZERO, plane_distance_m=0.01).all()
+
+
+def test_baseline_of_three_points_and_of_the_wall_alone():
+    model = grid_points(0.5, 9, 7)
+    three = np.array([[0.0, 0, 0.3], [4, 0, 0.3], [0, 3, 0.3]])
+    assert np.allclose(baseline_vertices(model, three, ZERO)[:, 2], 0.3, atol=1e-9)
+    with pytest.raises(ValueError, match=r"^2 survey point\(s\): the baseline surface needs 3$"):
+        baseline_vertices(model, three[:2], ZERO)
+    with pytest.raises(ValueError, match=r"^the survey points lie on one line on the facade plane: no surface to interpolate$"):
+        baseline_vertices(model, np.column_stack([np.arange(4.0), np.zeros(4), np.zeros(4)]), ZERO)
+    window = (model[:, 0] > 1.2) & (model[:, 0] < 2.8) & (model[:, 1] > 0.8)
+    model[window, 2] -= 0.8  # recessed: the wall's plane is z = 0, every vertex's is tilted
+    survey = grid_points(1.0, 5, 4, z=0.1)
+    wall = (~window).astype(int).tolist()
+    on_wall = baseline_vertices(model, survey, ZERO, wall=wall)
+    assert np.allclose(on_wall[:, 2], 0.1, atol=1e-9) and np.allclose(on_wall[:, :2], model[:, :2], atol=1e-9)
+    assert not np.allclose(baseline_vertices(model, survey, ZERO)[:, :2], model[:, :2], atol=1e-3)
+
+
+def test_normals_and_degenerate_faces_away_from_the_origin():
+    """Faces with no vertex at the origin (a normal taken from the vertices themselves, not their differences, would
+    pass at the origin); a sliver of twice-area 2.5e-12 m2 is kept, one of exactly 2e-12 is left out."""
+    shift = np.array([-2.0, -2.0, 1.0])
+    points = np.array([[0.2, 0.2, 0.5], [0.2, 0.3, -0.3]]) + shift
+    assert signed_distance_to_mesh(points, UNIT_TRIANGLE + shift, [[0, 1, 2]], ZERO) == pytest.approx([0.5, -0.3], abs=1e-9)
+    far = np.array([[0.0, 0.0, -1.0], [1.0, 0.0, -1.0], [0.0, 1.0, -1.0]])  # 1 m below, normal +z
+    above = np.array([[0.5, 0.0, 0.3]])
+    for height, expected in ((2.5e-12, 0.3), (2e-12, 1.3)):
+        sliver = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, height, 0.0]])  # twice its area: height
+        got = signed_distance_to_mesh(above, np.vstack([sliver, far]), [[0, 1, 2], [3, 4, 5]], ZERO)
+        assert got == pytest.approx([expected], abs=1e-9), height
+    with pytest.raises(ValueError, match=r"^every triangle of the mesh is degenerate \(zero area\)$"):
+        signed_distance_to_mesh(above, np.vstack([UNIT_TRIANGLE, [[5.0, 5.0, 5.0]]]), [[3, 3, 3], [0, 1, 1]], ZERO)
+
+
+def brute_force_signed_distance(points, mesh, triangles):
+    """The module notes' definition, face by face in float64: the closest face's distance, in front (positive) when
+    the vertex is in front of any equally close face or level with it (within LEVEL_M)."""
+    faces = mesh[np.asarray(triangles)]
+    normals = np.cross(faces[:, 1] - faces[:, 0], faces[:, 2] - faces[:, 0])
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    out = []
+    for point in points:
+        closest = closest_points_on_triangles(faces, np.repeat(point[None], len(faces), axis=0))
+        distance = np.linalg.norm(point - closest, axis=1)
+        tied = distance <= distance.min() + TIE_M
+        side = np.einsum("ij,ij->i", point - closest[tied], normals[tied]).max()
+        out.append(distance.min() if side >= -LEVEL_M else -distance.min())
+    return np.array(out)
+
+
+def test_signed_distances_equal_a_brute_force_search_on_a_random_mesh():
+    """Faces of 1 cm to 20 m (several of _faces_within's size classes), some centred near the origin, some far from
+    it, and points near them and far from them: every distance and sign as the face-by-face search gives it."""
+    rng = np.random.default_rng(11)
+    sizes = rng.choice([0.01, 0.3, 2.0, 20.0], 60)
+    corners = rng.uniform(-10, 10, (60, 1, 3)) + rng.normal(0, 1, (60, 3, 3)) * sizes[:, None, None]
+    mesh = corners.reshape(-1, 3)
+    triangles = np.arange(len(mesh)).reshape(-1, 3)
+    near = corners[rng.integers(0, 60, 200), rng.integers(0, 3, 200)] + rng.normal(0, 0.05, (200, 3))
+    points = np.vstack([near, rng.uniform(-30, 30, (100, 3))])
+    assert np.allclose(
+        signed_distance_to_mesh(points, mesh, triangles, ZERO), brute_force_signed_distance(points, mesh, triangles), atol=1e-9
+    )
+
+
+def test_far_faces_and_large_faces_about_the_origin_are_found():
+    across = np.array([[-1.0, -1.0, -1.0], [-1.0, 1.0, -1.0], [-1.0, 0.0, 1.0]])  # on the plane x = -1, normal +x
+    assert signed_distance_to_mesh(np.array([[1.0, 0.0, 0.0]]), across, [[0, 1, 2]], ZERO) == pytest.approx([2.0], abs=1e-9)
+    large = np.array([[-10.0, -10.0, 0.0], [10.0, -10.0, 0.0], [0.0, 10.0, 0.0]])  # its box centred on the origin
+    points = np.array([[9.5, -9.9, 0.1], [-9.5, -9.9, -0.2], [0.0, 9.8, 0.3]])
+    assert signed_distance_to_mesh(points, large, [[0, 1, 2]], ZERO) == pytest.approx([0.1, -0.2, 0.3], abs=1e-9)
+
+
+def test_a_vertex_exactly_level_tolerance_behind_a_face_counts_as_in_front():
+    points = np.array([[0.2, 0.2, -LEVEL_M], [0.2, 0.2, -2 * LEVEL_M]])
+    assert signed_distance_to_mesh(points, UNIT_TRIANGLE, [[0, 1, 2]], ZERO).tolist() == [LEVEL_M, -2 * LEVEL_M]
+
+
+def test_closest_points_compute_in_float64():
+    rng = np.random.default_rng(4)
+    triangles = rng.uniform(-1000, 1000, (50, 3, 3)).astype(np.float32)
+    points = rng.uniform(-1000, 1000, (50, 3)).astype(np.float32)
+    got = closest_points_on_triangles(triangles, points)
+    assert got.dtype == np.float64
+    assert np.array_equal(got, closest_points_on_triangles(triangles.astype(np.float64), points.astype(np.float64)))
+
+
+def test_points_are_taken_as_float64():
+    from facade3d.deviation.distances import as_points
+
+    for given in (np.ones((2, 3), np.float32), [[1, 2, 3]], np.ones((1, 3), np.int16)):
+        assert as_points(given, "p").dtype == np.float64
+
+
+def test_points_beyond_a_knife_edge_take_the_sign_of_either_equally_close_face():
+    """Two faces meeting at a sharp edge (a wedge opening 11 degrees): beyond the edge both are equally close, and a
+    point in front of either is in front (module notes). Open3d's first face alone, or the last tied face alone,
+    gets the sign of some of these points wrong."""
+    mesh = np.array([[0.0, 0.0, 0.0], [10.0, 0.0, 0.0], [0.0, 5.0, 0.0], [0.0, 5.0, -1.0]])
+    triangles = [[0, 1, 2], [0, 3, 1]]  # normals +z and about -z
+    y, z = np.meshgrid(-np.linspace(0.2, 2.0, 10), np.linspace(-1.0, 1.0, 21))
+    points = np.column_stack([np.full(y.size, 3.0), y.ravel(), z.ravel()])
+    expected = brute_force_signed_distance(points, mesh, triangles)
+    assert (expected > 0).sum() > 150  # in front of one face or the other nearly everywhere beyond the edge
+    assert np.allclose(signed_distance_to_mesh(points, mesh, triangles, ZERO), expected, atol=1e-9)
