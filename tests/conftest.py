@@ -1,5 +1,6 @@
 """Shared fixtures: a small synthetic campaign generated once per test session."""
 
+import locale
 from pathlib import Path
 
 import pytest
@@ -80,3 +81,16 @@ def console_errors(stderr: str) -> list[str]:
     performance notes ("GPU stall due to ReadPixels") counts, uncaught exceptions included."""
     lines = [line for line in stderr.splitlines() if ":CONSOLE" in line]
     return [line for line in lines if "GL Driver Message (OpenGL, Performance" not in line]
+
+
+@pytest.fixture
+def ascii_locale():
+    """The C locale's ASCII as Python's default text encoding (a user's LANG=C, or Windows' cp1252 alike)."""
+    saved = locale.setlocale(locale.LC_CTYPE)
+    locale.setlocale(locale.LC_CTYPE, "C")
+    try:
+        if locale.getpreferredencoding(False).lower() in ("utf-8", "utf8"):
+            pytest.skip("Python runs in UTF-8 mode here: the locale cannot change the default text encoding")
+        yield
+    finally:
+        locale.setlocale(locale.LC_CTYPE, saved)

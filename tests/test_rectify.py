@@ -276,21 +276,6 @@ def test_rectify_from_corners_checks_its_input_and_keeps_its_fields():
     assert max(rectify_from_corners(CORNERS * 5).width, rectify_from_corners(CORNERS * 5).height) == 2048
 
 
-@pytest.fixture
-def ascii_locale():
-    """The C locale's ASCII as Python's default text encoding (a user's LANG=C)."""
-    import locale
-
-    saved = locale.setlocale(locale.LC_CTYPE)
-    locale.setlocale(locale.LC_CTYPE, "C")
-    try:
-        if locale.getpreferredencoding(False).lower() in ("utf-8", "utf8"):
-            pytest.skip("Python runs in UTF-8 mode here: the locale cannot change the default text encoding")
-        yield
-    finally:
-        locale.setlocale(locale.LC_CTYPE, saved)
-
-
 def test_a_rectification_written_in_utf8_loads_whatever_the_locale(tmp_path, ascii_locale):
     data = rectify_from_corners(CORNERS, sources={"πρόσοψη.jpg": np.eye(3)}).as_dict()
     (tmp_path / "r.json").write_bytes(json.dumps(data, ensure_ascii=False).encode("utf-8"))  # by hand, not by save()

@@ -1,7 +1,5 @@
 """Survey CSV and gcp_list.txt readers: good files and every kind of bad one."""
 
-import locale
-
 import numpy as np
 import pytest
 
@@ -189,19 +187,6 @@ def test_an_unquoted_photo_name_with_spaces_is_shown_quoted(tmp_path):
     with pytest.raises(InputError) as info:  # a photo name with a dot: a real role typo, no hint
         read_gcp_list(write(tmp_path, "typo.txt", "EPSG:2100\n1 2 3 4 5 a.jpg G1 chek\n"))
     assert str(info.value).endswith("role 'chek' is not one of control, check")
-
-
-@pytest.fixture
-def ascii_locale():
-    """The C locale's ASCII as Python's default text encoding (a user's LANG=C, or Windows' cp1252 alike)."""
-    saved = locale.setlocale(locale.LC_CTYPE)
-    locale.setlocale(locale.LC_CTYPE, "C")
-    try:
-        if locale.getpreferredencoding(False).lower() in ("utf-8", "utf8"):
-            pytest.skip("Python runs in UTF-8 mode here: the locale cannot change the default text encoding")
-        yield
-    finally:
-        locale.setlocale(locale.LC_CTYPE, saved)
 
 
 def test_gcp_lists_are_utf8_whatever_the_locale(tmp_path, ascii_locale):
