@@ -112,8 +112,19 @@ def _unseen_views(folder: Path, seeds: list[int], recipe: str) -> None:
     for seed in seeds:
         for name, spec in draw_recipe(generator, seed, (2048, 1536))["scenes"].items():
             scene = build_scene(name, spec)
-            view = scene_view(scene, np.array(spec["views"]["photo"]["eye"], dtype=float), METRES_PER_PIXEL, np.random.default_rng(seed))
-            rows.append({**write_view(folder, f"{seed}_{name}", view), "source": f"unseen seed {seed}", "part": "test"})
+            eye = np.array(spec["views"]["photo"]["eye"], dtype=float)
+            view = scene_view(scene, eye, METRES_PER_PIXEL, np.random.default_rng(seed))
+            wall = scene.walls["front"]
+            rows.append(
+                {
+                    **write_view(folder, f"{seed}_{name}", view),
+                    "source": f"unseen seed {seed}",
+                    "part": "test",
+                    "width_m": wall.width,
+                    "height_m": wall.height,
+                    "eye_std": ",".join(f"{v:.3f}" for v in eye),
+                }
+            )
     write_index(folder, rows)
 
 

@@ -83,6 +83,9 @@ depth:
     decay_share: 0
     # Height, width of the random training crops of relief views (inference tiles: 228 x 304).
     relief_crop: [228, 304]
+    # (relief) Also give the network how obliquely the camera sees each façade pixel (from the
+    # rectification's wall plane): a recess d deep shows a reveal d times that wide.
+    view_slopes: false
     # Train on the synthetic facades warped to their wall rectangles (as the views are).
     rectified: true
     # Extra real RGB-D folders (empty = none): Make3D layout and NYU-style layout.

@@ -139,6 +139,7 @@ def test_output_shapes():
         "fast_upprojection": False,
         "dropout": 0.25,
         "signed": False,
+        "view_slopes": False,
         "input_size": [228, 304],
         "output_size": [128, 160],
     }

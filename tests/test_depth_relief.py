@@ -9,7 +9,7 @@ from facade3d.checkpoint import save_checkpoint, ship_checkpoint
 from facade3d.classes import CMP
 from facade3d.depth.fcrn import FCRN, aligned_size
 from facade3d.depth.network import KIND, TrainingSettings, load_fcrn, predict_depth, relief_loss, train_fcrn, training_datasets
-from facade3d.depth.relief import depth_from_relief, predict_relief, scale_from_control_points, wall_plane
+from facade3d.depth.relief import camera_on_wall, depth_from_relief, predict_relief, scale_from_control_points, wall_plane
 from facade3d.depth.relief_data import ReliefCrops, crop, load_relief_set
 from facade3d.errors import InputError
 from facade3d.grid import FacadeGrid
@@ -76,6 +76,7 @@ class HalfBrightness(torch.nn.Module):
     pixels 2i..2i+1, 2j..2j+1, the output 16 * ceil(n / 32) per side (past the input: zeros)."""
 
     signed = True
+    view_slopes = False
 
     def __init__(self):
         super().__init__()
@@ -252,3 +253,87 @@ def test_network_depth_of_a_relief_model_is_metric_on_the_wall_plane(tmp_path):
     points = grid.back_project(depth).reshape(-1, 3) @ camera.rotation + camera.center
     np.testing.assert_allclose(points[:, 1], 0.25, atol=1e-3)
     assert info["target"] == "relief" and info["facade_size_m"] == [WIDTH_M, HEIGHT_M]
+
+
+def test_camera_on_wall_places_the_photo_camera_in_front_of_the_facade():
+    _, grid = oblique_view()  # camera at world (2, -15, 3): 2 m from the left edge, 3 m up, 15 m out
+    np.testing.assert_allclose(camera_on_wall(grid, (WIDTH_M, HEIGHT_M)), [2.0, 3.0, 15.0], atol=1e-4)
+
+
+def test_view_slopes_are_the_reveal_shift_per_metre_of_recess():
+    eye = np.array([2.0, 3.0, 15.0])
+    slopes = synth_relief.view_slopes((40, 60), (WIDTH_M, HEIGHT_M), eye)
+    row, column = 10, 45
+    s, t = (column + 0.5) * WIDTH_M / 60, HEIGHT_M - (row + 0.5) * HEIGHT_M / 40
+    depth = 0.5  # the ray through wall point (s, t) meets the plane 0.5 m behind it this far right and down
+    k = (eye[2] + depth) / eye[2]
+    behind = eye + k * (np.array([s, t, 0.0]) - eye)
+    np.testing.assert_allclose(depth * slopes[row, column], [behind[0] - s, t - behind[1]], atol=1e-6)
+    with pytest.raises(ValueError, match="in front of the wall"):
+        synth_relief.view_slopes((4, 6), (WIDTH_M, HEIGHT_M), [2.0, 3.0, -1.0])
+
+
+def test_relief_crops_with_view_slopes_flip_them_as_a_mirrored_camera_would(relief_set):
+    views = load_relief_set(relief_set, "train")
+    plain = ReliefCrops(views, augment=False, size=(64, 80), view_slopes=True)
+    image, _ = plain[0]
+    assert image.shape == (5, 64, 96)
+    np.testing.assert_allclose(image[3:, :, :80].permute(1, 2, 0).numpy(), views.slopes(0)[:64, :80], atol=1e-6)
+    augmented = ReliefCrops(views, augment=True, seed=1, size=(64, 80), view_slopes=True)
+    for index in range(len(views)):  # half of them flipped
+        image, _ = augmented[index]
+        right, down = image[3, 10, :60].numpy(), image[4, :50, 10].numpy()
+        assert (np.diff(right) > 0).all() and (np.diff(down) > 0).all()  # rays fan out from the (mirrored) camera
+    with pytest.raises(InputError, match="no width_m, height_m, eye_std"):
+        type(views)(views.root, views.rows.drop(columns=["eye_std", "width_m", "height_m"])).slopes(0)
+
+
+def test_a_view_slope_model_round_trips_and_refuses_to_run_without_its_camera(tmp_path):
+    model = FCRN(18, signed=True, view_slopes=True)
+    save_checkpoint(tmp_path / "r.pt", KIND, model.config(), model.state_dict(), {}, target="relief")
+    loaded, _ = load_fcrn(tmp_path / "r.pt", relief=True)
+    assert loaded.view_slopes and loaded.encoder.conv1.in_channels == 5
+    image = np.full((100, 120, 3), 128, dtype=np.uint8)
+    with pytest.raises(ValueError, match="view slopes"):
+        predict_relief(loaded, image)
+    slopes = synth_relief.view_slopes((100, 120), (4.8, 4.0), [2.0, 1.5, 10.0])
+    assert predict_relief(loaded, image, slopes).shape == (100, 120)
+    with pytest.raises(ValueError, match="view_slopes needs target relief"):
+        train_fcrn([None], None, tmp_path / "x.pt", TrainingSettings(target="relative", view_slopes=True), {})
+
+
+def test_training_with_view_slopes_records_them(relief_set, tmp_path):
+    settings = TrainingSettings(
+        resnet_depth=18, target="relief", epochs=1, batch_size=2, seed=5, threads=2, relief_crop=(64, 80), view_slopes=True
+    )
+    train, validation, record = training_datasets(relief_set, settings)
+    train_fcrn(train, validation, tmp_path / "r.pt", settings, record, torch.device("cpu"))
+    model, payload = load_fcrn(tmp_path / "r.pt", relief=True)
+    assert model.view_slopes and payload["architecture"]["view_slopes"] and payload["training"]["settings"]["view_slopes"]
+
+
+def test_network_depth_gives_a_view_slope_model_its_camera(tmp_path):
+    from pyproj import CRS
+
+    from facade3d.depth.facade import network_depth
+    from facade3d.gcp import GcpList
+
+    model = FCRN(18, signed=True, view_slopes=True)
+    save_checkpoint(tmp_path / "r.pt", KIND, model.config(), model.state_dict(), {}, target="relief")
+    _, grid = oblique_view()
+    image = np.full((200, 300, 3), 128, dtype=np.uint8)
+    _, info = network_depth(tmp_path / "r.pt", image, grid.rectification, grid, GcpList(CRS.from_epsg(2100), ()), ["p.jpg"])
+    assert info["camera_on_facade_m"] == pytest.approx([2.0, 3.0, 15.0], abs=1e-3)
+
+
+def test_some_photo_facades_draw_a_depth_per_opening():
+    labels = np.full((120, 200), CMP.index("facade"), dtype=np.uint8)
+    for left in (10, 60, 110, 160):
+        labels[40:70, left : left + 30] = CMP.index("window")
+    photo = np.full(labels.shape + (3,), 150, dtype=np.uint8)
+    spreads = []
+    for seed in range(40):
+        relief = synth_relief.photo_facade(photo, labels, CMP, np.random.default_rng(seed), max_size_m=(1e3, 1e3)).relief
+        spreads.append(np.ptp([relief[55, left + 15] for left in (10, 60, 110, 160)]))
+    shared = np.mean(np.array(spreads) <= 0.2)  # one depth per façade, a few centimetres per window
+    assert 0.25 <= shared <= 0.75 and max(spreads) > 0.25

@@ -177,6 +177,10 @@ properties:
             type: boolean
             description: Train through torch.compile (fused kernels, same network; compiling takes a minute or two at the start; benchmarks/throughput.py measures it).
             default: false
+          view_slopes:
+            type: boolean
+            description: (target relief) The network also sees how obliquely the camera looks at each façade pixel (two input channels from the rectification's wall plane), so that a reveal's width tells a recess depth.
+            default: false
           rectified:
             type: boolean
             description: Warp the synthetic facades to their wall rectangles before training.

@@ -1,6 +1,6 @@
 """The ``facade3d`` command: the library's steps outside a campaign.
 
-facade3d depth IMAGE... --weights W [--facade-size W_M H_M] [--out DIR] [--size H W]
+facade3d depth IMAGE... --weights W [--facade-size W_M H_M] [--camera S_M T_M D_M] [--out DIR] [--size H W]
 facade3d check-inputs [--samples config/samples.tsv] [--crs EPSG:2100] [--method resection|similarity]
 facade3d segment IMAGE... [--weights W] [--out DIR] [--reference]
 facade3d train-segmentation --data LAYOUT DIR [--data ...] [--repeat LAYOUT N] [--compile] --weights W [--model pix2pix|unet_ce] [--ngf N] [--epochs N]
@@ -33,13 +33,19 @@ def _depth(args: argparse.Namespace) -> int:
     relief = checkpoint.get("target") == "relief"
     if relief and not args.facade_size:
         raise InputError(args.weights, "a relief model: give each image's façade size with --facade-size WIDTH_M HEIGHT_M")
+    if relief and model.view_slopes and not args.camera:
+        raise InputError(
+            args.weights,
+            "this relief model reads how obliquely the camera saw the façade: give the camera's place with --camera S_M T_M D_M "
+            "(metres from the façade's left edge, up from its bottom edge, out from the wall)",
+        )
     for image_path in args.images:
         image = read_rgb(image_path)
         size = tuple(args.size) if args.size else image.shape[:2]
         if relief:
             from .depth.relief import facade_relief
 
-            depth = facade_relief(model, image, tuple(args.facade_size), size)
+            depth = facade_relief(model, image, tuple(args.facade_size), size, tuple(args.camera) if args.camera else None)
         else:
             depth = predict_depth(model, image, size)
         out = Path(args.out) / Path(image_path).stem
@@ -324,6 +330,14 @@ def main(argv: list[str] | None = None) -> int:
     depth.add_argument("--weights", required=True, help="FCRN checkpoint (facade3d format; depth or relief)")
     depth.add_argument(
         "--facade-size", type=float, nargs=2, metavar=("WIDTH_M", "HEIGHT_M"), help="the rectified façade's size (relief models)"
+    )
+    depth.add_argument(
+        "--camera",
+        type=float,
+        nargs=3,
+        metavar=("S_M", "T_M", "D_M"),
+        help="where the photo was taken: metres from the façade's left edge, up from its bottom edge, out from the wall "
+        "(relief models that read view slopes)",
     )
     depth.add_argument("--out", default="depth", help="output folder; one subfolder per photo (default: depth)")
     depth.add_argument("--size", type=int, nargs=2, metavar=("HEIGHT", "WIDTH"), help="output size (default: the photo's)")

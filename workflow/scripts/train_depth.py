@@ -20,6 +20,7 @@ settings = TrainingSettings(
     threads=snakemake.threads,
     relief_crop=tuple(options["relief_crop"]),
     compile=options["compile"],
+    view_slopes=options["view_slopes"],
 )
 train, validation, record = training_datasets(
     Path(snakemake.input.training_set).parent, settings, options["rectified"], options["make3d"], options["nyu"]

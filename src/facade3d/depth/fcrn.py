@@ -3,7 +3,9 @@
 A ResNet encoder (torchvision parameter names, so ImageNet weights saved by
 torchvision load directly), a 1x1 reduction, four up-projection blocks and a
 3x3 prediction conv. Images are ``(n, 3, H, W)`` float tensors normalised by
-:func:`normalize_image`; depth is ``(n, 1, H', W')`` in metres, positive.
+:func:`normalize_image`; depth is ``(n, 1, H', W')`` in metres, positive. A relief model may also
+see how obliquely its camera looks at each pixel (``view_slopes``: two more input channels,
+:func:`facade3d.synth.relief.view_slopes`; :func:`normalize_input` leaves them as they are).
 
 The network takes the paper's 228x304 (height x width) input and predicts
 a 128x160 depth map; any size works, giving ``16*ceil(H/32) x 16*ceil(W/32)``.
@@ -113,13 +115,14 @@ class ResNetEncoder(nn.Module):
     first blocks of layer2..layer4) maps a size n to floor((n-1)/2)+1 = ceil(n/2).
     """
 
-    def __init__(self, depth: int = 50):
+    def __init__(self, depth: int = 50, in_channels: int = 3):
         super().__init__()
         if depth not in ARCHITECTURES:
             raise ValueError(f"resnet depth must be one of {sorted(ARCHITECTURES)}, got {depth}")
         block, counts = ARCHITECTURES[depth]
         self.depth = depth
-        self.conv1 = nn.Conv2d(3, 64, 7, stride=2, padding=3, bias=False)
+        self.in_channels = int(in_channels)
+        self.conv1 = nn.Conv2d(self.in_channels, 64, 7, stride=2, padding=3, bias=False)
         self.bn1 = nn.BatchNorm2d(64)
         self.relu = nn.ReLU(inplace=True)
         self.maxpool = nn.MaxPool2d(3, stride=2, padding=1)
@@ -142,7 +145,7 @@ class ResNetEncoder(nn.Module):
                 nn.init.kaiming_normal_(module.weight, mode="fan_out", nonlinearity="relu")
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        _check_images(x, 3, "ResNetEncoder")
+        _check_images(x, self.in_channels, "ResNetEncoder")
         x = self.maxpool(self.relu(self.bn1(self.conv1(x))))
         return self.layer4(self.layer3(self.layer2(self.layer1(x))))
 
@@ -236,13 +239,16 @@ class FCRN(nn.Module):
     ResNet encoder -> 1x1 conv to half its channels (1024 for resnet50, 256 for
     18/34) + BN -> four up-projections halving channels -> dropout -> 3x3 conv
     to 1 channel -> ReLU (``signed``: no ReLU, for relief, which is negative where the façade
-    stands proud). Size arithmetic for the paper's input: the encoder's
+    stands proud). ``view_slopes``: the input has two more channels, the camera's view slopes
+    (``(n, 5, H, W)``, :func:`normalize_input`). Size arithmetic for the paper's input: the encoder's
     five ceil-halvings take 228 -> 114 -> 57 -> 29 -> 15 -> 8 and
     304 -> 152 -> 76 -> 38 -> 19 -> 10; four 2x up-projections take 8x10 to
     128x160 exactly, so nothing is cropped or interpolated.
     """
 
-    def __init__(self, resnet_depth: int = 50, fast_upprojection: bool = True, dropout: float = 0.5, signed: bool = False):
+    def __init__(
+        self, resnet_depth: int = 50, fast_upprojection: bool = True, dropout: float = 0.5, signed: bool = False, view_slopes: bool = False
+    ):
         super().__init__()
         if not 0.0 <= dropout < 1.0:
             raise ValueError(f"dropout must be in [0, 1), got {dropout}")
@@ -250,7 +256,8 @@ class FCRN(nn.Module):
         self.fast_upprojection = bool(fast_upprojection)
         self.dropout_p = float(dropout)
         self.signed = bool(signed)
-        self.encoder = ResNetEncoder(resnet_depth)
+        self.view_slopes = bool(view_slopes)
+        self.encoder = ResNetEncoder(resnet_depth, self.input_channels)
         channels = self.encoder.out_channels // 2
         self.reduce = nn.Sequential(nn.Conv2d(self.encoder.out_channels, channels, 1, bias=False), nn.BatchNorm2d(channels))
         block = FastUpProjection if self.fast_upprojection else UpProjection
@@ -259,8 +266,13 @@ class FCRN(nn.Module):
         self.predict = nn.Conv2d(channels >> 4, 1, 3, padding=1)
         self.relu = nn.ReLU()
 
+    @property
+    def input_channels(self) -> int:
+        """3 (the image) or 5 (the image and its view slopes)."""
+        return 5 if self.view_slopes else 3
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        _check_images(x, 3, "FCRN")
+        _check_images(x, self.input_channels, "FCRN")
         features = self.decoder(self.reduce(self.encoder(x)))
         prediction = self.predict(self.dropout(features))
         return prediction if self.signed else self.relu(prediction)
@@ -272,6 +284,7 @@ class FCRN(nn.Module):
             "fast_upprojection": self.fast_upprojection,
             "dropout": self.dropout_p,
             "signed": self.signed,
+            "view_slopes": self.view_slopes,
             "input_size": list(INPUT_SIZE),
             "output_size": list(OUTPUT_SIZE),
         }
@@ -316,3 +329,11 @@ def normalize_image(images: torch.Tensor) -> torch.Tensor:
     mean = images.new_tensor(IMAGENET_MEAN).view(1, 3, 1, 1)
     std = images.new_tensor(IMAGENET_STD).view(1, 3, 1, 1)
     return (images - mean) / std
+
+
+def normalize_input(inputs: torch.Tensor) -> torch.Tensor:
+    """``(n, 3 + k, H, W)``: the image channels as :func:`normalize_image` does, the k others (view slopes) as they are."""
+    if not isinstance(inputs, torch.Tensor) or inputs.dim() != 4 or inputs.shape[1] < 3:
+        raise ValueError(f"normalize_input expects (n, 3 + k, H, W), got {tuple(getattr(inputs, 'shape', ()))}")
+    image = normalize_image(inputs[:, :3])
+    return image if inputs.shape[1] == 3 else torch.cat([image, inputs[:, 3:].float()], dim=1)

@@ -24,7 +24,7 @@ from ..errors import InputError
 from ..splits import split
 from ..training import BestEpoch, PartialTraining, linear_decay, training_module
 from .datasets import ConcatDepth, DepthAugment, TorchDepthDataset, load_make3d, load_nyu, load_synthetic
-from .fcrn import FCRN, INPUT_SIZE, OUTPUT_SIZE, berhu_loss, normalize_image
+from .fcrn import FCRN, INPUT_SIZE, OUTPUT_SIZE, berhu_loss, normalize_image, normalize_input
 from .relief import OFF_WALL_M, ReliefErrors
 from .relief_data import ReliefCrops, load_relief_set
 
@@ -47,6 +47,8 @@ class TrainingSettings:
         at 0.04 m/px, often smaller than the paper's 228x304: a smaller crop wastes less of each
         step on padding); inference tiles stay 228x304.
     compile : train through :func:`facade3d.training.training_module` compiled (``benchmarks/throughput.py``).
+    view_slopes : (relief) the network also sees how obliquely its camera looks at each pixel
+        (:func:`facade3d.synth.relief.view_slopes`), so that a reveal's width tells a depth.
     """
 
     resnet_depth: int = 18
@@ -59,6 +61,7 @@ class TrainingSettings:
     decay_share: float = 0.0
     relief_crop: tuple[int, int] = INPUT_SIZE
     compile: bool = False
+    view_slopes: bool = False
 
     def learning_rate_at(self, epoch: int) -> float:
         """:func:`facade3d.training.linear_decay` of these settings."""
@@ -104,7 +107,7 @@ def evaluate_relief(model: FCRN, dataset, device: torch.device, batch_size: int 
     errors = ReliefErrors()
     with torch.no_grad():
         for images, relief in _loader(dataset, batch_size, 0, 0, shuffle=False):
-            errors.add(model(normalize_image(images.to(device))).cpu().numpy(), relief.numpy())
+            errors.add(model(normalize_input(images.to(device))).cpu().numpy(), relief.numpy())
     scores = errors.scores()
     return {f"relief_rmse_{key}": scores[f"rmse_{key}"] for key in ("all", "off_wall", "all_zero", "off_wall_zero")}
 
@@ -145,11 +148,13 @@ def train_fcrn(
         raise ValueError("the training set is empty")
     if settings.target not in TARGETS:
         raise ValueError(f"target must be one of {', '.join(TARGETS)}, got {settings.target!r}")
+    if settings.view_slopes and settings.target != "relief":
+        raise ValueError("view_slopes needs target relief (the view slopes are those of a metric façade view)")
     checkpoint = Path(checkpoint)
     device = device or pick_device()
     torch.manual_seed(settings.seed)
     torch.set_num_threads(settings.threads)
-    model = FCRN(settings.resnet_depth, signed=settings.target == "relief").to(device)
+    model = FCRN(settings.resnet_depth, signed=settings.target == "relief", view_slopes=settings.view_slopes).to(device)
     optimizer = torch.optim.Adam(model.parameters(), lr=settings.learning_rate)
     partial = PartialTraining(checkpoint, settings.__dict__, {"model": model, "optimizer": optimizer})
     resumed = partial.resume(device)
@@ -168,7 +173,7 @@ def train_fcrn(
             images, depths = images.to(device), depths.to(device)
             if settings.target == "relative":
                 depths = relative(depths)
-            prediction = forward(normalize_image(images))
+            prediction = forward(normalize_input(images))
             loss = relief_loss(prediction, depths) if settings.target == "relief" else berhu_loss(prediction, depths)
             optimizer.zero_grad()
             loss.backward()
@@ -230,8 +235,9 @@ def training_datasets(
     if settings.target == "relief":
         parts = {part: load_relief_set(folder, part) for part in ("train", "val")}  # test views are never used here
         data = {"relief": {part: views.sizes() for part, views in parts.items()}}
-        train = ReliefCrops(parts["train"], augment=True, seed=settings.seed, size=settings.relief_crop, cache=True)
-        validation = ReliefCrops(parts["val"], augment=False, cache=True)
+        slopes = settings.view_slopes
+        train = ReliefCrops(parts["train"], augment=True, seed=settings.seed, size=settings.relief_crop, cache=True, view_slopes=slopes)
+        validation = ReliefCrops(parts["val"], augment=False, cache=True, view_slopes=slopes)
     else:
         datasets = [load_synthetic(folder, rectified=rectified)]
         if make3d:
@@ -282,7 +288,11 @@ def load_fcrn(
         )
     architecture = payload["architecture"]
     model = FCRN(
-        architecture["resnet_depth"], architecture["fast_upprojection"], architecture["dropout"], architecture.get("signed", False)
+        architecture["resnet_depth"],
+        architecture["fast_upprojection"],
+        architecture["dropout"],
+        architecture.get("signed", False),
+        architecture.get("view_slopes", False),
     )
     model.load_state_dict(payload["state_dict"])
     model.to(device or pick_device()).eval()

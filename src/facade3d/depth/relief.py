@@ -9,7 +9,9 @@ The wall plane in the reference camera's frame follows from the rectification: t
 façade rectangle in metres, and the homography from those metres to the photo's normalised
 coordinates is, up to scale, ``[e1 e2 O]`` (the plane's axes and a point of it; Zhang 2000).
 Each grid pixel's depth is where its ray meets the plane moved by its relief along the normal
-(into the wall): the depth stage's usual output, metric, with no scale fit needed.
+(into the wall): the depth stage's usual output, metric, with no scale fit needed. The same plane
+places the camera in front of the façade (:func:`camera_on_wall`), which gives a model that reads
+depth from reveals its view slopes (:func:`facade3d.synth.relief.view_slopes`).
 """
 
 from __future__ import annotations
@@ -21,8 +23,8 @@ import numpy as np
 import torch
 
 from ..grid import FacadeGrid
-from ..synth.relief import METRES_PER_PIXEL
-from .fcrn import FCRN, INPUT_SIZE, aligned_size, normalize_image
+from ..synth.relief import METRES_PER_PIXEL, view_slopes
+from .fcrn import FCRN, INPUT_SIZE, aligned_size, normalize_input
 from .relief_data import pad_to
 
 
@@ -44,9 +46,9 @@ def scale_from_control_points(pixels: np.ndarray, coordinates: np.ndarray) -> tu
     return scale, scale
 
 
-def wall_plane(grid: FacadeGrid, size_m: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
-    """The façade rectangle's plane in the reference camera's frame: unit normal (3,) pointing into
-    the wall and its top-left corner (3,), metres, from the grid's homography and ``size_m``."""
+def _wall_frame(grid: FacadeGrid, size_m: tuple[float, float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The façade rectangle in the reference camera's frame: its axes (3, 2) (right, down), unit
+    normal (3,) into the wall and top-left corner (3,), metres, from the grid's homography and ``size_m``."""
     height, width = grid.shape
     mpp = np.array([size_m[0] / width, size_m[1] / height])
     u, v = np.meshgrid(np.linspace(0, width - 1, 5), np.linspace(0, height - 1, 5))
@@ -62,7 +64,21 @@ def wall_plane(grid: FacadeGrid, size_m: tuple[float, float]) -> tuple[np.ndarra
     axes = left @ right  # the nearest orthonormal pair to the measured axes
     normal = np.cross(axes[:, 0], axes[:, 1])
     origin = homography[:, 2]
-    return (normal if normal @ origin > 0 else -normal), origin
+    return axes, (normal if normal @ origin > 0 else -normal), origin
+
+
+def wall_plane(grid: FacadeGrid, size_m: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+    """The façade rectangle's plane in the reference camera's frame: unit normal (3,) pointing into
+    the wall and its top-left corner (3,), metres, from the grid's homography and ``size_m``."""
+    _, normal, origin = _wall_frame(grid, size_m)
+    return normal, origin
+
+
+def camera_on_wall(grid: FacadeGrid, size_m: tuple[float, float]) -> np.ndarray:
+    """The reference camera's centre in façade coordinates (s from the left edge, t up from the
+    bottom edge, d out of the wall), metres: the convention of the relief views' ``eye_std``."""
+    axes, normal, origin = _wall_frame(grid, size_m)
+    return np.array([-origin @ axes[:, 0], size_m[1] + origin @ axes[:, 1], origin @ normal])
 
 
 def depth_from_relief(grid: FacadeGrid, relief: np.ndarray, size_m: tuple[float, float]) -> np.ndarray:
@@ -89,16 +105,22 @@ def _starts(length: int, tile: int) -> list[int]:
     return sorted(set(starts))
 
 
-def predict_relief(model: FCRN, image: np.ndarray, batch_size: int = 8) -> np.ndarray:
+def predict_relief(model: FCRN, image: np.ndarray, slopes: np.ndarray | None = None, batch_size: int = 8) -> np.ndarray:
     """Relief (h, w) float32 metres of a façade image (h, w, 3) uint8 at the model's metric resolution:
     304x228 tiles (half-overlapping, a smaller façade padded by reflection as in training) blended with tent weights.
     Each tile is padded to :func:`.fcrn.aligned_size` and the output doubled, so output and façade
-    pixels line up as in training (:class:`.relief_data.ReliefCrops`)."""
+    pixels line up as in training (:class:`.relief_data.ReliefCrops`). ``slopes`` (h, w, 2): the view
+    slopes, which a model with ``view_slopes`` needs and one without ignores."""
     if not getattr(model, "signed", False):
         raise ValueError("this model predicts depth, not relief: use facade3d.depth.network.predict_depth")
     image = np.asarray(image)
     if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
         raise ValueError(f"image must be (h, w, 3) uint8, got {image.dtype} {image.shape}")
+    if model.view_slopes:
+        if slopes is None or slopes.shape != image.shape[:2] + (2,):
+            got = "none" if slopes is None else str(slopes.shape)
+            raise ValueError(f"this model reads its camera's view slopes: give (h, w, 2) = {image.shape[:2] + (2,)}, got {got}")
+        image = np.concatenate([image.astype(np.float32) / 255.0, slopes.astype(np.float32)], axis=2)
     tile_h, tile_w = INPUT_SIZE
     aligned = aligned_size(INPUT_SIZE)
     height, width = image.shape[:2]
@@ -113,7 +135,7 @@ def predict_relief(model: FCRN, image: np.ndarray, batch_size: int = 8) -> np.nd
         for k in range(0, len(offsets), batch_size):
             chosen = offsets[k : k + batch_size]
             tiles = np.stack([pad_to(padded[t : t + tile_h, left : left + tile_w], aligned) for t, left in chosen])
-            output = model(normalize_image(torch.from_numpy(tiles).permute(0, 3, 1, 2).to(device)))
+            output = model(normalize_input(torch.from_numpy(tiles).permute(0, 3, 1, 2).to(device)))
             output = torch.nn.functional.interpolate(output, size=aligned, mode="bilinear", align_corners=False)
             for (t, left), relief in zip(chosen, output[:, 0, :tile_h, :tile_w].cpu().numpy()):
                 total[t : t + tile_h, left : left + tile_w] += weights * relief
@@ -121,14 +143,20 @@ def predict_relief(model: FCRN, image: np.ndarray, batch_size: int = 8) -> np.nd
     return (total / weight)[:height, :width]
 
 
-def facade_relief(model: FCRN, rectified: np.ndarray, size_m: tuple[float, float], grid_shape: tuple[int, int]) -> np.ndarray:
+def facade_relief(
+    model: FCRN, rectified: np.ndarray, size_m: tuple[float, float], grid_shape: tuple[int, int], eye_std: np.ndarray | None = None
+) -> np.ndarray:
     """Relief (grid h, w) metres of a rectified façade photo whose rectangle is ``size_m`` (width, height):
-    resampled to the model's resolution, predicted, and resampled to the grid."""
+    resampled to the model's resolution, predicted, and resampled to the grid. ``eye_std``: the camera
+    in façade coordinates (:func:`camera_on_wall`), which a model with view slopes needs."""
     columns = max(1, round(size_m[0] / METRES_PER_PIXEL))
     rows = max(1, round(size_m[1] / METRES_PER_PIXEL))
     shrink = columns * rows < rectified.shape[0] * rectified.shape[1]
     metric = cv2.resize(rectified, (columns, rows), interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR)
-    relief = predict_relief(model, metric)
+    if model.view_slopes and eye_std is None:
+        raise ValueError("this model reads its camera's view slopes: give the camera's place in front of the façade (eye_std)")
+    slopes = view_slopes((rows, columns), size_m, eye_std) if model.view_slopes else None
+    relief = predict_relief(model, metric, slopes)
     grid_shrink = grid_shape[0] * grid_shape[1] < rows * columns
     return cv2.resize(relief, grid_shape[::-1], interpolation=cv2.INTER_AREA if grid_shrink else cv2.INTER_LINEAR)
 
@@ -182,7 +210,7 @@ def score_views(model: FCRN, views) -> dict:
     errors = ReliefErrors()
     for index in range(len(views)):
         image, truth = views.read(index)
-        errors.add(predict_relief(model, image), truth)
+        errors.add(predict_relief(model, image, views.slopes(index) if model.view_slopes else None), truth)
     return {"views": len(views), **errors.scores()}
 
 

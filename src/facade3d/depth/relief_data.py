@@ -3,7 +3,9 @@
 A relief network sees the façade at a fixed metric resolution, so its crops keep the scale:
 a random window of the network's input size (the view padded where it is smaller), a
 horizontal flip, a scale jitter of a few per cent (what an imprecise façade size does) and a
-gain per colour channel. Relief is metres whatever the crop; NaN = no target.
+gain per colour channel. Relief is metres whatever the crop; NaN = no target. A model that sees
+its camera's view slopes gets them as two more channels, cropped, scaled and flipped with the
+image (a flip turns the rightward slope's sign).
 """
 
 from __future__ import annotations
@@ -23,6 +25,8 @@ from .datasets import resize_depth_nearest
 from .fcrn import INPUT_SIZE, aligned_size, output_size
 
 INDEX_COLUMNS = ("id", "image", "relief", "source", "part")
+#: The columns that say where each view's camera was (:meth:`ReliefSet.slopes`).
+CAMERA_COLUMNS = ("width_m", "height_m", "eye_std", "width_px", "height_px")
 
 
 @dataclass(frozen=True)
@@ -44,6 +48,17 @@ class ReliefSet:
             raise InputError(self.root / row["relief"], f"relief is {relief.shape[::-1]}, the image {image.shape[1::-1]}")
         return image, relief
 
+    def slopes(self, index: int) -> np.ndarray:
+        """The view slopes (h, w, 2) of view ``index`` (:func:`facade3d.synth.relief.view_slopes`) from its camera."""
+        from ..synth.relief import view_slopes
+
+        row = self.rows.iloc[index]
+        missing = [c for c in CAMERA_COLUMNS if c not in self.rows.columns or pd.isna(row[c])]
+        if missing:
+            raise InputError(self.root / "index.csv", f"view {row['id']} has no {', '.join(missing)}: regenerate the relief set")
+        eye = np.array([float(v) for v in str(row["eye_std"]).split(",")])
+        return view_slopes((int(row["height_px"]), int(row["width_px"])), (float(row["width_m"]), float(row["height_m"])), eye)
+
     def sizes(self) -> dict[str, int]:
         """Views per source."""
         return {str(k): int(v) for k, v in self.rows.groupby("source").size().items()}
@@ -64,7 +79,8 @@ def load_relief_set(root: str | PathLike[str], part: str, sources: tuple[str, ..
 
 
 class ReliefCrops(torch.utils.data.Dataset):
-    """A :class:`ReliefSet` as network-sized tensors: (image (3, H, W) float32 in [0, 1], relief
+    """A :class:`ReliefSet` as network-sized tensors: (image (3, H, W) float32 in [0, 1], with
+    ``view_slopes`` (5, H, W): the image and :meth:`ReliefSet.slopes`; relief
     (1, H/2, W/2) float32 at the network's output size), where (H, W) is the crop ``size`` padded to
     :func:`.fcrn.aligned_size` (reflected image, NaN relief) so that each output pixel covers 2x2
     input pixels, as in :func:`.relief.predict_relief`.
@@ -85,8 +101,10 @@ class ReliefCrops(torch.utils.data.Dataset):
         scale_jitter: float = 0.08,
         size: tuple[int, int] = INPUT_SIZE,
         cache: bool = False,
+        view_slopes: bool = False,
     ) -> None:
         self.views = views
+        self.view_slopes = bool(view_slopes)
         self.cache: dict[int, tuple[np.ndarray, np.ndarray]] | None = {} if cache else None
         self.size = tuple(size)
         self.augment = bool(augment)
@@ -110,6 +128,8 @@ class ReliefCrops(torch.utils.data.Dataset):
 
     def __getitem__(self, index: int) -> tuple[torch.Tensor, torch.Tensor]:
         image, relief = self.view(index)
+        if self.view_slopes:
+            image = np.concatenate([image.astype(np.float32) / 255.0, self.views.slopes(index)], axis=2)
         rng = np.random.default_rng([self.seed, self.epoch, index])
         if self.augment:
             scale = float(rng.uniform(1 - self.scale_jitter, 1 + self.scale_jitter))
@@ -117,14 +137,21 @@ class ReliefCrops(torch.utils.data.Dataset):
             image = cv2.resize(image, size, interpolation=cv2.INTER_LINEAR)
             relief = resize_depth_nearest(relief, size[::-1])
         image, relief = crop(image, relief, self.size, rng if self.augment else None)
-        image = image.astype(np.float32) / 255.0
+        if image.dtype == np.uint8:
+            image = image.astype(np.float32) / 255.0
         if self.augment:
             if rng.random() < 0.5:
-                image, relief = image[:, ::-1], relief[:, ::-1]
-            image = np.clip(image * rng.uniform(0.8, 1.2, 3).astype(np.float32), 0.0, 1.0)
+                image, relief = image[:, ::-1] * FLIP_SIGNS[: image.shape[2]], relief[:, ::-1]
+            image = np.concatenate(
+                [np.clip(image[..., :3] * rng.uniform(0.8, 1.2, 3).astype(np.float32), 0.0, 1.0), image[..., 3:]], axis=2
+            )
         image, relief = crop(image, relief, aligned_size(self.size), None)
         target = resize_depth_nearest(np.ascontiguousarray(relief), output_size(self.size))
         return torch.from_numpy(np.ascontiguousarray(image.transpose(2, 0, 1))), torch.from_numpy(target[None].copy())
+
+
+#: What a horizontal flip does to each input channel: the colours stay, the rightward view slope turns.
+FLIP_SIGNS = np.array([1, 1, 1, -1, 1], dtype=np.float32)
 
 
 def pad_to(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:

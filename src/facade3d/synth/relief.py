@@ -36,11 +36,13 @@ log = logging.getLogger(__name__)
 #: The resolution relief networks see (and the workflow resamples rectified façades to).
 METRES_PER_PIXEL = 0.04
 
-#: Relief ranges (metres, recess positive) drawn once per façade for each class of a real label scheme.
+#: Relief ranges (metres, recess positive) of each class of a real label scheme: drawn once per façade
+#: (a building's one window construction), or per element on a share of the façades (:func:`photo_facade`).
+#: Doors and shop fronts reach deeper than windows: entrance porches, arcades.
 CLASS_RELIEF_M = {
     "window": (0.10, 0.60),
-    "door": (0.10, 0.60),
-    "shop": (0.10, 0.50),
+    "door": (0.10, 1.20),
+    "shop": (0.10, 0.80),
     "blind": (-0.05, -0.02),
     "sill": (-0.12, -0.04),
     "molding": (-0.08, -0.02),
@@ -55,6 +57,10 @@ NO_SURFACE = {"sky", "background"}
 NOT_FACADE = {"car", "vegetation", "pavement", "road", "various", "void"}
 #: The façade classes of the synthetic scenes (ETRIMS): only their hits carry a relief target.
 FACADE_CLASSES = tuple(ETRIMS.index(name) for name in ("building", "door", "window"))
+#: Share of the photo façades whose openings each draw their own depth (the others share one per class).
+PER_ELEMENT_SHARE = 0.5
+#: Classes whose elements draw their own depth on those façades (the rest keep one per class).
+PER_ELEMENT_CLASSES = {"window", "door", "shop"}
 #: Recess beyond which a target is clipped (a hollow window's room is "deep", not a measured relief).
 MAX_RELIEF_M = 2.5
 
@@ -74,6 +80,22 @@ def wall_points(width_m: float, height_m: float, metres_per_pixel: float) -> tup
     s = (np.arange(columns) + 0.5) * (width_m / columns)
     t = height_m - (np.arange(rows) + 0.5) * (height_m / rows)
     return np.meshgrid(s, t)
+
+
+def view_slopes(shape: tuple[int, int], size_m: tuple[float, float], eye_std: np.ndarray) -> np.ndarray:
+    """How obliquely the camera at ``eye_std`` (façade s, t up, d) sees each pixel of a (h, w) = ``shape``
+    view of a ``size_m`` (width, height) wall rectangle: (h, w, 2) float32, the ray's offset along the wall
+    (right, down) per metre of distance from it. A recess d deep shows d times these of its reveal, which is
+    what makes its depth readable from the image."""
+    rows, columns = shape
+    s = (np.arange(columns) + 0.5) * (size_m[0] / columns)
+    t = size_m[1] - (np.arange(rows) + 0.5) * (size_m[1] / rows)
+    eye_s, eye_t, distance = (float(v) for v in eye_std)
+    if not distance > 0:
+        raise ValueError(f"the camera must be in front of the wall (distance {distance} m)")
+    right = np.broadcast_to((s - eye_s) / distance, shape)
+    down = np.broadcast_to(((eye_t - t) / distance)[:, None], shape)
+    return np.stack([right, down], axis=-1).astype(np.float32)
 
 
 def draw_eye(rng: np.random.Generator, width_m: float, height_m: float) -> np.ndarray:
@@ -130,19 +152,24 @@ class PhotoFacade:
 def photo_facade(
     photo: np.ndarray, labels: np.ndarray, scheme: ClassScheme, rng: np.random.Generator, max_size_m: tuple[float, float] = (16.0, 12.0)
 ) -> PhotoFacade:
-    """Relief drawn from a labelled photo's classes (:data:`CLASS_RELIEF_M`), one depth per class and
-    façade with a few centimetres per element; the photo's size from its windows (0.9-1.5 m wide).
+    """Relief drawn from a labelled photo's classes (:data:`CLASS_RELIEF_M`): one depth per class and
+    façade with a few centimetres per element, or on :data:`PER_ELEMENT_SHARE` of the façades a depth
+    per opening (so that telling one window's depth from its neighbour's pays); the photo's size from
+    its windows (0.9-1.5 m wide).
     A façade larger than ``max_size_m`` (width, height) is cut to a part of it that size at a random place."""
     names = np.array(scheme.names)[labels]
     relief = np.zeros(labels.shape, dtype=np.float32)
+    per_element = rng.random() < PER_ELEMENT_SHARE
     for name, (low, high) in CLASS_RELIEF_M.items():
         mine = names == name
         if not mine.any():
             continue
-        base = rng.uniform(low, high)
         components, count = ndimage.label(mine)
-        jitter = np.concatenate([[0.0], rng.normal(0.0, 0.02, count)])
-        relief[mine] = np.clip(base + jitter[components[mine]], min(low, high) - 0.02, max(low, high) + 0.02)
+        if per_element and name in PER_ELEMENT_CLASSES:
+            depths = rng.uniform(low, high, count)
+        else:
+            depths = np.clip(rng.uniform(low, high) + rng.normal(0.0, 0.02, count), min(low, high) - 0.02, max(low, high) + 0.02)
+        relief[mine] = np.concatenate([[0.0], depths])[components[mine]]
     relief[np.isin(names, list(NO_SURFACE))] = np.nan
     target = np.isfinite(relief) & ~np.isin(names, list(NOT_FACADE))
     windows, count = ndimage.label(names == "window")
