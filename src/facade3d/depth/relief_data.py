@@ -5,7 +5,7 @@ a random window of the network's input size (the view padded where it is smaller
 horizontal flip, a scale jitter of a few per cent (what an imprecise façade size does) and a
 gain per colour channel. Relief is metres whatever the crop; NaN = no target. A model that sees
 its camera's view slopes gets them as two more channels, cropped, scaled and flipped with the
-image (a flip turns the rightward slope's sign).
+image (a flip turns the rightward slope's sign), and off by up to 15 % (an inexact focal length).
 """
 
 from __future__ import annotations
@@ -142,14 +142,18 @@ class ReliefCrops(torch.utils.data.Dataset):
         if self.augment:
             if rng.random() < 0.5:
                 image, relief = image[:, ::-1] * FLIP_SIGNS[: image.shape[2]], relief[:, ::-1]
-            image = np.concatenate(
-                [np.clip(image[..., :3] * rng.uniform(0.8, 1.2, 3).astype(np.float32), 0.0, 1.0), image[..., 3:]], axis=2
-            )
+            colours = np.clip(image[..., :3] * rng.uniform(0.8, 1.2, 3).astype(np.float32), 0.0, 1.0)
+            slopes = image[..., 3:]
+            if slopes.size:
+                slopes = slopes * np.float32(rng.uniform(1 - SLOPE_JITTER, 1 + SLOPE_JITTER))
+            image = np.concatenate([colours, slopes], axis=2)
         image, relief = crop(image, relief, aligned_size(self.size), None)
         target = resize_depth_nearest(np.ascontiguousarray(relief), output_size(self.size))
         return torch.from_numpy(np.ascontiguousarray(image.transpose(2, 0, 1))), torch.from_numpy(target[None].copy())
 
 
+#: Relative error of the view slopes a training crop is given: what a focal length off by as much does at inference.
+SLOPE_JITTER = 0.15
 #: What a horizontal flip does to each input channel: the colours stay, the rightward view slope turns.
 FLIP_SIGNS = np.array([1, 1, 1, -1, 1], dtype=np.float32)
 
