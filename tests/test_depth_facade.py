@@ -119,3 +119,20 @@ def test_metrics_known_values():
 def test_preview_marks_unknown_black():
     image = preview(np.array([[1.0, np.nan], [2.0, 3.0]]))
     assert image.shape == (2, 2, 3) and (image[0, 1] == 0).all() and image[1, 1].any()
+
+
+def test_the_resections_focal_is_used_where_it_was_estimated():
+    from facade3d.depth.facade import resected_intrinsics
+
+    camera = PinholeCamera.look_at([3.0, -12.0, 1.6], [4.0, 0.0, 3.0], 2048, 1536, 1700.0)
+    guessed = intrinsics_for(2048, 1536, None, None, None, None, 1.2)[0]
+    record = {
+        "reference_photo": "p.jpg",
+        "photos": {"p.jpg": {"camera": camera.as_dict(), "focal_source": "estimated from 9 control points"}},
+    }
+    K, source = resected_intrinsics(record, guessed, "default")
+    np.testing.assert_allclose(K, camera.intrinsics)
+    assert source == "resection: estimated from 9 control points"
+    record["photos"]["p.jpg"]["focal_source"] = "sheet"  # a focal the sheet gave stays the sheet's
+    K, source = resected_intrinsics(record, guessed, "sheet")
+    assert K is guessed and source == "sheet"

@@ -19,7 +19,7 @@ import cv2
 import numpy as np
 import pandas as pd
 
-from ..camera import intrinsics_for
+from ..camera import PinholeCamera, intrinsics_for
 from ..crs import LocalOrigin, grid_scale_factor
 from ..errors import InputError
 from ..exchange import read_exif_focal_px, read_rgb
@@ -130,6 +130,15 @@ def network_depth(
     return depth_from_relief(grid, relief, size_m), info
 
 
+def resected_intrinsics(resection: dict, K: np.ndarray, focal_source: str) -> tuple[np.ndarray, str]:
+    """The reference photo's intrinsics: the resection's where it estimated the focal length (none was
+    known), so that depth, relief and registration see through one camera; else ``K`` as given."""
+    pose = resection["photos"].get(resection["reference_photo"])
+    if pose is None or not str(pose["focal_source"]).startswith("estimated"):
+        return K, focal_source
+    return PinholeCamera.from_dict(pose["camera"]).intrinsics, f"resection: {pose['focal_source']}"
+
+
 def facade_depth(
     source: str, row: pd.Series, files: Mapping, grid_size: tuple[int, int], scale_fit: dict, default_focal_factor: float
 ) -> tuple[np.ndarray, dict]:
@@ -144,6 +153,8 @@ def facade_depth(
     K, focal_source = intrinsics_for(
         *image_size(reference), row["focal_px"], row["cx_px"], row["cy_px"], read_exif_focal_px(reference), default_focal_factor
     )
+    if "resection" in files:
+        K, focal_source = resected_intrinsics(json.loads(Path(files["resection"]).read_text()), K, focal_source)
     rectification = Rectification.load(files["transform"])
     grid = FacadeGrid.of(rectification, *grid_size, K, Path(reference).name)
     info = {
