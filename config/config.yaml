@@ -86,6 +86,8 @@ depth:
     # (relief) Also give the network how obliquely the camera sees each façade pixel (from the
     # rectification's wall plane): a recess d deep shows a reveal d times that wide.
     view_slopes: false
+    # Start from this checkpoint's weights (same ResNet depth and target; "" = random weights).
+    init_from: ""
     # Train on the synthetic facades warped to their wall rectangles (as the views are).
     rectified: true
     # Extra real RGB-D folders (empty = none): Make3D layout and NYU-style layout.

@@ -337,3 +337,22 @@ def test_some_photo_facades_draw_a_depth_per_opening():
         spreads.append(np.ptp([relief[55, left + 15] for left in (10, 60, 110, 160)]))
     shared = np.mean(np.array(spreads) <= 0.2)  # one depth per façade, a few centimetres per window
     assert 0.25 <= shared <= 0.75 and max(spreads) > 0.25
+
+
+def test_a_warm_start_from_an_image_only_model_starts_as_that_model(tmp_path):
+    from facade3d.depth.network import warm_start
+
+    torch.manual_seed(0)
+    image_only = FCRN(18, signed=True).eval()
+    save_checkpoint(tmp_path / "v1.pt", KIND, image_only.config(), image_only.state_dict(), {}, target="relief")
+    model = FCRN(18, signed=True, view_slopes=True)
+    warm_start(model, tmp_path / "v1.pt")
+    inputs = torch.rand(1, 5, 64, 96)
+    with torch.no_grad():
+        np.testing.assert_allclose(model.eval()(inputs).numpy(), image_only(inputs[:, :3]).numpy(), atol=1e-5)  # slopes start unheard
+    with pytest.raises(InputError, match="architecture mismatch: resnet_depth"):
+        warm_start(FCRN(34, signed=True, view_slopes=True), tmp_path / "v1.pt")
+    with_slopes = FCRN(18, signed=True, view_slopes=True)
+    save_checkpoint(tmp_path / "v2.pt", KIND, with_slopes.config(), with_slopes.state_dict(), {}, target="relief")
+    with pytest.raises(InputError, match="first convolution"):
+        warm_start(FCRN(18, signed=True), tmp_path / "v2.pt")  # an image-only model cannot take a slope model's weights

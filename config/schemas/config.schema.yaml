@@ -181,6 +181,10 @@ properties:
             type: boolean
             description: (target relief) The network also sees how obliquely the camera looks at each façade pixel (two input channels from the rectification's wall plane), so that a reveal's width tells a recess depth.
             default: false
+          init_from:
+            type: string
+            description: A depth checkpoint of the same ResNet depth and target whose weights the training starts from (an image-only relief model's first convolution grows zero weights for the view slopes); empty = random weights.
+            default: ""
           rectified:
             type: boolean
             description: Warp the synthetic facades to their wall rectangles before training.

@@ -2,6 +2,7 @@
 rule train_depth:
     input:
         training_set=PLAN.depth_training_set(),
+        init_from=config["depth"]["train"]["init_from"] or [],
     output:
         weights=PLAN.depth_training_output,
     log:

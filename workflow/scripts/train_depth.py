@@ -21,6 +21,7 @@ settings = TrainingSettings(
     relief_crop=tuple(options["relief_crop"]),
     compile=options["compile"],
     view_slopes=options["view_slopes"],
+    init_from=options["init_from"],
 )
 train, validation, record = training_datasets(
     Path(snakemake.input.training_set).parent, settings, options["rectified"], options["make3d"], options["nyu"]

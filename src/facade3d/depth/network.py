@@ -49,6 +49,8 @@ class TrainingSettings:
     compile : train through :func:`facade3d.training.training_module` compiled (``benchmarks/throughput.py``).
     view_slopes : (relief) the network also sees how obliquely its camera looks at each pixel
         (:func:`facade3d.synth.relief.view_slopes`), so that a reveal's width tells a depth.
+    init_from : a checkpoint of the same architecture whose weights the training starts from
+        (:func:`warm_start`; empty: random weights).
     """
 
     resnet_depth: int = 18
@@ -62,6 +64,7 @@ class TrainingSettings:
     relief_crop: tuple[int, int] = INPUT_SIZE
     compile: bool = False
     view_slopes: bool = False
+    init_from: str = ""
 
     def learning_rate_at(self, epoch: int) -> float:
         """:func:`facade3d.training.linear_decay` of these settings."""
@@ -160,7 +163,9 @@ def train_fcrn(
     resumed = partial.resume(device)
     history, start = (resumed["history"], resumed["epoch"]) if resumed else ([], 0)
     best = BestEpoch(lower=True, saved=resumed.get("best") if resumed else None)
-    if resumed is None:
+    if resumed is None and settings.init_from:
+        warm_start(model, settings.init_from)
+    elif resumed is None:
         _initial_bias(model, train, settings.target)
     forward = training_module(model, settings.compile)
     for epoch in range(start, settings.epochs):
@@ -254,6 +259,24 @@ def training_datasets(
         validation = TorchDepthDataset(part("val"), None, size=INPUT_SIZE, target_size=OUTPUT_SIZE)
     log.info("training data: %s", data)
     return train, validation, {"datasets": data, "split_seed": settings.seed}
+
+
+def warm_start(model: FCRN, path: str | PathLike[str]) -> None:
+    """Start ``model`` from the weights of the checkpoint at ``path`` (same ResNet depth and target): an
+    image-only model's first convolution grows zero weights for the view slopes, so that the network
+    starts as the image-only one and learns what the slopes add."""
+    payload = load_checkpoint(path, KIND, {"resnet_depth": model.resnet_depth, "signed": model.signed})
+    state = {name: tensor.float() if tensor.is_floating_point() else tensor for name, tensor in payload["state_dict"].items()}
+    first = "encoder.conv1.weight"
+    own = model.state_dict()[first]
+    if state[first].shape[1] < own.shape[1]:
+        grown = torch.zeros_like(own)
+        grown[:, : state[first].shape[1]] = state[first]
+        state[first] = grown
+    elif state[first].shape != own.shape:
+        raise InputError(path, f"its first convolution is {tuple(state[first].shape)}, the model's {tuple(own.shape)}")
+    model.load_state_dict(state)
+    log.info("training starts from the weights of %s (sha256 %s)", path, payload["sha256"][:12])
 
 
 def _initial_bias(model: FCRN, train: TorchDepthDataset, target: str) -> None:
