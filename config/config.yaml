@@ -330,6 +330,11 @@ relief_training_set:
   real: [cmp, labelmefacade]
   # Views per real photo in each split part (test views are for evaluation only).
   views: {train: 3, val: 1, test: 1}
+  # Recess ranges (metres) replacing the defaults of the photos made 3D (window 0.1-0.6, door
+  # 0.1-0.6, shop 0.1-0.5), e.g. {door: [0.1, 1.2]}, and the share of those façades whose openings
+  # each draw their own depth (0: one per class and façade, as for the shipped v1).
+  recess_m: {}
+  per_opening_share: 0.0
 
 # Synthetic facades in the generator recipe's styles (brick, render, stone, timber, painted),
 # for training on more than the demo's look; built only when segmentation.train.data names

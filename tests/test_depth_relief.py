@@ -331,12 +331,20 @@ def test_some_photo_facades_draw_a_depth_per_opening():
     for left in (10, 60, 110, 160):
         labels[40:70, left : left + 30] = CMP.index("window")
     photo = np.full(labels.shape + (3,), 150, dtype=np.uint8)
-    spreads = []
-    for seed in range(40):
-        relief = synth_relief.photo_facade(photo, labels, CMP, np.random.default_rng(seed), max_size_m=(1e3, 1e3)).relief
-        spreads.append(np.ptp([relief[55, left + 15] for left in (10, 60, 110, 160)]))
-    shared = np.mean(np.array(spreads) <= 0.2)  # one depth per façade, a few centimetres per window
-    assert 0.25 <= shared <= 0.75 and max(spreads) > 0.25
+
+    def spreads(**relief):
+        """The spread of the four windows' depths on 40 façades."""
+        out = []
+        for seed in range(40):
+            facade = synth_relief.photo_facade(photo, labels, CMP, np.random.default_rng(seed), max_size_m=(1e3, 1e3), **relief)
+            out.append(np.ptp([facade.relief[55, left + 15] for left in (10, 60, 110, 160)]))
+        return np.array(out)
+
+    mixed = spreads(per_opening_share=0.5)
+    assert 0.25 <= np.mean(mixed <= 0.2) <= 0.75 and mixed.max() > 0.25  # shared: one depth per façade, centimetres apart
+    assert spreads().max() <= 0.2 + 1e-6
+    deep = synth_relief.photo_facade(photo, labels, CMP, np.random.default_rng(0), max_size_m=(1e3, 1e3), recess_m={"window": (1.0, 1.1)})
+    assert 0.98 <= deep.relief[55, 25] <= 1.12
 
 
 def test_a_warm_start_from_an_image_only_model_starts_as_that_model(tmp_path):

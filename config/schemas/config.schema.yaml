@@ -771,6 +771,21 @@ properties:
           train: {type: integer, minimum: 0, default: 3}
           val: {type: integer, minimum: 0, default: 1}
           test: {type: integer, minimum: 0, default: 1}
+      recess_m:
+        type: object
+        additionalProperties: false
+        description: Recess ranges (metres, [low, high]) of the photos made 3D that replace the defaults (window 0.1-0.6, door 0.1-0.6, shop 0.1-0.5).
+        default: {}
+        properties:
+          window: {type: array, items: {type: number, minimum: 0, maximum: 2.5}, minItems: 2, maxItems: 2}
+          door: {type: array, items: {type: number, minimum: 0, maximum: 2.5}, minItems: 2, maxItems: 2}
+          shop: {type: array, items: {type: number, minimum: 0, maximum: 2.5}, minItems: 2, maxItems: 2}
+      per_opening_share:
+        type: number
+        minimum: 0
+        maximum: 1
+        description: Share of the photos made 3D whose windows, doors and shops each draw their own depth (0 = one per class and façade).
+        default: 0.0
   variety_training_set:
     type: object
     additionalProperties: false

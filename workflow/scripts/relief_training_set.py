@@ -17,4 +17,5 @@ generate_relief_set(
     photo_views=settings["views"],
     real=tuple(settings["real"]),
     processes=snakemake.threads,
+    photo_relief={"recess_m": settings["recess_m"], "per_opening_share": settings["per_opening_share"]},
 )

@@ -37,12 +37,11 @@ log = logging.getLogger(__name__)
 METRES_PER_PIXEL = 0.04
 
 #: Relief ranges (metres, recess positive) of each class of a real label scheme: drawn once per façade
-#: (a building's one window construction), or per element on a share of the façades (:func:`photo_facade`).
-#: Doors and shop fronts reach deeper than windows: entrance porches, arcades.
+#: (a building's one window construction), or per opening on a share of the façades (:func:`photo_facade`).
 CLASS_RELIEF_M = {
     "window": (0.10, 0.60),
-    "door": (0.10, 1.20),
-    "shop": (0.10, 0.80),
+    "door": (0.10, 0.60),
+    "shop": (0.10, 0.50),
     "blind": (-0.05, -0.02),
     "sill": (-0.12, -0.04),
     "molding": (-0.08, -0.02),
@@ -57,10 +56,8 @@ NO_SURFACE = {"sky", "background"}
 NOT_FACADE = {"car", "vegetation", "pavement", "road", "various", "void"}
 #: The façade classes of the synthetic scenes (ETRIMS): only their hits carry a relief target.
 FACADE_CLASSES = tuple(ETRIMS.index(name) for name in ("building", "door", "window"))
-#: Share of the photo façades whose openings each draw their own depth (the others share one per class).
-PER_ELEMENT_SHARE = 0.5
-#: Classes whose elements draw their own depth on those façades (the rest keep one per class).
-PER_ELEMENT_CLASSES = {"window", "door", "shop"}
+#: Classes whose elements draw their own depth on the façades that draw one per opening.
+PER_OPENING_CLASSES = ("window", "door", "shop")
 #: Recess beyond which a target is clipped (a hollow window's room is "deep", not a measured relief).
 MAX_RELIEF_M = 2.5
 
@@ -150,22 +147,29 @@ class PhotoFacade:
 
 
 def photo_facade(
-    photo: np.ndarray, labels: np.ndarray, scheme: ClassScheme, rng: np.random.Generator, max_size_m: tuple[float, float] = (16.0, 12.0)
+    photo: np.ndarray,
+    labels: np.ndarray,
+    scheme: ClassScheme,
+    rng: np.random.Generator,
+    max_size_m: tuple[float, float] = (16.0, 12.0),
+    recess_m: dict | None = None,
+    per_opening_share: float = 0.0,
 ) -> PhotoFacade:
     """Relief drawn from a labelled photo's classes (:data:`CLASS_RELIEF_M`): one depth per class and
-    façade with a few centimetres per element, or on :data:`PER_ELEMENT_SHARE` of the façades a depth
-    per opening (so that telling one window's depth from its neighbour's pays); the photo's size from
-    its windows (0.9-1.5 m wide).
+    façade with a few centimetres per element, or on ``per_opening_share`` of the façades a depth per
+    opening (so that telling one window's depth from its neighbour's pays); ``recess_m`` replaces
+    classes' ranges (e.g. deeper doors). The photo's size from its windows (0.9-1.5 m wide).
     A façade larger than ``max_size_m`` (width, height) is cut to a part of it that size at a random place."""
     names = np.array(scheme.names)[labels]
     relief = np.zeros(labels.shape, dtype=np.float32)
-    per_element = rng.random() < PER_ELEMENT_SHARE
-    for name, (low, high) in CLASS_RELIEF_M.items():
+    per_opening = per_opening_share > 0 and rng.random() < per_opening_share  # no draw at 0: the shipped v1's stream
+    ranges = {**CLASS_RELIEF_M, **{name: tuple(pair) for name, pair in (recess_m or {}).items()}}
+    for name, (low, high) in ranges.items():
         mine = names == name
         if not mine.any():
             continue
         components, count = ndimage.label(mine)
-        if per_element and name in PER_ELEMENT_CLASSES:
+        if per_opening and name in PER_OPENING_CLASSES:
             depths = rng.uniform(low, high, count)
         else:
             depths = np.clip(rng.uniform(low, high) + rng.normal(0.0, 0.02, count), min(low, high) - 0.02, max(low, high) + 0.02)
@@ -304,10 +308,12 @@ def photo_relief_views(
     views: dict[str, int],
     seed: int,
     shard: tuple[int, int] = (0, 1),
+    relief: dict | None = None,
 ) -> list[dict]:
     """Relief views of a real labelled dataset (``layout`` of :func:`facade3d.segment.datasets.load_split`):
     ``views[part]`` views of every photo of each split part (train, val, test), each with its own drawn
-    relief, camera and sun; their index rows (with the part). ``shard`` (k, n): every n-th photo from the k-th."""
+    relief, camera and sun; their index rows (with the part). ``shard`` (k, n): every n-th photo from the k-th.
+    ``relief``: :func:`photo_facade`'s ``recess_m`` and ``per_opening_share``."""
     from ..segment.datasets import DATA_FOLDERS, load_split, read_sample
 
     outdir = Path(outdir)
@@ -318,7 +324,7 @@ def photo_relief_views(
             photo, labels = read_sample(record)
             for k in range(count):
                 rng = np.random.default_rng([seed, k, *record.name.encode()])
-                facade = photo_facade(photo, labels, record.scheme, rng)
+                facade = photo_facade(photo, labels, record.scheme, rng, **(relief or {}))
                 eye = draw_eye(rng, facade.width_m, facade.height_m)
                 view = photo_view(facade, eye, METRES_PER_PIXEL, draw_lighting(rng), rng)
                 name = f"{layout}_{record.name}_{k}"
@@ -352,12 +358,14 @@ def generate_relief_set(
     photo_views: dict[str, int],
     real: tuple[str, ...] = ("cmp", "labelmefacade"),
     processes: int = 2,
+    photo_relief: dict | None = None,
 ) -> pd.DataFrame:
     """Render a relief training set into ``outdir`` (``images/``, ``relief/``, ``index.csv`` with each
     view's source, item and split part); returns the index.
 
     synthetic, variety : façades of the demo's recipe and of ``generator`` (cut 80/10/10 by name);
-    photo_views : views per photo of each split part of the ``real`` datasets under ``data_root``.
+    photo_views : views per photo of each split part of the ``real`` datasets under ``data_root``;
+    photo_relief : how their relief is drawn (:func:`photo_facade`'s ``recess_m``, ``per_opening_share``).
     Same arguments, same files; ``processes`` workers render side by side.
     """
     import multiprocessing
@@ -375,7 +383,9 @@ def generate_relief_set(
     for layout in real if data_root is not None else ():
         for part, views in photo_views.items():
             shards = max(1, processes * 4)
-            tasks += [(photo_relief_views, (outdir, layout, data_root, {part: views}, seed, (k, shards))) for k in range(shards)]
+            tasks += [
+                (photo_relief_views, (outdir, layout, data_root, {part: views}, seed, (k, shards), photo_relief)) for k in range(shards)
+            ]
     with multiprocessing.get_context("fork").Pool(processes) as pool:  # spawn would re-run a Snakemake script
         rows = [row for rows in pool.imap_unordered(_run, tasks) for row in rows]
     synthetic_rows = [r for r in rows if "part" not in r]
