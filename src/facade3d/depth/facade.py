@@ -133,7 +133,7 @@ def network_depth(
 def resected_intrinsics(resection: dict, K: np.ndarray, focal_source: str) -> tuple[np.ndarray, str]:
     """The reference photo's intrinsics: the resection's where it estimated the focal length (none was
     known), so that depth, relief and registration see through one camera; else ``K`` as given."""
-    pose = resection["photos"].get(resection["reference_photo"])
+    pose = resection.get("photos", {}).get(resection.get("reference_photo"))
     if pose is None or not str(pose["focal_source"]).startswith("estimated"):
         return K, focal_source
     return PinholeCamera.from_dict(pose["camera"]).intrinsics, f"resection: {pose['focal_source']}"
