@@ -43,6 +43,17 @@ def test_depth_command_names_a_missing_weights_file(tmp_path, capsys):
     assert "none.pt: weights file not found" in capsys.readouterr().err
 
 
+def test_depth_command_asks_a_view_slope_model_for_its_camera(tmp_path, capsys):
+    model = FCRN(18, signed=True, view_slopes=True)
+    save_checkpoint(tmp_path / "w.pt", "fcrn-depth", model.config(), model.state_dict(), {}, target="relief")
+    Image.fromarray(np.full((90, 120, 3), 128, dtype=np.uint8)).save(tmp_path / "photo.png")
+    command = ["depth", str(tmp_path / "photo.png"), "--weights", str(tmp_path / "w.pt"), "--out", str(tmp_path / "out")]
+    assert main([*command, "--facade-size", "4.8", "3.6"]) == 2
+    assert "give the camera's place with --camera S_M T_M D_M" in capsys.readouterr().err
+    assert main([*command, "--facade-size", "4.8", "3.6", "--camera", "2.4", "1.6", "12"]) == 0
+    assert np.load(tmp_path / "out" / "photo" / "depth.npy").shape == (90, 120)
+
+
 def test_check_inputs_command(tmp_path, capsys):
     (tmp_path / "s.tsv").write_text("facade\timage\tcorners\tsurvey\tgcp\nf\tno.jpg\t\tno.csv\tno.txt\n")
     assert main(["check-inputs", "--samples", str(tmp_path / "s.tsv")]) == 2
