@@ -122,9 +122,9 @@ def network_depth(
     from .relief import camera_on_wall, depth_from_relief, facade_relief
 
     size_m, size_source = facade_size_m(rectification, grid, gcps, photos)
-    eye_std = camera_on_wall(grid, size_m)
+    eye_std = camera_on_wall(grid, size_m) if model.view_slopes else None
     relief = facade_relief(model, rectified, size_m, grid.shape, eye_std)
-    if model.view_slopes:
+    if eye_std is not None:
         info["camera_on_facade_m"] = [round(float(v), 3) for v in eye_std]
     info.update(target="relief", facade_size_m=[round(v, 4) for v in size_m], facade_size_source=size_source)
     return depth_from_relief(grid, relief, size_m), info

@@ -70,13 +70,19 @@ class ReliefView:
     relief: np.ndarray
 
 
+def _pixel_centres(shape: tuple[int, int], size_m: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+    """Façade coordinates of a (h, w) = ``shape`` view's pixel centres over a ``size_m`` (width, height)
+    wall rectangle: s (w,) from the left, t (h,) up from the bottom."""
+    rows, columns = shape
+    s = (np.arange(columns) + 0.5) * (size_m[0] / columns)
+    t = size_m[1] - (np.arange(rows) + 0.5) * (size_m[1] / rows)
+    return s, t
+
+
 def wall_points(width_m: float, height_m: float, metres_per_pixel: float) -> tuple[np.ndarray, np.ndarray]:
     """Pixel-centre façade coordinates (s, t) (h, w) of a view: s from the left, t up from the bottom."""
-    columns = max(1, round(width_m / metres_per_pixel))
-    rows = max(1, round(height_m / metres_per_pixel))
-    s = (np.arange(columns) + 0.5) * (width_m / columns)
-    t = height_m - (np.arange(rows) + 0.5) * (height_m / rows)
-    return np.meshgrid(s, t)
+    shape = (max(1, round(height_m / metres_per_pixel)), max(1, round(width_m / metres_per_pixel)))
+    return np.meshgrid(*_pixel_centres(shape, (width_m, height_m)))
 
 
 def view_slopes(shape: tuple[int, int], size_m: tuple[float, float], eye_std: np.ndarray) -> np.ndarray:
@@ -84,9 +90,7 @@ def view_slopes(shape: tuple[int, int], size_m: tuple[float, float], eye_std: np
     view of a ``size_m`` (width, height) wall rectangle: (h, w, 2) float32, the ray's offset along the wall
     (right, down) per metre of distance from it. A recess d deep shows d times these of its reveal, which is
     what makes its depth readable from the image."""
-    rows, columns = shape
-    s = (np.arange(columns) + 0.5) * (size_m[0] / columns)
-    t = size_m[1] - (np.arange(rows) + 0.5) * (size_m[1] / rows)
+    s, t = _pixel_centres(shape, size_m)
     eye_s, eye_t, distance = (float(v) for v in eye_std)
     if not distance > 0:
         raise ValueError(f"the camera must be in front of the wall (distance {distance} m)")
