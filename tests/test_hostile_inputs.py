@@ -464,7 +464,11 @@ def test_a_real_run_keeps_brought_weights_and_accounts_for_every_control_point(w
     second = snakemake(workdir, target, "--configfile", str(config))
     output = first.communicate(timeout=900)[0]
     assert first.returncode == 0, output[-3000:]
-    assert second.returncode != 0 and "Directory cannot be locked" in second.stdout + second.stderr, (second.stdout + second.stderr)[-2000:]
+    # Snakemake checks its incomplete-output markers before it takes the lock: a second run that
+    # builds its DAG while the first runs a job is refused for that job's output instead.
+    refusal = second.stdout + second.stderr
+    refused = "Directory cannot be locked" in refusal or "IncompleteFilesException" in refusal
+    assert second.returncode != 0 and refused, refusal[-2000:]
     assert snapshot(campaign) == before  # the brought checkpoint's sha256 included
     assert "rule train_depth" not in output and not (workdir / "results" / "models" / "fcrn_resnet18.pt").exists()
     assert "Empty file path" not in output and not list(workdir.rglob("pwned")) and not list(tmp_path.rglob("pwned"))
