@@ -35,7 +35,17 @@ REPO = Path(__file__).resolve().parents[1]
 #: module -> (its source file, the test files that run against its mutants)
 MODULES = {
     "register": ("src/facade3d/register.py", ["tests/test_register.py", "tests/test_register_fast.py"]),
-    "resection": ("src/facade3d/resection.py", ["tests/test_resection.py", "tests/test_resection_fast.py"]),
+    "resection": (
+        "src/facade3d/resection.py",
+        [
+            "tests/test_resection.py",
+            "tests/test_resection_fast.py",
+            "tests/test_resection_records.py",
+            "tests/test_resection_pose.py",
+            "tests/test_resection_geometry.py",
+            "tests/test_resection_facade.py",
+        ],
+    ),
     "deviation": ("src/facade3d/deviation/distances.py", ["tests/test_deviation.py"]),
     "protrusion": ("src/facade3d/protrusion.py", ["tests/test_protrusion.py", "tests/test_register.py", "tests/test_cloud_elements.py"]),
     "elements": ("src/facade3d/elements.py", ["tests/test_cloud_elements.py", "tests/test_table1.py"]),
