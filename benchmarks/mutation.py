@@ -313,6 +313,24 @@ EQUIVALENT = {
         "astype(None)",
         "astype(None) for astype(np.float64): pandas 3.1.2 makes float64 of None",
     ),
+    "facade3d.resection.x_resect_facade__mutmut_15": (
+        "reshape(-1, ), gcps.crs",
+        "the control points' coordinates flat: transform_points reshapes them to (-1, 3) first",
+    ),
+    "facade3d.resection.x_resect_facade__mutmut_18": (
+        "reshape(-2, 3), gcps.crs",
+        "reshape(-2, 3) for (-1, 3): numpy 2 takes any negative size as the unknown one",
+    ),
+    "facade3d.resection.x_resect_facade__mutmut_66": ("controls]).reshape(-2, 2)", "reshape(-2, 2) for (-1, 2): the same"),
+    "facade3d.resection.x_resect_facade__mutmut_247": (
+        "np.asarray(corners, dtype=None) - outline_pixels",
+        "the corners' offsets from the float64 projected outline are float64 whatever the corners' dtype",
+    ),
+    "facade3d.resection.x_resect_facade__mutmut_249": ("np.asarray(corners, ) - outline_pixels", "the same"),
+    "facade3d.resection.x_resect_facade__mutmut_291": (
+        "break",
+        "break for continue in the loop over the two roles: on check it is the last role; on control the photo has no pose, so its checks are skipped too",
+    ),
 }
 #: CPU seconds a mutant's tests may take beyond 15x their measured time: a forked test rebuilds the
 #: session's synthetic campaign (a few seconds) that the measuring run built once.
