@@ -103,6 +103,13 @@ def test_a_later_plane_needs_min_plane_points():
     assert [ids_of(p) for p in fit(("F", front), ("B", bay[[0, 1, 3]]), min_plane_points=3)] == [["F"], ["B"]]
 
 
+def test_a_later_plane_of_fewer_than_min_plane_points_is_not_found_even_holding_every_control_point():
+    front = wall(np.linspace(0, 8, 5), 0.0, np.linspace(0, 6, 4))
+    bay = wall([10.0, 11.0], -1.0, [1.0, 2.0])  # 4 control points 1 m in front: a plane, but not of min_plane_points (6)
+    assert [ids_of(p) for p in fit(("F", front), ("gcp:B", bay))] == [["F"]]
+    assert [ids_of(p) for p in fit(("F", front), ("gcp:B", bay), min_plane_points=4)] == [["gcp:B"], ["F"]]
+
+
 # three walls: A the largest, B a bay in front of it, C a small one further out and to the right holding the control points
 WALL_A = wall(np.linspace(0, 10, 6), 0.0, np.linspace(0, 7, 5))
 WALL_B = wall(np.linspace(12, 16, 5), -1.0, np.linspace(0.5, 6.5, 4))
@@ -224,6 +231,13 @@ def test_no_point_is_hidden_by_an_outline_spanning_no_area():
     assert result.dtype == bool and result.tolist() == [False, False]
 
 
+def test_a_point_as_far_out_as_the_camera_is_not_hidden_and_raises_no_floating_point_warning():
+    # its sight line runs along the wall's plane (t = -12 / 0), with no component along the normal (-inf * 0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert hidden([[13.0, -12.0, 3.0], [4.0, 0.5, 3.0]], [4.3, -12.0, 3.1]) == [False, True]
+
+
 # --- ray_plane, rays_plane -------------------------------------------------------------------------------------------
 
 
@@ -276,6 +290,17 @@ def test_rays_along_the_plane_or_from_a_camera_on_it_raise_no_floating_point_war
             rays_plane(PinholeCamera(640, 480, 500.0, 300.0, 260.0, FACING_Y, np.array([1.0, y, 2.0])), rays, WALL)
 
 
+def test_pixels_given_as_float32_meet_the_plane_where_the_same_pixels_in_float64_do():
+    pixels = SKEWED.project(np.array([[4.3, 0.0, 3.1], [6.7, 0.0, 1.3], [0.9, 0.0, 5.9]]))[0].astype(np.float32)
+    np.testing.assert_array_equal(ray_plane(SKEWED, pixels, WALL), ray_plane(SKEWED, pixels.astype(np.float64), WALL))
+
+
+def test_a_plane_nearer_than_the_rays_length_is_met():
+    camera = PinholeCamera(640, 480, 500.0, 300.0, 260.0, FACING_Y, np.array([1.0, -0.5, 2.0]))  # 0.5 m in front of the wall
+    met = rays_plane(camera, np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 0.25]]), WALL)  # t = 0.5 and 2
+    np.testing.assert_allclose(met, [[1.0, 0.0, 2.0], [1.0, 0.0, 2.0]], rtol=1e-12)
+
+
 # --- facade_points ---------------------------------------------------------------------------------------------------
 
 
@@ -314,6 +339,20 @@ def test_points_whose_pixels_are_undefined_are_off_the_facade():
         assert np.isnan(pixels).all() and depth[0] == np.inf
         assert facade_points(camera, np.array([[0.0, 0.0], [640.0, 0.0], [640.0, 480.0], [0.0, 480.0]]), infinite).tolist() == [False]
         assert facade_points(camera, None, infinite).tolist() == [False]
+
+
+def test_a_point_half_a_metre_in_front_of_the_camera_is_on_the_facade():
+    point = np.array([[0.1, 0.05, 0.5]])  # pixel (1228.3, 869.9)
+    assert facade_points(AXIS, None, point).tolist() == [True]
+    assert facade_points(AXIS, np.array([[1000.0, 800.0], [1300.0, 800.0], [1300.0, 900.0], [1000.0, 900.0]]), point).tolist() == [True]
+
+
+def test_a_trapezoid_is_grown_about_its_centre_not_turned_over():
+    corners = np.array([[100.0, 100.0], [300.0, 100.0], [250.0, 200.0], [150.0, 200.0]])  # wide at the top; centre (200, 150)
+    # grown by 0.1: (90, 95), (310, 95), (255, 205), (145, 205); at v = 110 it spans u 97.5 .. 302.5, at v = 200 u 142.5 .. 257.5
+    pixels = np.array([[120.0, 110.0], [280.0, 110.0], [120.0, 200.0], [280.0, 200.0], [200.0, 200.0]])
+    points = AXIS.back_project(pixels, np.full(len(pixels), 2.0))
+    assert facade_points(AXIS, corners, points).tolist() == [True, True, False, False, True]
 
 
 # --- wall_outline, outline_on_corners ------------------------------------------------------------------------------

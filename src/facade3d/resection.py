@@ -406,7 +406,7 @@ def _hidden_behind(points: np.ndarray, plane: WallPlane, outline: np.ndarray, ca
     towards = camera_centre - points
     with np.errstate(divide="ignore", invalid="ignore"):
         t = -plane.signed_distance(points) / (towards @ plane.normal)
-    crossing = points + t[:, None] * towards
+    crossing = points + np.where(np.isfinite(t), t, np.nan)[:, None] * towards  # NaN: the sight line runs along the plane
     inside = inside_hull((crossing - plane.centre) @ axes.T, (outline - plane.centre) @ axes.T, grow_m)
     return behind & inside if inside is not None else np.zeros(len(points), dtype=bool)
 
