@@ -331,6 +331,93 @@ EQUIVALENT = {
         "break",
         "break for continue in the loop over the two roles: on check it is the last role; on control the photo has no pose, so its checks are skipped too",
     ),
+    "facade3d.resection.x__agreeing__mutmut_22": (
+        "np.asarray(rvec, dtype=None)",
+        "rvec is always float64 here (SQPnP's or least_squares' result): casting it again changes nothing",
+    ),
+    "facade3d.resection.x__agreeing__mutmut_24": ("np.asarray(rvec, ))", "the same"),
+    "facade3d.resection.x_resect_photo__mutmut_243": ("np.asarray(rvec, dtype=None)", "the refined rvec is float64 already"),
+    "facade3d.resection.x_resect_photo__mutmut_245": ("np.asarray(rvec, ))", "the same"),
+    "facade3d.resection.x_resect_photo__mutmut_250": ("np.asarray(tvec, dtype=None)", "the refined tvec is float64 already"),
+    "facade3d.resection.x_resect_photo__mutmut_252": ("np.asarray(tvec, )", "the same"),
+    "facade3d.resection.x__check_not_degenerate__mutmut_6": (
+        "full_matrices=None",
+        "svd of at least 4 points (n, 3): Vt is 3 x 3 with or without full matrices",
+    ),
+    "facade3d.resection.x__check_not_degenerate__mutmut_8": ("np.linalg.svd(world - centre, )", "the same"),
+    "facade3d.resection.x__check_not_degenerate__mutmut_10": ("full_matrices=True", "the same"),
+    "facade3d.resection.x__consensus__mutmut_17": (
+        "replace=None",
+        "Generator.choice(replace=None) draws without replacement, as False (checked: 1000 draws of 4 of 6, all distinct)",
+    ),
+    "facade3d.resection.x__consensus__mutmut_25": (
+        "(-2, np.inf)",
+        "agreeing counts are >= 0, so the first pose beats a start of -1 or -2 alike",
+    ),
+    "facade3d.resection.x__hidden_behind__mutmut_11": (
+        "invalid=None",
+        "0/0 needs a point on the plane seen along it, i.e. the camera on the primary plane, which fit_wall_planes drops (seen beyond 80 degrees)",
+    ),
+    "facade3d.resection.x__hidden_behind__mutmut_13": ('np.errstate(divide="ignore", )', "the same"),
+    "facade3d.resection.x__project__mutmut_20": (
+        "reshape(-2, 2)",
+        "reshape(-2, 2) for (-1, 2): numpy 2 takes any negative size as the unknown one",
+    ),
+    "facade3d.resection.x_accuracy__mutmut_11": ("reshape(-2, 3)", "the same"),
+    "facade3d.resection.x_resection_record__mutmut_10": ("check_points]).reshape(-2, 3)", "the same"),
+    "facade3d.resection.x_resection_record__mutmut_23": ('p["used"]]).reshape(-2, 3)', "the same"),
+    "facade3d.resection.x_resection_record__mutmut_5": (
+        "check_points]).reshape(-1, )",
+        "the errors flat: accuracy reshapes them to (-1, 3) itself",
+    ),
+    "facade3d.resection.x_resection_record__mutmut_16": ('p["used"]]).reshape(-1, )', "the same"),
+    "facade3d.resection.x__refine__mutmut_31": (
+        "x_scale=None",
+        "x_scale None is 'jac' for method lm since SciPy 1.16 (pinned 1.17.1)",
+    ),
+    "facade3d.resection.x__refine__mutmut_36": ("max_nfev=max_evaluations, )", "the same: the default is None"),
+    "facade3d.resection.x__refine__mutmut_68": ('float("INF")', "float() reads inf in any case"),
+    "facade3d.resection.x_facade_points__mutmut_32": (
+        "(depth >= 0) & inside",
+        "a point at depth 0 projects to no finite pixel: nan_to_num puts its inf at +-1.8e308, outside every outline",
+    ),
+    "facade3d.resection.x_facade_points__mutmut_43": ("(depth >= 0) & inside_hull", "the same"),
+    "facade3d.resection.x_facade_points__mutmut_53": (
+        "nan=+1e9",
+        "an unprojectable point at +1e9 px is outside any photo's outline, as at -1e9",
+    ),
+    "facade3d.resection.x_facade_points__mutmut_54": ("nan=-1000000001.0", "the same"),
+    "facade3d.resection.x_fit_wall_planes__mutmut_3": (
+        "np.asarray(points, dtype=None)",
+        "ransac_plane, fit_plane and signed_distance cast to float64 themselves; the other uses subtract float64, promoted exactly",
+    ),
+    "facade3d.resection.x_fit_wall_planes__mutmut_5": ("points = np.asarray(points, )", "the same"),
+    "facade3d.resection.x_wall_outline__mutmut_6": (
+        "np.asarray(points, dtype=None) - plane.centre",
+        "float32 or int points minus the float64 centre are promoted exactly",
+    ),
+    "facade3d.resection.x_wall_outline__mutmut_8": ("np.asarray(points, ) - plane.centre", "the same"),
+    "facade3d.resection.x_rays_plane__mutmut_4": (
+        "np.asarray(rays, dtype=None) @ camera.rotation",
+        "float32 or int rays times the float64 rotation are promoted exactly",
+    ),
+    "facade3d.resection.x_rays_plane__mutmut_6": ("np.asarray(rays, ) @ camera.rotation", "the same"),
+    "facade3d.resection.x_rays_plane__mutmut_20": (
+        "np.asarray(offset_m, dtype=None)",
+        "a float32 or int offset subtracted from a float64 distance is promoted exactly",
+    ),
+    "facade3d.resection.x_rays_plane__mutmut_22": ("np.asarray(offset_m, ))", "the same"),
+    "facade3d.resection.x_resect_photo__mutmut_165": (
+        "used = None",
+        "the first pass always refines and sets used: at least 4 points agree, or resect_photo raises before",
+    ),
+    "facade3d.resection.x_resect_photo__mutmut_167": ("used = np.zeros(len(world), dtype=None)", "the same"),
+    "facade3d.resection.x_resect_photo__mutmut_169": ("used = np.zeros(len(world), )", "the same"),
+    "facade3d.resection.x_resect_photo__mutmut_171": (
+        'converged, reason, sigma = True, "", None',
+        "overwritten by the first refinement, which always runs",
+    ),
+    "facade3d.resection.x_resect_photo__mutmut_172": ('converged, reason, sigma = False, "XXXX", None', "the same"),
 }
 #: CPU seconds a mutant's tests may take beyond 15x their measured time: a forked test rebuilds the
 #: session's synthetic campaign (a few seconds) that the measuring run built once.
