@@ -273,6 +273,8 @@ def test_grid_map_and_histogram_pngs(tmp_path):
 
 
 def test_facade_outputs_and_atomic_writes(tmp_path, monkeypatch):
+    from pathlib import Path
+
     from matplotlib.figure import Figure
     from plyfile import PlyData
 
@@ -292,7 +294,7 @@ def test_facade_outputs_and_atomic_writes(tmp_path, monkeypatch):
     monkeypatch.setattr(Figure, "savefig", broken)
     with pytest.raises(OSError, match="disk full"):
         write_map_png(tmp_path / "new_map.png", {"m": np.zeros((4, 4))}, 0.1, "d")
-    monkeypatch.setattr(PlyData, "write", lambda self, stream: broken(None, stream))
+    monkeypatch.setattr(Path, "write_bytes", lambda self, data: broken(None, self))
     with pytest.raises(OSError, match="disk full"):
         write_deviation_ply(tmp_path / "new.ply", deviation.model, ORIGIN, 0.1)
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in paths.values())

@@ -33,6 +33,7 @@ from facade3d.heritage import (
     write_preview,
 )
 from facade3d.heritage.elevation_frame import rectangle_ring, round_arch_ring
+from facade3d.heritage.orthophoto import sample_bilinear
 
 WIDTH, HEIGHT = 4.0, 3.0
 GRID = (256, 256)
@@ -239,6 +240,17 @@ def test_orthophoto_geometry_scale_and_transparency(tmp_path):
     assert picture.shape[1] > 220 and picture.shape[0] > 170
     below = picture[170 + 12 :]  # under the image: the scale bar's black quarters
     assert (below.max(axis=2) < 30).sum() > 20
+
+
+def test_texture_samples_are_bilinear_within_a_level_and_the_edges_repeat():
+    texture = np.random.default_rng(3).integers(0, 256, (37, 53, 3)).astype(np.uint8)
+    rows, cols = np.random.default_rng(4).uniform(-3.0, [40.0, 56.0], (1003, 2)).T  # beyond every edge too
+    exact = [ndimage.map_coordinates(texture[..., c].astype(np.float64), [rows, cols], order=1, mode="nearest") for c in range(3)]
+    sampled = sample_bilinear(texture, rows, cols)
+    assert sampled.dtype == np.uint8 and sampled.shape == (1003, 3)
+    assert np.abs(sampled.astype(np.float64) - np.column_stack(exact)).max() <= 1.0
+    np.testing.assert_array_equal(sample_bilinear(texture, rows, cols, block=10), sampled)  # in 11 blocks, the last partial
+    np.testing.assert_array_equal(sample_bilinear(texture, np.array([2.0, -1.0]), np.array([5.0, 60.0])), texture[[2, 0], [5, 52]])
 
 
 def test_orthophoto_refuses_bad_input():

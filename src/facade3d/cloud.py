@@ -13,7 +13,7 @@ from os import PathLike
 import numpy as np
 
 from .classes import ClassScheme
-from .exchange import atomic_path, read_ply, with_ply_names
+from .exchange import atomic_path, read_ply, with_ply_names, write_ply
 
 VERTEX = [
     ("x", "f4"),
@@ -64,9 +64,10 @@ def write_cloud_ply(path: str | PathLike[str], cloud: np.ndarray, comments: list
     """
     from plyfile import PlyData, PlyElement
 
-    data = PlyData([PlyElement.describe(with_ply_names(np.asarray(cloud)), "vertex")], text=False, byte_order="<", comments=list(comments))
-    with atomic_path(path) as tmp:
-        data.write(str(tmp))
+    write_ply(
+        path,
+        PlyData([PlyElement.describe(with_ply_names(np.asarray(cloud)), "vertex")], text=False, byte_order="<", comments=list(comments)),
+    )
 
 
 def read_cloud_ply(path: str | PathLike[str]) -> np.ndarray:

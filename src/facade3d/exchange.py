@@ -123,13 +123,18 @@ def read_exif_focal_px(path: str | PathLike[str]) -> float | None:
     return float(focal_35mm) / 36.0 * width if focal_35mm else None
 
 
+#: zlib level of every PNG the project writes with Pillow: level 6 (Pillow's default) takes about 3x as long
+#: for files 3-12 % smaller (a 5 Mpx orthophoto: 1.9 s against 0.6 s, 5.3 against 6.0 MB).
+PNG_COMPRESSION = 3
+
+
 def write_png(path: str | PathLike[str], image: np.ndarray) -> None:
     """uint8 (h, w) or (h, w, 3), or uint16 (h, w) array -> PNG."""
     image = np.asarray(image)
     if image.dtype != np.uint8 and not (image.dtype == np.uint16 and image.ndim == 2):
         raise ValueError(f"PNG writer expects uint8 or 2-D uint16, got {image.dtype} {image.shape}")
     with atomic_path(path) as tmp:
-        Image.fromarray(image).save(tmp, format="PNG")
+        Image.fromarray(image).save(tmp, format="PNG", compress_level=PNG_COMPRESSION)
 
 
 def write_jpeg(path: str | PathLike[str], image: np.ndarray, focal_px: float | None = None, quality: int = 95) -> None:
@@ -179,8 +184,45 @@ def write_labelled_mesh_ply(
     face["vertex_indices"] = triangles
     face["class"] = classes
     data = PlyData([PlyElement.describe(vertex, "vertex"), PlyElement.describe(face, "face")], text=False, comments=list(comments))
+    write_ply(path, data)
+
+
+def ply_bytes(data) -> bytes:
+    """A binary ``plyfile.PlyData`` as plyfile writes it, each element packed by numpy in one array.
+
+    plyfile writes list properties row by row (about 0.4 s per 10^5 triangles); here every list
+    property must be a fixed-length subarray field (``("vertex_indices", "i4", (3,))``).
+    """
+    from plyfile import PlyListProperty
+
+    if data.text:
+        raise ValueError("ply_bytes writes binary PLY only")
+    parts = [data.header.encode("ascii") + b"\n"]
+    for element in data:
+        fields, columns = [], []
+        for k, prop in enumerate(element.properties):
+            column = element.data[prop.name]
+            if isinstance(prop, PlyListProperty):
+                if column.ndim != 2:
+                    raise ValueError(f"list property {element.name}.{prop.name} must be a fixed-length subarray field")
+                count_type, value_type = prop.list_dtype(data.byte_order)
+                fields += [(f"count{k}", count_type), (f"values{k}", value_type, column.shape[1:])]
+                columns += [column.shape[1], column]
+            else:
+                fields.append((f"value{k}", prop.dtype(data.byte_order)))
+                columns.append(column)
+        packed = np.empty(len(element.data), dtype=fields)
+        for name, column in zip(packed.dtype.names, columns, strict=True):
+            packed[name] = column
+        parts.append(packed.tobytes())
+    return b"".join(parts)
+
+
+def write_ply(path: str | PathLike[str], data) -> None:
+    """A binary ``plyfile.PlyData`` written atomically (:func:`ply_bytes`)."""
+    body = ply_bytes(data)
     with atomic_path(path) as tmp:
-        data.write(str(tmp))
+        tmp.write_bytes(body)
 
 
 def read_training_index(root: str | PathLike[str], files: tuple[str, ...]) -> tuple[Path, list[dict]]:
@@ -228,16 +270,27 @@ class PlyModel:
     origin: LocalOrigin | None
 
 
-def read_ply(path: str | PathLike[str]) -> PlyModel:
-    """A model, cloud or true mesh PLY (plyfile); InputError naming the file when it is not one."""
-    from plyfile import PlyData, PlyParseError
+def read_plydata(path: str | PathLike[str]):
+    """``plyfile.PlyData`` of a PLY file, binary triangles read at once as a (t, 3) ``vertex_indices``
+    field (plyfile's ``known_list_len``; a text PLY's faces stay one array per face). InputError naming
+    the file when it is missing or not a PLY, or when a binary file's faces are not all triangles."""
+    from plyfile import PlyData, PlyElementParseError, PlyParseError
 
     try:
-        data = PlyData.read(str(path))
+        return PlyData.read(str(path), known_list_len={"face": {"vertex_indices": 3}})
     except FileNotFoundError:
         raise InputError(path, "file not found") from None
+    except PlyElementParseError as exc:
+        if exc.message == "unexpected list length":
+            raise InputError(path, f"faces are not all triangles (face index {exc.row} is not)") from None
+        raise InputError(path, f"not a readable PLY ({exc})") from None
     except (PlyParseError, ValueError, EOFError) as exc:
         raise InputError(path, f"not a readable PLY ({exc})") from None
+
+
+def read_ply(path: str | PathLike[str]) -> PlyModel:
+    """A model, cloud or true mesh PLY (plyfile); InputError naming the file when it is not one."""
+    data = read_plydata(path)
     if "vertex" not in data or not {"x", "y", "z"} <= set(data["vertex"].data.dtype.names):
         raise InputError(path, "no vertex element with x, y, z")
     names = data["vertex"].data.dtype.names
@@ -248,9 +301,9 @@ def read_ply(path: str | PathLike[str]) -> PlyModel:
     vertices = np.column_stack([np.asarray(fields[k], dtype=np.float64) for k in "xyz"])
     triangles = None
     if "face" in data and len(data["face"].data):
-        faces = data["face"].data["vertex_indices"]
+        faces = data["face"].data["vertex_indices"]  # (t, 3) as binary triangles are read, else one array per face
         try:
-            triangles = np.vstack(faces).astype(np.int64)
+            triangles = (np.vstack(faces) if faces.dtype == object else faces).astype(np.int64)
         except ValueError:
             raise InputError(path, "faces are not all triangles") from None
         if triangles.shape[1] != 3:

@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 
 from .errors import InputError
-from .exchange import atomic_path
+from .exchange import atomic_path, read_plydata
 
 #: Survey points farther than this (metres) outside the model's bounding box are not shown.
 SURVEY_MARGIN_M = 1.0
@@ -49,12 +49,11 @@ def viewer_html(glb_path: str | PathLike[str], deviation_ply: str | PathLike[str
     ``deviation.ply`` (per-vertex colours of the same vertices, campaign minus the same origin, Z up);
     survey : ``read_survey`` table or None. InputError naming the file when the two models' vertices differ.
     """
-    from plyfile import PlyData
 
     glb = open(glb_path, "rb").read()
     gltf = read_glb_json(glb, glb_path)
     positions = glb_positions(glb, gltf).astype(np.float64)
-    deviation = PlyData.read(str(deviation_ply))
+    deviation = read_plydata(deviation_ply)
     vertex = deviation["vertex"].data
     as_gltf = np.column_stack([vertex["x"], vertex["z"], -vertex["y"]]).astype(np.float64)  # local Z up -> glTF Y up
     if len(as_gltf) != len(positions) or np.abs(as_gltf - positions).max() > 1e-3:

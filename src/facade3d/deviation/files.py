@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 
 from ..crs import LocalOrigin
-from ..exchange import atomic_path, with_ply_names
+from ..exchange import atomic_path, with_ply_names, write_ply
 from .evaluation import MEASURES, Evaluation, FacadeDeviation
 from .figures import HistogramRow, deviation_grid, scale_colours, write_histogram_png, write_map_png
 
@@ -71,9 +71,7 @@ def write_deviation_ply(
         "x, y, z: campaign coordinates minus local_origin, metres (float32)",
         f"colour: |{MEASURES[colour_by]}| blue < green < yellow < red from 0 to {scale_max_m:.4f} m (red beyond)",
     ]
-    data = PlyData(elements, text=False, byte_order="<", comments=header)
-    with atomic_path(path) as tmp:
-        data.write(str(tmp))
+    write_ply(path, PlyData(elements, text=False, byte_order="<", comments=header))
 
 
 def write_facade_outputs(

@@ -21,19 +21,18 @@ from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
 
+import cv2
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
-from scipy import ndimage
 
 from ..crs import LocalOrigin
-from ..exchange import atomic_path, write_json
+from ..exchange import PNG_COMPRESSION, atomic_path, write_json
 from .elevation_frame import ElevationFrame
 
 log = logging.getLogger(__name__)
 
 DEFAULT_GSD_M = 0.005
 FORMAT = "facade3d-orthophoto/1"
-PNG_COMPRESSION = 3  # zlib level: a 14 x 9 m façade at 5 mm is 5 Mpx, level 6 takes several seconds more for a few % smaller files
 SCALE_BARS_M = (0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0)
 
 
@@ -153,15 +152,26 @@ def render_orthophoto(
     # open3d's barycentrics (b1, b2): hit point = (1 - b1 - b2) * v0 + b1 * v1 + b2 * v2
     uv_hit = uv[corners[:, 0]] * (1.0 - bary[:, :1] - bary[:, 1:]) + uv[corners[:, 1]] * bary[:, :1] + uv[corners[:, 2]] * bary[:, 1:]
     th, tw = texture.shape[:2]
-    where = np.stack([uv_hit[:, 1] * th - 0.5, uv_hit[:, 0] * tw - 0.5])  # (row, col) of texture pixel centres
-    channels = [ndimage.map_coordinates(texture[..., c].astype(np.float32), where, order=1, mode="nearest") for c in range(3)]
-    rgb = np.clip(np.rint(np.column_stack(channels)), 0, 255).astype(np.uint8)
+    rgb = sample_bilinear(texture, uv_hit[:, 1] * th - 0.5, uv_hit[:, 0] * tw - 0.5)  # (row, col) of texture pixel centres
     image = np.zeros((h * w, 4), dtype=np.uint8)
     image[hit, :3] = rgb
     image[hit, 3] = 255
     image = image.reshape(h, w, 4)
     log.info("orthophoto %dx%d px at %.4f m/px: %.1f%% of pixels hit the mesh", w, h, gsd_m, 100.0 * len(hit) / (h * w))
     return Orthophoto(image, frame, float(gsd_m), extent_st)
+
+
+def sample_bilinear(texture: np.ndarray, rows: np.ndarray, cols: np.ndarray, block: int = 4096) -> np.ndarray:
+    """Colours (n, 3) uint8 of ``texture`` (h, w, 3) uint8 at float pixel positions (n,), bilinear, the edge
+    pixels repeated outside (OpenCV's ``remap``: fixed-point weights, within 1 level of exact). Its maps are
+    at most 32767 on a side, so the positions go in ``block`` x ``block`` blocks."""
+    colours = np.empty((len(rows), 3), dtype=np.uint8)
+    for start in range(0, len(rows), block * block):
+        part = slice(start, start + block * block)
+        count = len(rows[part])
+        maps = [np.pad(np.asarray(v[part], dtype=np.float32), (0, -count % block)).reshape(-1, block) for v in (cols, rows)]
+        colours[part] = cv2.remap(texture, *maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).reshape(-1, 3)[:count]
+    return colours
 
 
 def write_orthophoto(png_path: str | PathLike[str], json_path: str | PathLike[str], ortho: Orthophoto) -> None:
@@ -197,4 +207,4 @@ def write_preview(path: str | PathLike[str], ortho: Orthophoto, title: str = "",
     caption = f"{title}  {ortho.gsd_m * 1000:g} mm/px  {ortho.frame.crs}".strip()
     draw.text((x0 + bar_px + 3 * font_px, y0), caption, fill="black", font=font)
     with atomic_path(path) as tmp:
-        canvas.save(tmp, format="PNG")
+        canvas.save(tmp, format="PNG", compress_level=PNG_COMPRESSION)

@@ -47,7 +47,7 @@ import numpy as np
 
 from .. import __version__
 from ..crs import LocalOrigin, crs_label, geographic_position, parse_crs
-from ..exchange import atomic_path, with_ply_names
+from ..exchange import PNG_COMPRESSION, atomic_path, ply_bytes, with_ply_names
 from .texture import TextureSettings, diffuse_texture, normal_map, texture_coordinates, vertex_colours
 from .triangulate import FacadeMesh
 
@@ -120,7 +120,7 @@ def export_mesh(
     pngs = {}
     for key, image in (("diffuse", diffuse), ("normal", normals_image)):
         buffer = io.BytesIO()
-        Image.fromarray(image).save(buffer, format="PNG")
+        Image.fromarray(image).save(buffer, format="PNG", compress_level=PNG_COMPRESSION)
         pngs[key] = buffer.getvalue()
     normals = vertex_normals(mesh.vertices, mesh.faces, mesh.outward)
     st_top = texture_coordinates(mesh.grid_uv, mesh.grid_shape, "top-left")
@@ -251,6 +251,7 @@ def _ply(mesh: FacadeMesh, normals: np.ndarray, colours: np.ndarray, st: np.ndar
     vertex["texture_u"], vertex["texture_v"] = st.T
     vertex["u"], vertex["v"] = np.asarray(mesh.grid_uv, dtype=np.float64).T
     face = np.empty(len(mesh.faces), dtype=[("vertex_indices", "<i4", (3,))])
+    face["vertex_indices"] = mesh.faces
     data = PlyData(
         [
             PlyElement.describe(with_ply_names(vertex), "vertex"),
@@ -264,10 +265,7 @@ def _ply(mesh: FacadeMesh, normals: np.ndarray, colours: np.ndarray, st: np.ndar
             "scalar_u, scalar_v: grid pixel"
         ],
     )
-    # plyfile's header; the body packed by numpy in the same layout (plyfile writes list properties row by row, ~2 s per 10^5 faces)
-    packed = np.empty(len(mesh.faces), dtype=[("count", "u1"), ("index", "<i4", (3,))])
-    packed["count"], packed["index"] = 3, mesh.faces
-    return data.header.encode("ascii") + b"\n" + vertex.tobytes() + packed.tobytes()
+    return ply_bytes(data)
 
 
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray, outward: np.ndarray) -> np.ndarray:
