@@ -199,10 +199,14 @@ def _faces_within(points: np.ndarray, faces: np.ndarray, radius: np.ndarray) -> 
         tree, reach = cKDTree(points[members]), radius[members].max()
         for face_members, face_tree, face_half in face_groups:
             pairs = tree.sparse_distance_matrix(face_tree, reach + face_half, output_type="ndarray")
-            point_ids.append(members[pairs["i"]])
-            face_ids.append(face_members[pairs["j"]])
+            point_id, face_id = members[pairs["i"]], face_members[pairs["j"]]
+            # a box within r of a point has its centre within r + its half diagonal (1 nm spare for rounding)
+            close = pairs["v"] <= radius[point_id] + half[face_id] + 1e-9
+            point_ids.append(point_id[close])
+            face_ids.append(face_id[close])
     point_id, face_id = np.concatenate(point_ids), np.concatenate(face_ids)
-    gap = np.maximum(np.maximum(low[face_id] - points[point_id], points[point_id] - high[face_id]), 0.0)
+    point = points[point_id]
+    gap = np.maximum(np.maximum(low[face_id] - point, point - high[face_id]), 0.0)
     near = (gap**2).sum(axis=1) <= radius[point_id] ** 2
     return point_id[near], face_id[near]
 
