@@ -286,6 +286,14 @@ EQUIVALENT = {
         'np.einsum("IJ,IJ->I", points - nearest, normals)',
         "einsum's subscripts in upper case",
     ),
+    "facade3d.deviation.distances.x__faces_within__mutmut_72": (
+        'close = pairs["v"] < radius[point_id] + half[face_id] + 1e-9',
+        "< for <= at the slack: a centre exactly r + half + 1 nm away puts the box more than r away, which the box test drops",
+    ),
+    "facade3d.deviation.distances.x__faces_within__mutmut_75": (
+        "half[face_id] + 1.000000001",
+        "a looser centre test keeps more pairs, which the exact box test after it drops",
+    ),
     "facade3d.elements.x_back_face_depth__mutmut_14": (
         "distance.max() + 2 / BACK_FACE_BIN_M",
         "the histogram runs further beyond the last distance: empty bins, the same densest one",

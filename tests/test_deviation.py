@@ -13,6 +13,7 @@ from facade3d.deviation.distances import (
     DEGENERATE_AREA_M2,
     LEVEL_M,
     TIE_M,
+    _faces_within,
     baseline_vertices,
     closest_points_on_triangles,
     distance_to_survey,
@@ -578,6 +579,15 @@ def test_signed_distances_equal_a_brute_force_search_on_a_random_mesh():
     assert np.allclose(
         signed_distance_to_mesh(points, mesh, triangles, ZERO), brute_force_signed_distance(points, mesh, triangles), atol=1e-9
     )
+
+
+def test_a_face_whose_box_lies_exactly_at_the_radius_is_paired():
+    # the box [0, 6] x [0, 8] x 0 (half diagonal 5); the point beyond its corner (6, 8) along the diagonal: 5 from the
+    # box and 10 from its centre, both exactly at their bounds (every number exact in float64)
+    faces = np.array([[[0.0, 0.0, 0.0], [6.0, 0.0, 0.0], [0.0, 8.0, 0.0]]])
+    point = np.array([[9.0, 12.0, 0.0]])
+    assert [ids.tolist() for ids in _faces_within(point, faces, np.array([5.0]))] == [[0], [0]]
+    assert [ids.tolist() for ids in _faces_within(point, faces, np.array([4.999]))] == [[], []]
 
 
 def test_far_faces_and_large_faces_about_the_origin_are_found():
