@@ -79,3 +79,29 @@ def test_only_binary_plys_with_fixed_length_lists_are_packed(tmp_path):
         ply_bytes(PlyData(mesh_data().elements, text=True))
     with pytest.raises(ValueError, match=r"list property face\.vertex_indices must be a fixed-length subarray field"):
         ply_bytes(PlyData.read(str(quads(tmp_path, text=False))))
+
+
+@pytest.mark.parametrize("text", [False, True])
+def test_faces_listed_as_vertex_index_are_read_too_and_faces_without_a_list_are_refused(tmp_path, text):
+    vertex = np.zeros(4, dtype=[("x", "f4"), ("y", "f4"), ("z", "f4")])
+    for name, refused in (("vertex_index", False), ("corners", True)):
+        face = np.empty(2, dtype=[(name, "i4", (3,))])
+        face[name] = [[0, 1, 2], [1, 2, 3]]
+        ply = PlyData([PlyElement.describe(vertex, "vertex"), PlyElement.describe(face, "face")], text=text)
+        ply.write(str(tmp_path / "m.ply"))
+        if refused:
+            with pytest.raises(
+                InputError, match=r"m\.ply: faces have no list of vertex indices \(a property named vertex_indices or vertex_index\)$"
+            ):
+                read_ply(tmp_path / "m.ply")
+        else:
+            assert read_ply(tmp_path / "m.ply").triangles.tolist() == [[0, 1, 2], [1, 2, 3]]
+
+
+def test_faces_with_another_list_beside_their_indices_are_read(tmp_path):
+    # MeshLab writes per-face texture coordinates as a second list: plyfile then reads the faces row by row
+    vertex = np.zeros(4, dtype=[("x", "f4"), ("y", "f4"), ("z", "f4")])
+    face = np.empty(2, dtype=[("vertex_indices", "i4", (3,)), ("texcoord", "f4", (6,))])
+    face["vertex_indices"], face["texcoord"] = [[0, 1, 2], [1, 2, 3]], 0.5
+    PlyData([PlyElement.describe(vertex, "vertex"), PlyElement.describe(face, "face")]).write(str(tmp_path / "m.ply"))
+    assert read_ply(tmp_path / "m.ply").triangles.tolist() == [[0, 1, 2], [1, 2, 3]]

@@ -270,14 +270,18 @@ class PlyModel:
     origin: LocalOrigin | None
 
 
+#: The names PLY writers give a face's list of vertex indices (plyfile, Blender, MeshLab, CloudCompare: the first).
+PLY_FACE_LISTS = ("vertex_indices", "vertex_index")
+
+
 def read_plydata(path: str | PathLike[str]):
-    """``plyfile.PlyData`` of a PLY file, binary triangles read at once as a (t, 3) ``vertex_indices``
-    field (plyfile's ``known_list_len``; a text PLY's faces stay one array per face). InputError naming
-    the file when it is missing or not a PLY, or when a binary file's faces are not all triangles."""
+    """``plyfile.PlyData`` of a PLY file, binary triangles read at once as a (t, 3) field (plyfile's
+    ``known_list_len``; a text PLY's faces stay one array per face). InputError naming the file when
+    it is missing or not a PLY, or when a binary file's faces are not all triangles."""
     from plyfile import PlyData, PlyElementParseError, PlyParseError
 
     try:
-        return PlyData.read(str(path), known_list_len={"face": {"vertex_indices": 3}})
+        return PlyData.read(str(path), known_list_len={"face": dict.fromkeys(PLY_FACE_LISTS, 3)})
     except FileNotFoundError:
         raise InputError(path, "file not found") from None
     except PlyElementParseError as exc:
@@ -301,7 +305,10 @@ def read_ply(path: str | PathLike[str]) -> PlyModel:
     vertices = np.column_stack([np.asarray(fields[k], dtype=np.float64) for k in "xyz"])
     triangles = None
     if "face" in data and len(data["face"].data):
-        faces = data["face"].data["vertex_indices"]  # (t, 3) as binary triangles are read, else one array per face
+        lists = [name for name in PLY_FACE_LISTS if name in data["face"].data.dtype.names]
+        if not lists:
+            raise InputError(path, f"faces have no list of vertex indices (a property named {' or '.join(PLY_FACE_LISTS)})")
+        faces = data["face"].data[lists[0]]  # (t, 3) as binary triangles are read, else one array per face
         try:
             triangles = (np.vstack(faces) if faces.dtype == object else faces).astype(np.int64)
         except ValueError:
