@@ -49,7 +49,6 @@ def viewer_html(glb_path: str | PathLike[str], deviation_ply: str | PathLike[str
     ``deviation.ply`` (per-vertex colours of the same vertices, campaign minus the same origin, Z up);
     survey : ``read_survey`` table or None. InputError naming the file when the two models' vertices differ.
     """
-
     glb = open(glb_path, "rb").read()
     gltf = read_glb_json(glb, glb_path)
     positions = glb_positions(glb, gltf).astype(np.float64)
