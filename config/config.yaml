@@ -88,6 +88,9 @@ depth:
     view_slopes: false
     # Start from this checkpoint's weights (same ResNet depth and target; "" = random weights).
     init_from: ""
+    # Validate and keep a moving average of the weights, moved by 1 - ema_decay towards the
+    # network after every step (0.998: about the last 500 steps); 0 = the network's own weights.
+    ema_decay: 0
     # Train on the synthetic facades warped to their wall rectangles (as the views are).
     rectified: true
     # Extra real RGB-D folders (empty = none): Make3D layout and NYU-style layout.

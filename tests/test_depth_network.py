@@ -6,6 +6,7 @@ import torch
 
 from facade3d.checkpoint import load_checkpoint, save_checkpoint
 from facade3d.depth.datasets import DepthAugment, TorchDepthDataset, load_synthetic
+from facade3d.depth.fcrn import FCRN
 from facade3d.depth.network import TrainingSettings, load_fcrn, predict_depth, train_fcrn
 from facade3d.errors import InputError
 from facade3d.synth.training import generate_training_set
@@ -33,8 +34,9 @@ def test_a_partial_run_with_other_settings_is_not_resumed(tiny_set, tmp_path):
         train_fcrn(*datasets(tiny_set), tmp_path / "w.pt", settings, {}, torch.device("cpu"))
 
 
-def test_resume_continues_from_the_partial_file(tiny_set, tmp_path, monkeypatch):
-    settings = TrainingSettings(resnet_depth=18, epochs=2, batch_size=2, learning_rate=1e-3, seed=5, threads=2)
+@pytest.mark.parametrize("ema_decay", [0.0, 0.5])
+def test_resume_continues_from_the_partial_file(tiny_set, tmp_path, monkeypatch, ema_decay):
+    settings = TrainingSettings(resnet_depth=18, epochs=2, batch_size=2, learning_rate=1e-3, seed=5, threads=2, ema_decay=ema_decay)
     train_fcrn(*datasets(tiny_set), tmp_path / "straight.pt", settings, {}, torch.device("cpu"))
     calls = {"n": 0}
     original = torch.optim.Adam.step
@@ -56,6 +58,21 @@ def test_resume_continues_from_the_partial_file(tiny_set, tmp_path, monkeypatch)
     a = straight["state_dict"]
     b = load_checkpoint(tmp_path / "resumed.pt", "fcrn-depth")["state_dict"]
     assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_a_training_with_a_weight_average_keeps_the_average(tiny_set, tmp_path):
+    def trained(name, ema_decay):
+        settings = TrainingSettings(resnet_depth=18, epochs=1, batch_size=2, learning_rate=1e-3, seed=5, threads=2, ema_decay=ema_decay)
+        train_fcrn(*datasets(tiny_set), tmp_path / name, settings, {}, torch.device("cpu"))
+        return load_checkpoint(tmp_path / name, "fcrn-depth")["state_dict"]["encoder.conv1.weight"]
+
+    torch.manual_seed(5)  # the training's own seed: its network's initial weights
+    initial = FCRN(18).state_dict()["encoder.conv1.weight"]
+    plain, averaged = trained("plain.pt", 0.0), trained("averaged.pt", 1 - 1e-9)
+    # Adam's first step moves each weight by at most its learning rate; the average's first
+    # update copies the network after it and, at this decay, barely moves after the 2 more steps
+    assert (averaged - initial).abs().max() <= 1e-3 * 1.001
+    assert (plain - initial).abs().max() > 2e-3
 
 
 def test_checkpoint_errors_name_the_problem(tmp_path):

@@ -1,4 +1,4 @@
-"""The networks' shared training helpers: learning-rate schedule, best-epoch selection, compiling."""
+"""The networks' shared training helpers: learning-rate schedule, best-epoch selection, weight averaging, compiling."""
 
 import shutil
 
@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from facade3d import training
-from facade3d.training import BestEpoch, linear_decay, training_module
+from facade3d.training import BestEpoch, linear_decay, training_module, weight_average
 
 
 def test_linear_decay_falls_over_the_last_share():
@@ -30,6 +30,23 @@ def test_best_epoch_keeps_the_weights_of_the_best_score(lower, scores, kept):
     model.weight.data.fill_(9)
     resumed.offer(9, None if scores[0] is None else (10.0 if lower else -10.0), model)
     assert resumed.epoch == (9 if scores[0] is None else kept)
+
+
+def test_the_weight_average_follows_the_network_by_its_decay_weights_and_batchnorm_statistics_alike():
+    assert weight_average(torch.nn.Linear(1, 1), 0.0) is None
+    with pytest.raises(ValueError, match=r"ema_decay must be in \[0, 1\), got 1"):
+        weight_average(torch.nn.Linear(1, 1), 1.0)
+    model = torch.nn.Sequential(torch.nn.Linear(1, 1, bias=False), torch.nn.BatchNorm1d(1))
+    average = weight_average(model, 0.75)
+    model[0].weight.data.fill_(4.0)
+    model[1].running_mean.fill_(2.0)
+    average.update_parameters(model)  # the first update copies
+    model[0].weight.data.fill_(8.0)
+    model[1].running_mean.fill_(6.0)
+    average.update_parameters(model)
+    assert average.module[0].weight.item() == pytest.approx(0.75 * 4 + 0.25 * 8)
+    assert average.module[1].running_mean.item() == pytest.approx(0.75 * 2 + 0.25 * 6)
+    assert model[0].weight.item() == 8.0  # the network itself is left alone
 
 
 def test_a_compiled_training_module_computes_what_the_model_does_and_trains_its_parameters():

@@ -181,6 +181,12 @@ properties:
             type: boolean
             description: (target relief) The network also sees how obliquely the camera looks at each façade pixel (two input channels from the rectification's wall plane), so that a reveal's width tells a recess depth.
             default: false
+          ema_decay:
+            type: number
+            minimum: 0
+            exclusiveMaximum: 1
+            description: Validate and keep an exponential moving average of the weights and BatchNorm statistics, moved by 1 - ema_decay towards the network after every step (0.998 averages about 500 steps); 0 = the network's own weights.
+            default: 0
           init_from:
             type: string
             description: A depth checkpoint of the same ResNet depth and target whose weights the training starts from (an image-only relief model's first convolution grows zero weights for the view slopes); empty = random weights.

@@ -67,6 +67,22 @@ def training_module(model, compile: bool):
     return torch.compile(model)
 
 
+def weight_average(model, decay: float):
+    """The exponential moving average of ``model``'s weights and BatchNorm statistics (Polyak
+    averaging through torch's ``AveragedModel``), or None for ``decay`` 0.
+
+    After each optimiser step ``update_parameters(model)`` moves every average by ``1 - decay``
+    towards the network; ``.module`` is the averaged network a training validates and keeps.
+    Over n steps per epoch, ``decay`` d averages about ``1 / (1 - d) / n`` epochs."""
+    if not 0 <= decay < 1:
+        raise ValueError(f"ema_decay must be in [0, 1), got {decay}")
+    if decay == 0:
+        return None
+    from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
+
+    return AveragedModel(model, multi_avg_fn=get_ema_multi_avg_fn(decay), use_buffers=True)
+
+
 def cxx_compiler() -> str:
     """The C++ compiler torch.compile's CPU backend (Inductor) builds its kernels with: ``$CXX``, else g++."""
     return os.environ.get("CXX", "g++")

@@ -22,7 +22,7 @@ import torch
 from ..checkpoint import load_checkpoint, pick_device, save_checkpoint
 from ..errors import InputError
 from ..splits import split
-from ..training import BestEpoch, PartialTraining, linear_decay, training_module
+from ..training import BestEpoch, PartialTraining, linear_decay, training_module, weight_average
 from .datasets import ConcatDepth, DepthAugment, TorchDepthDataset, load_make3d, load_nyu, load_synthetic
 from .fcrn import FCRN, INPUT_SIZE, OUTPUT_SIZE, berhu_loss, normalize_image, normalize_input
 from .relief import OFF_WALL_M, ReliefErrors
@@ -51,6 +51,9 @@ class TrainingSettings:
         (:func:`facade3d.synth.relief.view_slopes`), so that a reveal's width tells a depth.
     init_from : a checkpoint of the same architecture whose weights the training starts from
         (:func:`warm_start`; empty: random weights).
+    ema_decay : validate and keep an exponential moving average of the weights
+        (:func:`facade3d.training.weight_average`) updated after every step with this decay
+        (relief: the history also scores the network itself); 0 keeps the network's own weights.
     """
 
     resnet_depth: int = 18
@@ -65,6 +68,7 @@ class TrainingSettings:
     compile: bool = False
     view_slopes: bool = False
     init_from: str = ""
+    ema_decay: float = 0.0
 
     def learning_rate_at(self, epoch: int) -> float:
         """:func:`facade3d.training.linear_decay` of these settings."""
@@ -159,7 +163,10 @@ def train_fcrn(
     torch.set_num_threads(settings.threads)
     model = FCRN(settings.resnet_depth, signed=settings.target == "relief", view_slopes=settings.view_slopes).to(device)
     optimizer = torch.optim.Adam(model.parameters(), lr=settings.learning_rate)
-    partial = PartialTraining(checkpoint, settings.__dict__, {"model": model, "optimizer": optimizer})
+    average = weight_average(model, settings.ema_decay)  # its first update copies the network
+    kept = model if average is None else average.module
+    modules = {"model": model, "optimizer": optimizer} | ({} if average is None else {"average": average})
+    partial = PartialTraining(checkpoint, settings.__dict__, modules)
     resumed = partial.resume(device)
     history, start = (resumed["history"], resumed["epoch"]) if resumed else ([], 0)
     best = BestEpoch(lower=True, saved=resumed.get("best") if resumed else None)
@@ -183,6 +190,8 @@ def train_fcrn(
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
+            if average is not None:
+                average.update_parameters(model)
             losses.append(loss.detach().item())
             seen += len(images)
             if step % 10 == 0:
@@ -202,11 +211,13 @@ def train_fcrn(
             "learning_rate": settings.learning_rate_at(epoch),
         }
         if validation is not None and len(validation) and settings.target == "relief":
-            record.update({f"validation_{k}": v for k, v in evaluate_relief(model, validation, device).items()})
+            record.update({f"validation_{k}": v for k, v in evaluate_relief(kept, validation, device).items()})
+            if average is not None:  # beside the average's, how the network itself scores
+                record["network_validation_relief_rmse_off_wall"] = evaluate_relief(model, validation, device)["relief_rmse_off_wall"]
         elif validation is not None and len(validation):
-            record["validation_abs_rel"] = evaluate_abs_rel(model, validation, device, settings.target)
+            record["validation_abs_rel"] = evaluate_abs_rel(kept, validation, device, settings.target)
         history.append(record)
-        best.offer(epoch + 1, record.get("validation_relief_rmse_off_wall", record.get("validation_abs_rel")), model)
+        best.offer(epoch + 1, record.get("validation_relief_rmse_off_wall", record.get("validation_abs_rel")), kept)
         log.info("epoch %d/%d done: %s", epoch + 1, settings.epochs, record)
         partial.save(epoch + 1, history=history, best=best.saved)
     save_checkpoint(
