@@ -5,6 +5,7 @@ Usage (after ``make demo``, which trains the depth model this reuses):
     .venv/bin/python benchmarks/campaign.py stages   [--max-size 1024]
     .venv/bin/python benchmarks/campaign.py scaling  [--facades 1 4 16] [--cores 1 2]
     .venv/bin/python benchmarks/campaign.py dryrun   [--facades 1000]
+    .venv/bin/python benchmarks/campaign.py one-process [--facades 4] [--max-size 1024]
     .venv/bin/python benchmarks/campaign.py oracle   [--size 1024 768] [--keep DIR]
 
 Each mode copies the workflow (not its results) into a temporary folder, together
@@ -18,6 +19,11 @@ and the rest (compute and writing), with the heavy packages it loaded. ``scaling
 repeated under new ids) with each core count and prints wall time and speed-up.
 ``dryrun`` times ``snakemake -n`` on a sheet of N façades, with and without Table 1's compared
 depth sources, and a generated workflow of as many empty rules per façade (Snakemake's floor).
+``one-process`` bounds what running a campaign's jobs in one process would save: it runs N façades
+as Snakemake does (one process per job, ``--cores 1``, keeping the generated job scripts), then
+replays those scripts in their order in one Python process, and prints each stage's seconds per
+façade both ways, the whole runs' wall seconds, and how many of the façades' JSON, CSV and PLY
+files the replay wrote byte for byte as the jobs did.
 ``oracle`` renders the demo campaign afresh at ``--size`` (needs no ``make demo``) and runs it in
 oracle mode (exact depth and labels) to every façade's heritage outputs, then prints the feature
 clearing (features.json), the mesh accuracy of both methods (``benchmarks/mesh.py`` on the run)
@@ -161,6 +167,56 @@ def stages(args) -> None:
             f"CPU {cpu:.1f} s of which imports {imports:.1f} s\n"
         )
         print(table.to_markdown(index=False))
+
+
+#: Run as ``python -c REPLAY SCRIPT...`` in a workflow copy: executes Snakemake's generated job scripts
+#: (preamble and all) one after the other in this one process; prints each one's wall seconds as JSON.
+REPLAY = """\
+import json, runpy, sys, time
+seconds = []
+for path in sys.argv[1:]:
+    start = time.perf_counter()
+    runpy.run_path(path, run_name="__main__")
+    seconds.append(time.perf_counter() - start)
+print(json.dumps(seconds))
+"""
+
+
+def one_process(args) -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        root = workdir(Path(tmp), args.facades, {"rectify": {"max_size": args.max_size}})
+        separate = snakemake(root, 1, *targets(root), "--skip-script-cleanup")
+        jobs = sorted((root / ".snakemake" / "scripts").glob("tmp*.py"), key=lambda p: p.stat().st_mtime_ns)
+        facades = pd.read_csv(root / "config" / "bench.tsv", sep="\t", dtype=str)["facade"]
+        written = {p: p.read_bytes() for f in facades for p in (root / "results" / f).iterdir() if p.suffix in (".json", ".csv", ".ply")}
+        start = time.perf_counter()
+        result = subprocess.run([sys.executable, "-c", REPLAY, *map(str, jobs)], cwd=root, capture_output=True, text=True)
+        together = time.perf_counter() - start
+        if result.returncode:
+            raise SystemExit(f"the replay failed in {root}:\n{result.stderr[-3000:]}")
+        replayed = pd.DataFrame({"stage": [p.name.split(".")[1] for p in jobs], "s": json.loads(result.stdout.splitlines()[-1])})
+        scripts = {script: rule for rule, script in rule_scripts(root).items()}
+        rows = []
+        for script, group in replayed.groupby("stage", sort=False):
+            runs = [pd.read_csv(f, sep="\t").iloc[0]["s"] for f in (root / "logs" / "benchmark" / scripts[script]).glob("*.tsv")]
+            rows.append(
+                {
+                    "stage": scripts[script],
+                    "jobs": len(group),
+                    "own process (s per job, median)": round(statistics.median(runs), 2),
+                    "one process (s per job, median)": round(group["s"].median(), 2),
+                    "one process, first job (s)": round(group["s"].iloc[0], 2),
+                }
+            )
+        differ = sorted({path.name for path, data in written.items() if path.read_bytes() != data})
+        same = len(written) - sum(path.read_bytes() != data for path, data in written.items())
+        print(
+            f"{args.facades} façades at {args.max_size} px, {len(jobs)} jobs: Snakemake, a process per job, {separate:.1f} s "
+            f"({separate / args.facades:.1f} s per façade, DAG and scheduling included); the same jobs in one process "
+            f"{together:.1f} s ({together / args.facades:.1f} s per façade, its imports once); {same} of {len(written)} "
+            f"JSON, CSV and PLY files of the façades written byte for byte alike (others: {', '.join(differ) or 'none'})\n"
+        )
+        print(pd.DataFrame(rows).to_markdown(index=False))
 
 
 def importtime_env(root: Path) -> dict:
@@ -410,6 +466,10 @@ def main(argv=None) -> int:
     dag.add_argument("--facades", type=int, nargs="+", default=[1000])
     dag.add_argument("--repeat", type=int, default=3)
     dag.set_defaults(run=dryrun)
+    grouped = modes.add_parser("one-process")
+    grouped.add_argument("--facades", type=int, default=4)
+    grouped.add_argument("--max-size", type=int, default=1024, help="rectify.max_size of the run")
+    grouped.set_defaults(run=one_process)
     orc = modes.add_parser("oracle")
     orc.add_argument("--size", type=int, nargs=2, default=[1024, 768], metavar=("WIDTH", "HEIGHT"), help="photo size")
     orc.add_argument("--max-size", type=int, default=1024, help="rectify.max_size of the run")
