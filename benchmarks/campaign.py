@@ -129,9 +129,13 @@ def run_snakemake(root: Path, args: list[str], env: dict | None = None) -> tuple
     return elapsed, result.stdout + result.stderr, cpu
 
 
+def facade_ids(root: Path) -> list[str]:
+    """The façade ids of the benchmark sheet in ``root``."""
+    return list(pd.read_csv(root / "config" / "bench.tsv", sep="\t", dtype=str)["facade"])
+
+
 def targets(root: Path) -> list[str]:
-    sheet = pd.read_csv(root / "config" / "bench.tsv", sep="\t", dtype=str)
-    return [t.format(facade=f) for f in sheet["facade"] for t in PER_FACADE_TARGETS]
+    return [t.format(facade=f) for f in facade_ids(root) for t in PER_FACADE_TARGETS]
 
 
 def stages(args) -> None:
@@ -187,8 +191,9 @@ def one_process(args) -> None:
         root = workdir(Path(tmp), args.facades, {"rectify": {"max_size": args.max_size}})
         separate = snakemake(root, 1, *targets(root), "--skip-script-cleanup")
         jobs = sorted((root / ".snakemake" / "scripts").glob("tmp*.py"), key=lambda p: p.stat().st_mtime_ns)
-        facades = pd.read_csv(root / "config" / "bench.tsv", sep="\t", dtype=str)["facade"]
-        written = {p: p.read_bytes() for f in facades for p in (root / "results" / f).iterdir() if p.suffix in (".json", ".csv", ".ply")}
+        written = {
+            p: p.read_bytes() for f in facade_ids(root) for p in (root / "results" / f).iterdir() if p.suffix in (".json", ".csv", ".ply")
+        }
         start = time.perf_counter()
         result = subprocess.run([sys.executable, "-c", REPLAY, *map(str, jobs)], cwd=root, capture_output=True, text=True)
         together = time.perf_counter() - start
@@ -208,8 +213,9 @@ def one_process(args) -> None:
                     "one process, first job (s)": round(group["s"].iloc[0], 2),
                 }
             )
-        differ = sorted({path.name for path, data in written.items() if path.read_bytes() != data})
-        same = len(written) - sum(path.read_bytes() != data for path, data in written.items())
+        changed = [path for path, data in written.items() if path.read_bytes() != data]
+        differ = sorted({path.name for path in changed})
+        same = len(written) - len(changed)
         print(
             f"{args.facades} façades at {args.max_size} px, {len(jobs)} jobs: Snakemake, a process per job, {separate:.1f} s "
             f"({separate / args.facades:.1f} s per façade, DAG and scheduling included); the same jobs in one process "
