@@ -143,6 +143,9 @@ segmentation:
     # Train through torch.compile (needs g++; compiles for a minute or two, then ~1.2x faster
     # steps on 2 CPU cores: docs/performance.md).
     compile: false
+    # Validate and keep a moving average of the generator's weights, moved by 1 - ema_decay
+    # towards it after every step (0.999: about the last 1 000 steps); 0 = its own weights.
+    ema_decay: 0
     # auto = the GPU when torch sees one.
     device: auto
 

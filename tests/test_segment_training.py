@@ -128,8 +128,9 @@ def test_training_steps_decrease_the_loss_on_a_fixed_batch(records, model):
         assert losses[-1] < 0.9 * losses[0]
 
 
-def test_resumed_training_gives_the_uninterrupted_weights(records, tmp_path, monkeypatch):
-    settings = SegmentationSettings(model="pix2pix", epochs=2, seed=5, **TINY)
+@pytest.mark.parametrize("ema_decay", [0.0, 0.5])
+def test_resumed_training_gives_the_uninterrupted_weights(records, tmp_path, monkeypatch, ema_decay):
+    settings = SegmentationSettings(model="pix2pix", epochs=2, seed=5, ema_decay=ema_decay, **TINY)
     straight = train_segmentation(*tensors(records), tmp_path / "straight.pt", settings, {"toy": 4})
     calls = {"n": 0}
     original = torch.optim.Adam.step
@@ -165,6 +166,28 @@ def test_resumed_training_gives_the_uninterrupted_weights(records, tmp_path, mon
         "inference": {"mode": "square"},
     }
     assert payload["training"]["data"] == {"toy": 4} and payload["training"]["settings"]["lambda_l1"] == 100.0
+
+
+def test_a_training_with_a_weight_average_keeps_the_average(records, tmp_path):
+    def trained(name, ema_decay):
+        settings = SegmentationSettings(model="unet_ce", epochs=1, seed=5, learning_rate=1e-3, ema_decay=ema_decay, **TINY)
+        history = train_segmentation(*tensors(records), tmp_path / name, settings, {"toy": 4})["history"]
+        model, _ = load_segmenter(tmp_path / name, device=torch.device("cpu"))
+        return model.state_dict(), history
+
+    (plain, plain_history), (averaged, averaged_history) = trained("plain.pt", 0.0), trained("averaged.pt", 1 - 1e-9)
+    torch.manual_seed(5)  # the training's own seed: its network's initial weights
+    initial = Segmenter("unet_ce", ETRIMS, 4)
+    init_weights(initial)
+    initial = initial.state_dict()
+    # Adam's first step moves each weight by at most its learning rate; the average's first update
+    # copies the network after it and, at this decay, barely moves after the next step
+    name = next(k for k in initial if k.endswith("weight") and initial[k].dim() == 4)
+    assert (averaged[name] - initial[name]).abs().max() <= 1e-3 * 1.001
+    assert (plain[name] - initial[name]).abs().max() > 1.5e-3
+    # the last epoch scores the network itself beside the average it keeps
+    assert "network_validation_mean_iou" in averaged_history[-1] and "network_validation_mean_iou" not in plain_history[-1]
+    assert averaged_history[-1]["network_validation_mean_iou"] == pytest.approx(plain_history[-1]["validation_mean_iou"])
 
 
 def test_a_partial_run_with_other_settings_is_refused(records, tmp_path):

@@ -306,6 +306,12 @@ properties:
             type: boolean
             description: Train the generator through torch.compile (fused kernels, same network; compiling takes a minute or two at the start; benchmarks/throughput.py measures it).
             default: false
+          ema_decay:
+            type: number
+            minimum: 0
+            exclusiveMaximum: 1
+            description: Validate and keep an exponential moving average of the generator's weights and BatchNorm statistics, moved by 1 - ema_decay towards it after every step; 0 = the generator's own weights.
+            default: 0
           device:
             type: string
             description: auto (GPU when torch sees one), cpu, cuda, cuda:N.

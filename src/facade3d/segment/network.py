@@ -42,7 +42,7 @@ from torch import nn
 from ..checkpoint import load_checkpoint, pick_device, save_checkpoint
 from ..classes import SCHEMES, ClassScheme
 from ..errors import InputError
-from ..training import BestEpoch, PartialTraining, linear_decay, training_module
+from ..training import BestEpoch, PartialTraining, linear_decay, training_module, weight_average
 from .datasets import load_split, training_records
 from .pix2pix import (
     INPUT_SIZE,
@@ -80,6 +80,10 @@ class SegmentationSettings:
         to give a small dataset of the photos users bring its weight beside larger ones.
         compile : train the generator through :func:`facade3d.training.training_module` compiled
         (``benchmarks/throughput.py``).
+        ema_decay : validate and keep an exponential moving average of the generator's weights
+            (:func:`facade3d.training.weight_average`) updated after every step with this decay
+            (0: the generator itself); the history then also scores the generator itself every
+            tenth epoch and at the last (validation costs about half a training epoch).
     """
 
     model: str = "pix2pix"
@@ -99,6 +103,7 @@ class SegmentationSettings:
     decay_share: float = 0.0
     repeat: dict[str, int] = field(default_factory=dict)
     compile: bool = False
+    ema_decay: float = 0.0
 
     def learning_rate_at(self, epoch: int) -> float:
         """:func:`facade3d.training.linear_decay` of these settings."""
@@ -109,6 +114,8 @@ class SegmentationSettings:
             raise ValueError(f"decay_share must be in [0, 1], got {self.decay_share}")
         if self.class_weighting not in CLASS_WEIGHTING:
             raise ValueError(f"class_weighting must be one of {', '.join(CLASS_WEIGHTING)}, got {self.class_weighting!r}")
+        if not 0 <= self.ema_decay < 1:
+            raise ValueError(f"ema_decay must be in [0, 1), got {self.ema_decay}")
         if self.short_side is not None and self.short_side < INPUT_SIZE:
             raise ValueError(f"short_side must be >= {INPUT_SIZE} (the tile) or None, got {self.short_side}")
         if self.model not in MODELS:
@@ -270,9 +277,13 @@ def train_segmentation(
         init_weights(discriminator)
         optimizer_d = torch.optim.Adam(discriminator.parameters(), lr=settings.learning_rate, betas=betas)
         gan_loss = GANLoss(settings.gan_mode).to(device)
+    average = weight_average(model, settings.ema_decay)  # a copy of the model, class weights included
+    kept = model if average is None else average.module
     modules = {"model": model, "optimizer": optimizer}
     if gan:
         modules.update(discriminator=discriminator, optimizer_d=optimizer_d)
+    if average is not None:
+        modules.update(average=average)
     partial = PartialTraining(checkpoint, asdict(settings), modules)
     resumed = partial.resume(device)
     history, start = (resumed["history"], resumed["epoch"]) if resumed else ([], 0)
@@ -303,6 +314,8 @@ def train_segmentation(
                 loss.backward()
                 optimizer.step()
                 losses = {"cross_entropy": loss.item()}
+            if average is not None:
+                average.update_parameters(model)
             for key, value in losses.items():
                 sums[key] = sums.get(key, 0.0) + value
             steps, seen = steps + 1, seen + len(images)
@@ -323,15 +336,17 @@ def train_segmentation(
             "learning_rate": settings.learning_rate_at(epoch),
         }
         if validation is not None and len(validation):
-            record.update({f"validation_{k}": v for k, v in validation_scores(model, validation, device).items()})
+            record.update({f"validation_{k}": v for k, v in validation_scores(kept, validation, device).items()})
+            if average is not None and ((epoch + 1) % 10 == 0 or epoch + 1 == settings.epochs):
+                record["network_validation_mean_iou"] = validation_scores(model, validation, device)["mean_iou"]
         history.append(record)
-        best.offer(epoch + 1, record.get("validation_mean_iou"), model)
+        best.offer(epoch + 1, record.get("validation_mean_iou"), kept)
         log.info("epoch %d/%d done: %s", epoch + 1, settings.epochs, record)
         partial.save(epoch + 1, history=history, best=best.saved)
     save_checkpoint(
         checkpoint,
         KIND,
-        model.config(),
+        kept.config(),
         best.weights,
         {
             "data": training_data,
