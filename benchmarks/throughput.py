@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/throughput.py networks [--rounds 7] [--variants eager compile ...]
         [--relief-set results/training/relief]
     .venv/bin/python benchmarks/throughput.py training --relief-set DIR --segmentation-data LAYOUT=DIR ...
-        [--epochs 4]
+        [--epochs 4] [--variants eager compile bf16 compile+bf16]
 
 ``networks``:
 For FCRN-18 (relief, the shipped training's 128x160 crops, batch 8) and the U-Net (unet_ce,
@@ -14,8 +14,8 @@ forward pass without gradients in each variant of how the same network runs:
 - ``channels_last``: the network and its input in NHWC memory order;
 - ``compile``: ``torch.compile`` (Inductor, C++ kernels; the first steps compile);
 - ``compile+channels_last``;
-- ``bf16``: ``torch.autocast`` to bfloat16 (a CPU without native bf16 emulates it; one step per
-  round, in the first two rounds only).
+- ``bf16``, ``compile+bf16``: ``torch.autocast`` to bfloat16, as ``precision: bf16`` trains (a CPU
+  without native bf16 emulates it: there one step per round, in the first two rounds only).
 
 The variants' steps alternate round by round on one machine, so a burst of other load falls on
 all of them; the table gives medians over the rounds, images per second, the network's floating
@@ -24,8 +24,8 @@ the share of the machine's fp32 GEMM rate (2048x2048 matrices, the same threads)
 ``--relief-set`` also times what the depth training's data loader does per image: decoding each
 view every epoch against decoding it once (``ReliefCrops(cache=True)``).
 
-``training``: each network trained twice by the workflow's own training functions, eager and
-compiled, from the same seed on the same data (a relief set; segmentation datasets by layout),
+``training``: each network trained by the workflow's own training functions once per variant
+(``--variants``: eager, compile, bf16, compile+bf16), from the same seed on the same data (a relief set; segmentation datasets by layout),
 one after the other: images per second (median over the epochs after the first, which compiles)
 and the validation score of each epoch (off-wall relief RMSE, lower is better; mean IoU, higher
 is better), so that a faster variant is kept only at the same accuracy.
@@ -50,12 +50,14 @@ from facade3d.classes import ETRIMS  # noqa: E402
 from facade3d.depth.fcrn import FCRN, normalize_image, output_size  # noqa: E402
 from facade3d.depth.network import relief_loss  # noqa: E402
 from facade3d.segment.network import Segmenter  # noqa: E402
-from facade3d.training import training_module  # noqa: E402
+from facade3d.training import native_bf16, training_module  # noqa: E402
 
-VARIANTS = ("eager", "channels_last", "compile", "compile+channels_last", "bf16")
+VARIANTS = ("eager", "channels_last", "compile", "compile+channels_last", "bf16", "compile+bf16")
+TRAINING_VARIANTS = ("eager", "compile", "bf16", "compile+bf16")
 BATCH = 8
-#: Rounds of the bf16 variant, which runs some 20x slower on a CPU without native bf16.
+#: Rounds of the bf16 variants on a CPU without native bf16, which emulates them some 20x slower.
 SLOW_ROUNDS = 2
+EMULATED_BF16 = not native_bf16(torch.device("cpu"))
 
 
 def gemm_rate(threads: int, size: int = 2048, repeat: int = 7) -> float:
@@ -109,7 +111,7 @@ class Runner:
 
     def train_step(self) -> None:
         self.model.train()
-        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.variant == "bf16"):
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled="bf16" in self.variant):
             output = self.forward(self.images)
         loss = self.loss(output)
         self.optimizer.zero_grad()
@@ -118,7 +120,7 @@ class Runner:
 
     def inference(self) -> None:
         self.model.eval()
-        with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.variant == "bf16"):
+        with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled="bf16" in self.variant):
             self.forward(self.images)
 
 
@@ -138,9 +140,10 @@ def network_table(args, gemm: float) -> pd.DataFrame:
         rates = {runner.variant: ([], []) for runner in runners}
         for round_ in range(args.rounds):
             for runner in runners:
-                if runner.variant == "bf16" and round_ >= SLOW_ROUNDS:
+                slow = EMULATED_BF16 and "bf16" in runner.variant
+                if slow and round_ >= SLOW_ROUNDS:
                     continue
-                steps = 1 if runner.variant == "bf16" else args.steps
+                steps = 1 if slow else args.steps
                 rates[runner.variant][0].append(timed(runner.train_step, steps))
                 rates[runner.variant][1].append(timed(runner.inference, steps))
         base = statistics.median(rates[args.variants[0]][0])
@@ -189,7 +192,10 @@ def loader_table(args) -> pd.DataFrame:
 
 def networks(args) -> None:
     gemm = gemm_rate(args.threads)
-    print(f"torch {torch.__version__}, {args.threads} threads, CPU capability {torch.backends.cpu.get_cpu_capability()}")
+    print(
+        f"torch {torch.__version__}, {args.threads} threads, CPU capability {torch.backends.cpu.get_cpu_capability()}, "
+        f"bf16 {'emulated' if EMULATED_BF16 else 'native'}"
+    )
     print(f"fp32 GEMM (2048x2048): {gemm:.1f} GFLOP/s\n")
     print(network_table(args, gemm).to_markdown(index=False))
     if args.relief_set:
@@ -197,11 +203,11 @@ def networks(args) -> None:
         print(loader_table(args).to_markdown(index=False))
 
 
-def _training_row(network: str, compile: bool, history: list[dict], score: str) -> dict:
+def _training_row(network: str, variant: str, history: list[dict], score: str) -> dict:
     rates = [epoch["images"] / epoch["seconds"] for epoch in history]
     return {
         "network": network,
-        "variant": "compile" if compile else "eager",
+        "variant": variant,
         "images/s, epoch 1": round(rates[0], 2),
         "images/s, later epochs (median)": round(statistics.median(rates[1:]), 2) if len(rates) > 1 else None,
         f"validation {score} per epoch": " ".join(f"{epoch[f'validation_{score}']:.3f}" for epoch in history),
@@ -217,21 +223,23 @@ def training(args) -> None:
     data = dict(item.split("=", 1) for item in args.segmentation_data)
     rows = []
     with tempfile.TemporaryDirectory() as scratch:
-        for compile in (False, True) if "depth" in args.networks else ():
+        for variant in args.variants if "depth" in args.networks else ():
             settings = TrainingSettings(
-                target="relief", epochs=args.epochs, learning_rate=1e-4, threads=args.threads, relief_crop=(128, 160), compile=compile
-            )
+                target="relief", epochs=args.epochs, learning_rate=1e-4, threads=args.threads, relief_crop=(128, 160),
+                compile="compile" in variant, precision="bf16" if "bf16" in variant else "fp32",
+            )  # fmt: skip
             train, validation, record = training_datasets(args.relief_set, settings)
-            result = train_fcrn(train, validation, Path(scratch) / f"depth-{compile}.pt", settings, record, torch.device("cpu"))
-            rows.append(_training_row("FCRN-18 relief", compile, result["history"], "relief_rmse_off_wall"))
-        for compile in (False, True) if "segmentation" in args.networks else ():
+            result = train_fcrn(train, validation, Path(scratch) / f"depth-{variant}.pt", settings, record, torch.device("cpu"))
+            rows.append(_training_row("FCRN-18 relief", variant, result["history"], "relief_rmse_off_wall"))
+        for variant in args.variants if "segmentation" in args.networks else ():
             settings = SegmentationSettings(
                 model="unet_ce", ngf=16, epochs=args.epochs, batch_size=8, learning_rate=5e-4, beta1=0.9,
-                class_weighting="median_frequency", short_side=288, threads=args.threads, compile=compile,
+                class_weighting="median_frequency", short_side=288, threads=args.threads,
+                compile="compile" in variant, precision="bf16" if "bf16" in variant else "fp32",
             )  # fmt: skip
             train, validation, record = training_tensors(data, settings)
-            result = train_segmentation(train, validation, Path(scratch) / f"seg-{compile}.pt", settings, record, torch.device("cpu"))
-            rows.append(_training_row("U-Net ngf 16", compile, result["history"], "mean_iou"))
+            result = train_segmentation(train, validation, Path(scratch) / f"seg-{variant}.pt", settings, record, torch.device("cpu"))
+            rows.append(_training_row("U-Net ngf 16", variant, result["history"], "mean_iou"))
     print(f"torch {torch.__version__}, {args.threads} threads; {args.epochs} epochs each, one training after another\n")
     print(pd.DataFrame(rows).to_markdown(index=False))
 
@@ -246,11 +254,12 @@ def main(argv: list[str] | None = None) -> int:
     net.add_argument("--relief-set", help="a relief training set (rule relief_training_set) to time the data loader on")
     net.add_argument("--views", type=int, default=200, help="views of the relief set the loader reads per epoch")
     net.set_defaults(run=networks)
-    train = commands.add_parser("training", help="each network trained eager and compiled: speed and validation scores")
+    train = commands.add_parser("training", help="each network trained once per variant: speed and validation scores")
     train.add_argument("--networks", nargs="+", default=["depth", "segmentation"], choices=["depth", "segmentation"])
     train.add_argument("--relief-set", help="a relief training set with train and val parts (depth)")
     train.add_argument("--segmentation-data", nargs="+", default=[], metavar="LAYOUT=DIR", help="datasets with train and val parts")
     train.add_argument("--epochs", type=int, default=4)
+    train.add_argument("--variants", nargs="+", default=["eager", "compile"], choices=TRAINING_VARIANTS)
     train.set_defaults(run=training)
     for command in (net, train):
         command.add_argument("--threads", type=int, default=2)

@@ -91,6 +91,9 @@ depth:
     # Validate and keep a moving average of the weights, moved by 1 - ema_decay towards the
     # network after every step (0.998: about the last 500 steps); 0 = the network's own weights.
     ema_decay: 0
+    # fp32, or bf16: forward passes in bfloat16 where the CPU (AVX512-BF16, AMX) or GPU computes
+    # it in hardware (refused where it would be emulated); docs/performance.md measures it.
+    precision: fp32
     # Train on the synthetic facades warped to their wall rectangles (as the views are).
     rectified: true
     # Extra real RGB-D folders (empty = none): Make3D layout and NYU-style layout.
@@ -146,6 +149,9 @@ segmentation:
     # Validate and keep a moving average of the generator's weights, moved by 1 - ema_decay
     # towards it after every step (0.999: about the last 1 000 steps); 0 = its own weights.
     ema_decay: 0
+    # fp32, or bf16 (unet_ce): forward passes in bfloat16 where the CPU (AVX512-BF16, AMX) or
+    # GPU computes it in hardware (refused where it would be emulated).
+    precision: fp32
     # auto = the GPU when torch sees one.
     device: auto
 

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import torch
 
+from facade3d import training
 from facade3d.checkpoint import load_checkpoint, save_checkpoint
 from facade3d.depth.datasets import DepthAugment, TorchDepthDataset, load_synthetic
 from facade3d.depth.fcrn import FCRN
@@ -103,3 +104,17 @@ def test_predict_depth_sizes(tmp_path):
     assert predict_depth(loaded, image, (256, 256)).dtype == np.float32
     with pytest.raises(InputError, match="architecture mismatch"):
         load_fcrn(tmp_path / "w.pt", resnet_depth=50)
+
+
+def test_a_bf16_training_steps_like_the_fp32_one(tiny_set, tmp_path, monkeypatch):
+    monkeypatch.setattr(training, "native_bf16", lambda device: True)  # autocast runs either way; the check is the device's
+    losses = {}
+    for precision in ("fp32", "bf16"):
+        settings = TrainingSettings(resnet_depth=18, epochs=1, batch_size=2, learning_rate=1e-3, seed=5, threads=2, precision=precision)
+        history = train_fcrn(*datasets(tiny_set), tmp_path / f"{precision}.pt", settings, {}, torch.device("cpu"))["history"]
+        losses[precision] = history[0]["train_berhu"]
+    assert np.isfinite(losses["bf16"]) and losses["bf16"] == pytest.approx(losses["fp32"], rel=0.1) and losses["bf16"] != losses["fp32"]
+    monkeypatch.setattr(training, "native_bf16", lambda device: False)
+    with pytest.raises(ValueError, match="precision bf16 needs a device that computes bfloat16 in hardware"):
+        train_fcrn(*datasets(tiny_set), tmp_path / "refused.pt", TrainingSettings(epochs=1, precision="bf16"), {}, torch.device("cpu"))
+    assert not (tmp_path / "refused.pt").exists() and not (tmp_path / "refused.pt.partial").exists()

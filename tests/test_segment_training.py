@@ -8,6 +8,7 @@ import pytest
 import torch
 from PIL import Image
 
+from facade3d import training
 from facade3d.checkpoint import save_checkpoint
 from facade3d.classes import CMP, ETRIMS, target_codes
 from facade3d.cli import main
@@ -188,6 +189,23 @@ def test_a_training_with_a_weight_average_keeps_the_average(records, tmp_path):
     # the last epoch scores the network itself beside the average it keeps
     assert "network_validation_mean_iou" in averaged_history[-1] and "network_validation_mean_iou" not in plain_history[-1]
     assert averaged_history[-1]["network_validation_mean_iou"] == pytest.approx(plain_history[-1]["validation_mean_iou"])
+
+
+def test_a_bf16_training_steps_like_the_fp32_one(records, tmp_path, monkeypatch):
+    with pytest.raises(ValueError, match="precision must be fp32, or bf16 with model unet_ce; got 'bf16' with pix2pix"):
+        SegmentationSettings(model="pix2pix", precision="bf16", **TINY)
+    monkeypatch.setattr(training, "native_bf16", lambda device: True)  # autocast runs either way; the check is the device's
+    histories = {
+        precision: train_segmentation(
+            *tensors(records),
+            tmp_path / f"{precision}.pt",
+            SegmentationSettings(model="unet_ce", epochs=1, seed=5, learning_rate=1e-3, precision=precision, **TINY),
+            {"toy": 4},
+        )["history"]
+        for precision in ("fp32", "bf16")
+    }
+    fp32, bf16 = (histories[p][0]["train_cross_entropy"] for p in ("fp32", "bf16"))
+    assert np.isfinite(bf16) and bf16 == pytest.approx(fp32, rel=0.05) and bf16 != fp32
 
 
 def test_a_partial_run_with_other_settings_is_refused(records, tmp_path):

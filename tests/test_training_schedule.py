@@ -1,4 +1,4 @@
-"""The networks' shared training helpers: learning-rate schedule, best-epoch selection, weight averaging, compiling."""
+"""The networks' shared training helpers: learning-rate schedule, best-epoch selection, weight averaging, compiling, bf16."""
 
 import shutil
 
@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from facade3d import training
-from facade3d.training import BestEpoch, linear_decay, training_module, weight_average
+from facade3d.training import BestEpoch, forward_precision, linear_decay, training_module, weight_average
 
 
 def test_linear_decay_falls_over_the_last_share():
@@ -78,3 +78,20 @@ def test_compiling_without_a_cpp_compiler_is_refused_with_what_to_do(monkeypatch
     monkeypatch.delenv("CXX", raising=False)
     with pytest.raises(RuntimeError, match="needs the C\\+\\+ compiler 'g\\+\\+' on PATH .* set compile: false"):
         training_module(torch.nn.Linear(1, 1), compile=True)
+
+
+def test_bf16_forward_passes_only_where_the_device_computes_bf16(monkeypatch):
+    cpu = torch.device("cpu")
+    with forward_precision("fp32", cpu):
+        assert not torch.is_autocast_enabled("cpu")
+    with pytest.raises(ValueError, match="precision must be one of fp32, bf16, got 'fp16'"):
+        forward_precision("fp16", cpu)
+    monkeypatch.setattr(training, "native_bf16", lambda device: False)
+    with pytest.raises(ValueError, match="would emulate it 10-25x slower than fp32: use precision fp32"):
+        forward_precision("bf16", cpu)
+    monkeypatch.setattr(training, "native_bf16", lambda device: True)
+    layer = torch.nn.Conv2d(3, 4, 3)
+    with forward_precision("bf16", cpu):
+        out = layer(torch.randn(1, 3, 8, 8))
+    assert out.dtype == torch.bfloat16 and layer.weight.dtype == torch.float32  # the weights stay fp32
+    assert layer(torch.randn(1, 3, 8, 8)).dtype == torch.float32  # and only the step's forward pass is bf16

@@ -187,6 +187,10 @@ properties:
             exclusiveMaximum: 1
             description: Validate and keep an exponential moving average of the weights and BatchNorm statistics, moved by 1 - ema_decay towards the network after every step (0.998 averages about 500 steps); 0 = the network's own weights.
             default: 0
+          precision:
+            enum: [fp32, bf16]
+            description: The training's forward passes in fp32, or in bfloat16 (autocast; the loss, weights and Adam stay fp32) on a device that computes bf16 in hardware (a CPU with AVX512-BF16 or AMX, a GPU); refused where it would be emulated.
+            default: fp32
           init_from:
             type: string
             description: A depth checkpoint of the same ResNet depth and target whose weights the training starts from (an image-only relief model's first convolution grows zero weights for the view slopes); empty = random weights.
@@ -312,6 +316,10 @@ properties:
             exclusiveMaximum: 1
             description: Validate and keep an exponential moving average of the generator's weights and BatchNorm statistics, moved by 1 - ema_decay towards it after every step; 0 = the generator's own weights.
             default: 0
+          precision:
+            enum: [fp32, bf16]
+            description: (unet_ce) The training's forward passes in fp32, or in bfloat16 (autocast; the loss, weights and Adam stay fp32) on a device that computes bf16 in hardware (a CPU with AVX512-BF16 or AMX, a GPU); refused where it would be emulated.
+            default: fp32
           device:
             type: string
             description: auto (GPU when torch sees one), cpu, cuda, cuda:N.

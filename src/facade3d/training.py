@@ -1,4 +1,4 @@
-"""What the networks' trainings share: the learning-rate schedule and the resumable state.
+"""What the networks' trainings share: the learning-rate schedule, the resumable state, compiling, bf16.
 
 After every epoch a training saves its modules' and optimisers' states, the torch RNG, its
 settings and its own record (epoch, history, ...) to ``<checkpoint>.partial``, atomically; a
@@ -81,6 +81,39 @@ def weight_average(model, decay: float):
     from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
 
     return AveragedModel(model, multi_avg_fn=get_ema_multi_avg_fn(decay), use_buffers=True)
+
+
+#: How a training's forward passes compute: fp32, or bf16 (autocast: products and convolutions in bfloat16).
+PRECISIONS = ("fp32", "bf16")
+
+
+def native_bf16(device) -> bool:
+    """Whether ``device`` computes bfloat16 in hardware (a GPU that supports it; a CPU with AVX512-BF16 or AMX)."""
+    import torch
+
+    if device.type == "cuda":
+        return torch.cuda.is_bf16_supported()
+    return device.type == "cpu" and (torch.cpu._is_avx512_bf16_supported() or torch.cpu._is_amx_tile_supported())
+
+
+def forward_precision(precision: str, device):
+    """The context a training step's forward pass runs in: ``torch.autocast`` to bfloat16 for
+    ``bf16`` (matrix products and convolutions in bfloat16; the losses are computed in fp32 on its
+    outputs), none for ``fp32``. bf16 on a device that would emulate it (10-25x slower) is refused."""
+    import contextlib
+
+    import torch
+
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
+    if precision == "fp32":
+        return contextlib.nullcontext()
+    if not native_bf16(device):
+        raise ValueError(
+            f"precision bf16 needs a device that computes bfloat16 in hardware (a CPU with AVX512-BF16 or AMX, "
+            f"or a GPU); this {device.type} would emulate it 10-25x slower than fp32: use precision fp32"
+        )
+    return torch.autocast(device.type, dtype=torch.bfloat16)
 
 
 def cxx_compiler() -> str:

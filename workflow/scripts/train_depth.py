@@ -23,6 +23,7 @@ settings = TrainingSettings(
     view_slopes=options["view_slopes"],
     init_from=options["init_from"],
     ema_decay=options["ema_decay"],
+    precision=options["precision"],
 )
 train, validation, record = training_datasets(
     Path(snakemake.input.training_set).parent, settings, options["rectified"], options["make3d"], options["nyu"]

@@ -22,7 +22,7 @@ import torch
 from ..checkpoint import load_checkpoint, pick_device, save_checkpoint
 from ..errors import InputError
 from ..splits import split
-from ..training import BestEpoch, PartialTraining, linear_decay, training_module, weight_average
+from ..training import BestEpoch, PartialTraining, forward_precision, linear_decay, training_module, weight_average
 from .datasets import ConcatDepth, DepthAugment, TorchDepthDataset, load_make3d, load_nyu, load_synthetic
 from .fcrn import FCRN, INPUT_SIZE, OUTPUT_SIZE, berhu_loss, normalize_image, normalize_input
 from .relief import OFF_WALL_M, ReliefErrors
@@ -54,6 +54,8 @@ class TrainingSettings:
     ema_decay : validate and keep an exponential moving average of the weights
         (:func:`facade3d.training.weight_average`) updated after every step with this decay
         (relief: the history also scores the network itself); 0 keeps the network's own weights.
+    precision : ``fp32``, or ``bf16`` (:func:`facade3d.training.forward_precision`: the forward pass
+        in bfloat16 where the device computes it natively; the loss, the weights and Adam in fp32).
     """
 
     resnet_depth: int = 18
@@ -69,6 +71,7 @@ class TrainingSettings:
     view_slopes: bool = False
     init_from: str = ""
     ema_decay: float = 0.0
+    precision: str = "fp32"
 
     def learning_rate_at(self, epoch: int) -> float:
         """:func:`facade3d.training.linear_decay` of these settings."""
@@ -175,6 +178,7 @@ def train_fcrn(
     elif resumed is None:
         _initial_bias(model, train, settings.target)
     forward = training_module(model, settings.compile)
+    precision = forward_precision(settings.precision, device)
     for epoch in range(start, settings.epochs):
         for group in optimizer.param_groups:
             group["lr"] = settings.learning_rate_at(epoch)
@@ -185,7 +189,8 @@ def train_fcrn(
             images, depths = images.to(device), depths.to(device)
             if settings.target == "relative":
                 depths = relative(depths)
-            prediction = forward(normalize_input(images))
+            with precision:
+                prediction = forward(normalize_input(images)).float()
             loss = relief_loss(prediction, depths) if settings.target == "relief" else berhu_loss(prediction, depths)
             optimizer.zero_grad()
             loss.backward()

@@ -42,7 +42,7 @@ from torch import nn
 from ..checkpoint import load_checkpoint, pick_device, save_checkpoint
 from ..classes import SCHEMES, ClassScheme
 from ..errors import InputError
-from ..training import BestEpoch, PartialTraining, linear_decay, training_module, weight_average
+from ..training import PRECISIONS, BestEpoch, PartialTraining, forward_precision, linear_decay, training_module, weight_average
 from .datasets import load_split, training_records
 from .pix2pix import (
     INPUT_SIZE,
@@ -84,6 +84,8 @@ class SegmentationSettings:
             (:func:`facade3d.training.weight_average`) updated after every step with this decay
             (0: the generator itself); the history then also scores the generator itself every
             tenth epoch and at the last (validation costs about half a training epoch).
+        precision : ``fp32``, or ``bf16`` (unet_ce; :func:`facade3d.training.forward_precision`: the
+            forward pass in bfloat16 where the device computes it natively, the loss and Adam in fp32).
     """
 
     model: str = "pix2pix"
@@ -104,6 +106,7 @@ class SegmentationSettings:
     repeat: dict[str, int] = field(default_factory=dict)
     compile: bool = False
     ema_decay: float = 0.0
+    precision: str = "fp32"
 
     def learning_rate_at(self, epoch: int) -> float:
         """:func:`facade3d.training.linear_decay` of these settings."""
@@ -114,6 +117,8 @@ class SegmentationSettings:
             raise ValueError(f"decay_share must be in [0, 1], got {self.decay_share}")
         if self.class_weighting not in CLASS_WEIGHTING:
             raise ValueError(f"class_weighting must be one of {', '.join(CLASS_WEIGHTING)}, got {self.class_weighting!r}")
+        if self.precision not in PRECISIONS or (self.precision == "bf16" and self.model != "unet_ce"):
+            raise ValueError(f"precision must be fp32, or bf16 with model unet_ce; got {self.precision!r} with {self.model}")
         if not 0 <= self.ema_decay < 1:
             raise ValueError(f"ema_decay must be in [0, 1), got {self.ema_decay}")
         if self.short_side is not None and self.short_side < INPUT_SIZE:
@@ -289,6 +294,7 @@ def train_segmentation(
     history, start = (resumed["history"], resumed["epoch"]) if resumed else ([], 0)
     best = BestEpoch(lower=False, saved=resumed["best"] if resumed else None)
     forward = training_module(model, settings.compile)
+    precision = forward_precision(settings.precision, device)
     for epoch in range(start, settings.epochs):
         for group in optimizer.param_groups + (optimizer_d.param_groups if gan else []):
             group["lr"] = settings.learning_rate_at(epoch)
@@ -309,7 +315,9 @@ def train_segmentation(
                     settings.lambda_l1,
                 )
             else:
-                loss = partial_label_loss(forward(images), labels, sets, weights)
+                with precision:
+                    logits = forward(images).float()
+                loss = partial_label_loss(logits, labels, sets, weights)
                 optimizer.zero_grad()
                 loss.backward()
                 optimizer.step()
