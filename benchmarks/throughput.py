@@ -214,6 +214,11 @@ def _training_row(network: str, variant: str, history: list[dict], score: str) -
     }
 
 
+def variant_options(variant: str) -> dict:
+    """The training settings a ``--variants`` name stands for."""
+    return {"compile": "compile" in variant, "precision": "bf16" if "bf16" in variant else "fp32"}
+
+
 def training(args) -> None:
     import tempfile
 
@@ -226,7 +231,7 @@ def training(args) -> None:
         for variant in args.variants if "depth" in args.networks else ():
             settings = TrainingSettings(
                 target="relief", epochs=args.epochs, learning_rate=1e-4, threads=args.threads, relief_crop=(128, 160),
-                compile="compile" in variant, precision="bf16" if "bf16" in variant else "fp32",
+                **variant_options(variant),
             )  # fmt: skip
             train, validation, record = training_datasets(args.relief_set, settings)
             result = train_fcrn(train, validation, Path(scratch) / f"depth-{variant}.pt", settings, record, torch.device("cpu"))
@@ -234,8 +239,7 @@ def training(args) -> None:
         for variant in args.variants if "segmentation" in args.networks else ():
             settings = SegmentationSettings(
                 model="unet_ce", ngf=16, epochs=args.epochs, batch_size=8, learning_rate=5e-4, beta1=0.9,
-                class_weighting="median_frequency", short_side=288, threads=args.threads,
-                compile="compile" in variant, precision="bf16" if "bf16" in variant else "fp32",
+                class_weighting="median_frequency", short_side=288, threads=args.threads, **variant_options(variant),
             )  # fmt: skip
             train, validation, record = training_tensors(data, settings)
             result = train_segmentation(train, validation, Path(scratch) / f"seg-{variant}.pt", settings, record, torch.device("cpu"))

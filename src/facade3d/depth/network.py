@@ -162,6 +162,7 @@ def train_fcrn(
         raise ValueError("view_slopes needs target relief (the view slopes are those of a metric façade view)")
     checkpoint = Path(checkpoint)
     device = device or pick_device()
+    precision = forward_precision(settings.precision, device)  # refused before any work where bf16 is emulated
     torch.manual_seed(settings.seed)
     torch.set_num_threads(settings.threads)
     model = FCRN(settings.resnet_depth, signed=settings.target == "relief", view_slopes=settings.view_slopes).to(device)
@@ -178,7 +179,6 @@ def train_fcrn(
     elif resumed is None:
         _initial_bias(model, train, settings.target)
     forward = training_module(model, settings.compile)
-    precision = forward_precision(settings.precision, device)
     for epoch in range(start, settings.epochs):
         for group in optimizer.param_groups:
             group["lr"] = settings.learning_rate_at(epoch)

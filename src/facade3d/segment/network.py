@@ -259,6 +259,7 @@ def train_segmentation(
             raise ValueError(f"{name} set is in scheme {part.scheme.name}, the settings say {settings.scheme}")
     checkpoint = Path(checkpoint)
     device = device or pick_device()
+    precision = forward_precision(settings.precision, device)  # refused before any work where bf16 is emulated
     torch.manual_seed(settings.seed)
     torch.set_num_threads(settings.threads)
     model = Segmenter(settings.model, scheme, settings.ngf, settings.short_side).to(device)
@@ -294,7 +295,6 @@ def train_segmentation(
     history, start = (resumed["history"], resumed["epoch"]) if resumed else ([], 0)
     best = BestEpoch(lower=False, saved=resumed["best"] if resumed else None)
     forward = training_module(model, settings.compile)
-    precision = forward_precision(settings.precision, device)
     for epoch in range(start, settings.epochs):
         for group in optimizer.param_groups + (optimizer_d.param_groups if gan else []):
             group["lr"] = settings.learning_rate_at(epoch)
