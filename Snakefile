@@ -35,6 +35,32 @@ include: "workflow/rules/evaluate.smk"
 include: "workflow/rules/report.smk"
 
 
+# A local run's jobs run as children of one worker that imported their packages once
+# (config `worker`, facade3d.worker); jobs that start before it listens run on their own,
+# and so do cluster jobs and jobs in `--sdm` environments, whose interpreter is another.
+onstart:
+    if (
+        config["worker"]
+        and workflow.local_exec
+        and not workflow.deployment_settings.deployment_method
+    ):
+        from facade3d import worker
+
+        worker.start(os.path.join(workflow.basedir, "workflow", "scripts"))
+
+
+onsuccess:
+    from facade3d import worker
+
+    worker.stop()
+
+
+onerror:
+    from facade3d import worker
+
+    worker.stop()
+
+
 rule all:
     default_target: True
     input:

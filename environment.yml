@@ -36,6 +36,7 @@ dependencies:
       - ezdxf==1.4.5
       - cjio==0.10.1
       - snakemake-executor-plugin-slurm==2.8.0
+      - threadpoolctl==3.8.0
       - pytest==9.2.0
       - snakefmt==2.1.0
       - ruff==0.17.7

@@ -3,9 +3,9 @@
 Usage (after ``make demo``, which trains the depth model this reuses):
 
     .venv/bin/python benchmarks/campaign.py stages   [--max-size 1024]
-    .venv/bin/python benchmarks/campaign.py scaling  [--facades 1 4 16] [--cores 1 2]
+    .venv/bin/python benchmarks/campaign.py scaling  [--facades 1 4 16] [--cores 1 2] [--worker on]
     .venv/bin/python benchmarks/campaign.py dryrun   [--facades 1000]
-    .venv/bin/python benchmarks/campaign.py one-process [--facades 4] [--max-size 1024]
+    .venv/bin/python benchmarks/campaign.py worker   [--facades 4] [--max-size 1024] [--cores 1] [--rounds 2]
     .venv/bin/python benchmarks/campaign.py oracle   [--size 1024 768] [--keep DIR]
 
 Each mode copies the workflow (not its results) into a temporary folder, together
@@ -15,15 +15,14 @@ stages run. ``stages`` reads the Snakemake ``benchmark:`` files every rule write
 median per façade at the paper's network sizes (304x228 depth input, 256x256
 grid) for the given rectified size, each job's time (wall and CPU) split into its
 top-level imports (timed in the job's process, Snakemake's script preamble included)
-and the rest (compute and writing), with the heavy packages it loaded. ``scaling`` runs N façades (the demo's rows
+and the rest (compute and writing), with the heavy packages it loaded; it runs without the worker
+(config ``worker: false``), each job in its own interpreter. ``scaling`` runs N façades (the demo's rows
 repeated under new ids) with each core count and prints wall time and speed-up.
 ``dryrun`` times ``snakemake -n`` on a sheet of N façades, with and without Table 1's compared
 depth sources, and a generated workflow of as many empty rules per façade (Snakemake's floor).
-``one-process`` bounds what running a campaign's jobs in one process would save: it runs N façades
-as Snakemake does (one process per job, ``--cores 1``, keeping the generated job scripts), then
-replays those scripts in their order in one Python process, and prints each stage's seconds per
-façade both ways, the whole runs' wall seconds, and how many of the façades' JSON, CSV and PLY
-files the replay wrote byte for byte as the jobs did.
+``worker`` runs N façades with the job worker off (every job its own interpreter) and on
+(:mod:`facade3d.worker`), off then on in each round, and prints each run's wall and CPU seconds and
+which of the façades' JSON, CSV and PLY files the two runs did not write byte for byte alike.
 ``oracle`` renders the demo campaign afresh at ``--size`` (needs no ``make demo``) and runs it in
 oracle mode (exact depth and labels) to every façade's heritage outputs, then prints the feature
 clearing (features.json), the mesh accuracy of both methods (``benchmarks/mesh.py`` on the run)
@@ -140,7 +139,7 @@ def targets(root: Path) -> list[str]:
 
 def stages(args) -> None:
     with tempfile.TemporaryDirectory() as tmp:
-        root = workdir(Path(tmp), 4, {"rectify": {"max_size": args.max_size}})
+        root = workdir(Path(tmp), 4, {"rectify": {"max_size": args.max_size}, "worker": False})  # each job's own process
         snakemake(root, 1, *targets(root), env=importtime_env(root))
         scripts = rule_scripts(root)
         rows = []
@@ -173,56 +172,43 @@ def stages(args) -> None:
         print(table.to_markdown(index=False))
 
 
-#: Run as ``python -c REPLAY SCRIPT...`` in a workflow copy: executes Snakemake's generated job scripts
-#: (preamble and all) one after the other in this one process; prints each one's wall seconds as JSON.
-REPLAY = """\
-import json, runpy, sys, time
-seconds = []
-for path in sys.argv[1:]:
-    start = time.perf_counter()
-    runpy.run_path(path, run_name="__main__")
-    seconds.append(time.perf_counter() - start)
-print(json.dumps(seconds))
-"""
-
-
-def one_process(args) -> None:
-    with tempfile.TemporaryDirectory() as tmp:
-        root = workdir(Path(tmp), args.facades, {"rectify": {"max_size": args.max_size}})
-        separate = snakemake(root, 1, *targets(root), "--skip-script-cleanup")
-        jobs = sorted((root / ".snakemake" / "scripts").glob("tmp*.py"), key=lambda p: p.stat().st_mtime_ns)
-        written = {
-            p: p.read_bytes() for f in facade_ids(root) for p in (root / "results" / f).iterdir() if p.suffix in (".json", ".csv", ".ply")
-        }
-        start = time.perf_counter()
-        result = subprocess.run([sys.executable, "-c", REPLAY, *map(str, jobs)], cwd=root, capture_output=True, text=True)
-        together = time.perf_counter() - start
-        if result.returncode:
-            raise SystemExit(f"the replay failed in {root}:\n{result.stderr[-3000:]}")
-        replayed = pd.DataFrame({"stage": [p.name.split(".")[1] for p in jobs], "s": json.loads(result.stdout.splitlines()[-1])})
-        scripts = {script: rule for rule, script in rule_scripts(root).items()}
-        rows = []
-        for script, group in replayed.groupby("stage", sort=False):
-            runs = [pd.read_csv(f, sep="\t").iloc[0]["s"] for f in (root / "logs" / "benchmark" / scripts[script]).glob("*.tsv")]
-            rows.append(
-                {
-                    "stage": scripts[script],
-                    "jobs": len(group),
-                    "own process (s per job, median)": round(statistics.median(runs), 2),
-                    "one process (s per job, median)": round(group["s"].median(), 2),
-                    "one process, first job (s)": round(group["s"].iloc[0], 2),
+def worker(args) -> None:
+    """N façades with the worker off (a process per job) and on, ``--rounds`` times side by side."""
+    rows, differ, compared = [], set(), 0
+    for round_ in range(1, args.rounds + 1):
+        with tempfile.TemporaryDirectory() as tmp:
+            written = {}
+            for on in (False, True):
+                (Path(tmp) / str(on)).mkdir()
+                root = workdir(Path(tmp) / str(on), args.facades, {"rectify": {"max_size": args.max_size}, "worker": on})
+                elapsed, _, cpu = run_snakemake(
+                    root, [*targets(root), "--cores", str(args.cores), "--rerun-triggers", "mtime", "--configfile", "config/bench.yaml"]
+                )
+                rows.append(
+                    {
+                        "round": round_,
+                        "worker": "on" if on else "off",
+                        "wall (s)": round(elapsed, 1),
+                        "per façade (s)": round(elapsed / args.facades, 1),
+                        "CPU (s)": round(cpu, 1),
+                    }
+                )
+                written[on] = {
+                    p.relative_to(root): p.read_bytes()
+                    for f in facade_ids(root)
+                    for p in (root / "results" / f).iterdir()
+                    if p.suffix in (".json", ".csv", ".ply")
                 }
-            )
-        changed = [path for path, data in written.items() if path.read_bytes() != data]
-        differ = sorted({path.name for path in changed})
-        same = len(written) - len(changed)
-        print(
-            f"{args.facades} façades at {args.max_size} px, {len(jobs)} jobs: Snakemake, a process per job, {separate:.1f} s "
-            f"({separate / args.facades:.1f} s per façade, DAG and scheduling included); the same jobs in one process "
-            f"{together:.1f} s ({together / args.facades:.1f} s per façade, its imports once); {same} of {len(written)} "
-            f"JSON, CSV and PLY files of the façades written byte for byte alike (others: {', '.join(differ) or 'none'})\n"
-        )
-        print(pd.DataFrame(rows).to_markdown(index=False))
+            compared += len(written[False])
+            differ |= {path.name for path, data in written[False].items() if written[True].get(path) != data}
+    table = pd.DataFrame(rows)
+    medians = table.groupby("worker")["wall (s)"].median()
+    print(
+        f"{args.facades} façades at {args.max_size} px on {args.cores} core(s), all their jobs; worker off against on, "
+        f"median wall ×{medians['off'] / medians['on']:.2f}; of {compared} JSON, CSV and PLY files the two wrote, those that "
+        f"differ: {', '.join(sorted(differ)) or 'none'}\n"
+    )
+    print(table.to_markdown(index=False))
 
 
 def importtime_env(root: Path) -> dict:
@@ -246,7 +232,7 @@ def scaling(args) -> None:
         times = {}
         for cores in args.cores:
             with tempfile.TemporaryDirectory() as tmp:
-                root = workdir(Path(tmp), facades)
+                root = workdir(Path(tmp), facades, {"worker": args.worker == "on"})
                 times[cores] = snakemake(root, cores, *targets(root))
         base = times[args.cores[0]]
         for cores, seconds in times.items():
@@ -467,15 +453,18 @@ def main(argv=None) -> int:
     many = modes.add_parser("scaling")
     many.add_argument("--facades", type=int, nargs="+", default=[1, 4, 16])
     many.add_argument("--cores", type=int, nargs="+", default=[1, 2])
+    many.add_argument("--worker", choices=("on", "off"), default="on", help="config worker of the runs")
     many.set_defaults(run=scaling)
     dag = modes.add_parser("dryrun")
     dag.add_argument("--facades", type=int, nargs="+", default=[1000])
     dag.add_argument("--repeat", type=int, default=3)
     dag.set_defaults(run=dryrun)
-    grouped = modes.add_parser("one-process")
-    grouped.add_argument("--facades", type=int, default=4)
-    grouped.add_argument("--max-size", type=int, default=1024, help="rectify.max_size of the run")
-    grouped.set_defaults(run=one_process)
+    forked = modes.add_parser("worker")
+    forked.add_argument("--facades", type=int, default=4)
+    forked.add_argument("--max-size", type=int, default=1024, help="rectify.max_size of the run")
+    forked.add_argument("--cores", type=int, default=1)
+    forked.add_argument("--rounds", type=int, default=2, help="off-then-on pairs")
+    forked.set_defaults(run=worker)
     orc = modes.add_parser("oracle")
     orc.add_argument("--size", type=int, nargs=2, default=[1024, 768], metavar=("WIDTH", "HEIGHT"), help="photo size")
     orc.add_argument("--max-size", type=int, default=1024, help="rectify.max_size of the run")

@@ -14,6 +14,13 @@ crs: "EPSG:2100"
 # only that facade and `--keep-going` finishes the others (large or cluster campaigns).
 input_checks: before_run
 
+# Run the jobs of a local run in one worker process that has imported numpy, torch, open3d,
+# ... once and forks a child per job (facade3d.worker; docs/performance.md): a façade's jobs
+# take about half the time. Each job keeps its own process, log and exit status; `benchmark:`
+# files then time the job's wall clock but not its CPU or memory. Cluster runs and
+# `--no-hooks` run each job in its own interpreter as Snakemake does.
+worker: true
+
 # Real labelled facades (CMP, LabelMeFacade, RueMonge) used to train and evaluate
 # the networks; relative to the working directory unless absolute.
 data_root: ../shared/data

@@ -15,6 +15,10 @@ properties:
     enum: [before_run, per_facade]
     description: Check every input file before any job (before_run), or each facade's in its inputs job so a bad file stops only its facade (per_facade).
     default: before_run
+  worker:
+    type: boolean
+    description: Run a local run's jobs as children of one worker process that imported their packages once (facade3d.worker); off, every job starts its own interpreter.
+    default: true
   data_root:
     type: string
     description: Folder holding the real labelled facade datasets (cmp_facade_base, labelmefacade, ruemonge2014_toy).

@@ -38,6 +38,7 @@ of Snakemake. Modules by topic:
 - :mod:`facade3d.fetch`    the public labelled datasets fetched into ``data_root``, verified
 - :mod:`facade3d.cli`      the ``facade3d`` command
 - :mod:`facade3d.jobs`, :mod:`facade3d.logs` what workflow jobs need from their environment, logging
+- :mod:`facade3d.worker` the job worker: a local run's jobs forked from one process that imported their packages
 """
 
 __version__ = "0.1.0"

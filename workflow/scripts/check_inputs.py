@@ -1,5 +1,9 @@
 """Check one facade's inputs and summarise them (rule inputs)."""
 
+from facade3d.worker import hand_over
+
+hand_over()  # the job runs in the workflow's worker when one is started (facade3d.worker)
+
 import pandas as pd
 
 from facade3d.exchange import write_json

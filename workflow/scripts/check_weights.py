@@ -1,5 +1,9 @@
 """Check the brought network weights before any facade runs (rule check_weights)."""
 
+from facade3d.worker import hand_over
+
+hand_over()  # the job runs in the workflow's worker when one is started (facade3d.worker)
+
 from facade3d.exchange import write_json
 from facade3d.logs import log_to
 from facade3d.models import check_brought_weights

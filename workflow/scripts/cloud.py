@@ -1,5 +1,9 @@
 """The labelled point cloud (rule cloud)."""
 
+from facade3d.worker import hand_over
+
+hand_over()  # the job runs in the workflow's worker when one is started (facade3d.worker)
+
 import numpy as np
 from PIL import Image
 

@@ -1,5 +1,9 @@
 """Depth of one facade on its grid (rule depth)."""
 
+from facade3d.worker import hand_over
+
+hand_over()  # the job runs in the workflow's worker when one is started (facade3d.worker)
+
 from facade3d.depth.facade import facade_depth, preview
 from facade3d.exchange import write_json, write_npy, write_png
 from facade3d.logs import log_to

@@ -1,5 +1,9 @@
 """Feature identification and clearing (rule features)."""
 
+from facade3d.worker import hand_over
+
+hand_over()  # the job runs in the workflow's worker when one is started (facade3d.worker)
+
 from facade3d.classes import ETRIMS
 from facade3d.cloud import read_cloud_ply, write_cloud_ply
 from facade3d.exchange import write_json

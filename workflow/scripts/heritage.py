@@ -1,5 +1,9 @@
 """Orthophoto, DXF elevation drawing (and its preview) and CityJSON of one facade, in one elevation frame (rule heritage)."""
 
+from facade3d.worker import hand_over
+
+hand_over()  # the job runs in the workflow's worker when one is started (facade3d.worker)
+
 import numpy as np
 
 from facade3d.exchange import read_ply, read_rgb

@@ -1,5 +1,9 @@
 """Stitch a row's photos into one view (rule mosaic)."""
 
+from facade3d.worker import hand_over
+
+hand_over()  # the job runs in the workflow's worker when one is started (facade3d.worker)
+
 from pathlib import Path
 
 from facade3d.exchange import read_rgb, write_json, write_png

@@ -1,5 +1,9 @@
 """Render the relief training set (rule relief_training_set)."""
 
+from facade3d.worker import hand_over
+
+hand_over()  # the job runs in the workflow's worker when one is started (facade3d.worker)
+
 from facade3d.logs import log_to
 from facade3d.synth.campaign import read_generator
 from facade3d.synth.relief import generate_relief_set

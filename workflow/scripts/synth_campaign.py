@@ -1,5 +1,9 @@
 """Build the synthetic demo campaign (rule synth_campaign)."""
 
+from facade3d.worker import hand_over
+
+hand_over()  # the job runs in the workflow's worker when one is started (facade3d.worker)
+
 from facade3d.logs import log_to
 from facade3d.synth.campaign import CampaignSettings, generate_campaign
 

@@ -1,5 +1,9 @@
 """Train FCRN-Depth (rule train_depth)."""
 
+from facade3d.worker import hand_over
+
+hand_over()  # the job runs in the workflow's worker when one is started (facade3d.worker)
+
 from pathlib import Path
 
 from facade3d.checkpoint import pick_device

@@ -1,5 +1,9 @@
 """Train the facade segmentation network (rule train_segmentation)."""
 
+from facade3d.worker import hand_over
+
+hand_over()  # the job runs in the workflow's worker when one is started (facade3d.worker)
+
 from facade3d.checkpoint import pick_device
 from facade3d.logs import log_to
 from facade3d.segment.network import SegmentationSettings, train_segmentation, training_tensors

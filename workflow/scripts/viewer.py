@@ -1,5 +1,9 @@
 """The 3D view of one facade for the report (rule viewer)."""
 
+from facade3d.worker import hand_over
+
+hand_over()  # the job runs in the workflow's worker when one is started (facade3d.worker)
+
 from facade3d.logs import log_to
 from facade3d.survey import read_survey
 from facade3d.viewer import write_viewer

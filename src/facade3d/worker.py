@@ -1,0 +1,256 @@
+"""A job worker: one process that has imported what the workflow's jobs use and forks a child per job.
+
+Snakemake runs every ``script:`` job in a new interpreter, which imports numpy, torch, open3d,
+... again: about 10 of a façade's 15 s (docs/performance.md). With the worker running, a job
+script's first statement, :func:`hand_over`, sends the job to the worker over a Unix socket
+with its standard streams; the worker forks, and the child, which finds every package
+imported, runs the same script in the job's directory, environment and thread count. The job
+process waits and exits with the child's status; if the job process is killed, so is the child.
+Each job still runs in its own process (its own logging, exception hook, threads), and the DAG
+keeps one rule per stage.
+
+Without a worker (none started, another host, the socket gone) :func:`hand_over` returns and
+the job runs where it is, as before. :func:`start` and :func:`stop` are the Snakefile's
+``onstart`` / ``onsuccess`` hooks; the worker also stops when the process that started it ends.
+"""
+
+from __future__ import annotations
+
+import ast
+import importlib
+import json
+import logging
+import os
+import runpy
+import selectors
+import signal
+import socket
+import struct
+import subprocess
+import sys
+import tempfile
+from collections.abc import Iterable
+from pathlib import Path
+
+#: The environment variable that tells a job where the worker listens: ``host:socket path``.
+ADDRESS_VARIABLE = "FACADE3D_WORKER"
+_STREAMS = (0, 1, 2)
+_HEADER = struct.Struct("!Q")
+_STATUS = struct.Struct("!i")
+_started: list[subprocess.Popen] = []  # the worker this process started
+log = logging.getLogger(__name__)
+
+
+def hand_over() -> None:
+    """Run this job in the worker and exit with its status; return if there is no worker to run it.
+
+    Called first in a job script. In the worker's child it returns at once: the child's
+    environment has no worker address, and it runs the script itself."""
+    address = os.environ.get(ADDRESS_VARIABLE, "")
+    host, _, path = address.partition(":")
+    if not path or host != socket.gethostname():
+        return
+    connection = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    try:
+        connection.connect(path)
+    except OSError:
+        connection.close()
+        return
+    request = json.dumps(
+        {"script": os.path.abspath(sys.argv[0]), "argv": sys.argv, "cwd": os.getcwd(), "environ": dict(os.environ)}
+    ).encode()
+    with connection:
+        socket.send_fds(connection, [_HEADER.pack(len(request))], list(_STREAMS))
+        connection.sendall(request)
+        reply = _receive_exactly(connection, _STATUS.size)
+    if reply is None:
+        sys.exit(f"facade3d worker at {path} ended before the job did")
+    sys.exit(_STATUS.unpack(reply)[0])
+
+
+def script_imports(scripts: Iterable[str | os.PathLike[str]]) -> list[str]:
+    """The modules the given job scripts import at their top level, in first-seen order."""
+    modules: dict[str, None] = {}
+    for script in scripts:
+        for node in ast.parse(Path(script).read_text(), filename=str(script)).body:
+            if isinstance(node, ast.Import):
+                modules.update((alias.name, None) for alias in node.names)
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                modules[node.module] = None
+    return list(modules)
+
+
+def serve(path: str, modules: Iterable[str], parent: int) -> None:
+    """Import ``modules``, listen on the Unix socket ``path`` and fork a child per job until
+    SIGTERM or until the process ``parent`` ends."""
+    for name in modules:
+        try:
+            importlib.import_module(name)
+        except ImportError as error:  # the job that needs it will say so in its own process
+            log.warning("worker: not preloaded %s: %s", name, error)
+    stopping = []
+    signal.signal(signal.SIGTERM, lambda *_: stopping.append(True))
+    listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    listener.bind(path)
+    listener.listen(64)
+    jobs: dict[int, socket.socket] = {}
+    selector = selectors.DefaultSelector()
+    selector.register(listener, selectors.EVENT_READ)
+    try:
+        while not stopping and os.getppid() == parent:
+            for key, _ in selector.select(timeout=0.05):
+                if key.fileobj is listener:
+                    connection, _ = listener.accept()
+                    pid = _fork_job(connection, listener, selector)
+                    if pid is not None:
+                        jobs[pid] = connection
+                        selector.register(connection, selectors.EVENT_READ, pid)
+                else:  # the job process ended or was killed: so is its child
+                    _kill(key.data)
+            _report_ended(jobs, selector)
+    finally:
+        for pid in jobs:
+            _kill(pid)
+        listener.close()
+        Path(path).unlink(missing_ok=True)
+
+
+def start(scripts: str | os.PathLike[str]) -> None:
+    """Start a worker that preloads what the job scripts in the folder ``scripts`` import, and
+    point this process's later jobs at it (:data:`ADDRESS_VARIABLE`). Jobs started before it
+    listens run on their own."""
+    stop()
+    path = os.path.join(tempfile.gettempdir(), f"facade3d-worker-{os.getpid()}.sock")
+    Path(path).unlink(missing_ok=True)
+    command = [sys.executable, "-m", "facade3d.worker", path, str(os.getpid()), *map(str, sorted(Path(scripts).glob("*.py")))]
+    _started.append(subprocess.Popen(command, stdin=subprocess.DEVNULL))
+    os.environ[ADDRESS_VARIABLE] = f"{socket.gethostname()}:{path}"
+
+
+def stop(timeout: float = 10.0) -> None:
+    """Stop the worker :func:`start` started, if any; later jobs run on their own."""
+    os.environ.pop(ADDRESS_VARIABLE, None)
+    while _started:
+        process = _started.pop()
+        process.terminate()
+        try:
+            process.wait(timeout)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
+
+
+def _receive_exactly(connection: socket.socket, size: int) -> bytes | None:
+    data = b""
+    while len(data) < size:
+        chunk = connection.recv(size - len(data))
+        if not chunk:
+            return None
+        data += chunk
+    return data
+
+
+def _fork_job(connection: socket.socket, listener: socket.socket, selector: selectors.BaseSelector) -> int | None:
+    """Read a job's request and fork its child; None if the request is incomplete."""
+    connection.settimeout(10)
+    body, fds = None, []
+    try:
+        header, fds, _, _ = socket.recv_fds(connection, _HEADER.size, len(_STREAMS))
+        if len(header) == _HEADER.size:
+            body = _receive_exactly(connection, _HEADER.unpack(header)[0])
+    except OSError:
+        body = None
+    if body is None or len(fds) != len(_STREAMS):
+        for fd in fds:
+            os.close(fd)
+        connection.close()
+        return None
+    sys.stdout.flush()
+    sys.stderr.flush()
+    pid = os.fork()
+    if pid == 0:
+        selector.close()
+        listener.close()
+        connection.close()
+        _run_child(json.loads(body), fds)
+    for fd in fds:
+        os.close(fd)
+    return pid
+
+
+def _run_child(request: dict, fds: list[int]) -> None:
+    """Become the job: its streams, directory, environment and threads; run its script; exit."""
+    for signum in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(signum, signal.SIG_DFL)
+    for target, fd in zip(_STREAMS, fds):
+        os.dup2(fd, target)
+        os.close(fd)
+    os.chdir(request["cwd"])
+    os.environ.clear()
+    os.environ.update(request["environ"])
+    os.environ.pop(ADDRESS_VARIABLE, None)
+    sys.argv = request["argv"]
+    _limit_threads(int(os.environ.get("OMP_NUM_THREADS", os.cpu_count() or 1)))
+    status = 0
+    try:
+        runpy.run_path(request["script"], run_name="__main__")
+    except SystemExit as exit_:  # as the interpreter ends on it: None is 0, a message goes to stderr and is 1
+        status = exit_.code if isinstance(exit_.code, int) else int(exit_.code is not None)
+        if exit_.code is not None and not isinstance(exit_.code, int):
+            sys.stderr.write(f"{exit_.code}\n")
+    except BaseException:
+        status = 1
+        sys.excepthook(*sys.exc_info())
+    finally:
+        logging.shutdown()
+        sys.stdout.flush()
+        sys.stderr.flush()
+    os._exit(status)
+
+
+def _limit_threads(threads: int) -> None:
+    """The job's thread count for the thread pools the worker loaded with its own."""
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(threads)
+    if "torch" in sys.modules:
+        sys.modules["torch"].set_num_threads(threads)
+    if "cv2" in sys.modules:
+        sys.modules["cv2"].setNumThreads(threads)
+
+
+def _kill(pid: int) -> None:
+    try:
+        os.kill(pid, signal.SIGTERM)
+    except ProcessLookupError:
+        pass
+
+
+def _report_ended(jobs: dict[int, socket.socket], selector: selectors.BaseSelector) -> None:
+    """Send each ended child's exit status to its job process."""
+    while jobs:
+        try:
+            pid, wait_status = os.waitpid(-1, os.WNOHANG)
+        except ChildProcessError:
+            return
+        if pid == 0:
+            return
+        connection = jobs.pop(pid)
+        selector.unregister(connection)
+        try:
+            connection.sendall(_STATUS.pack(os.waitstatus_to_exitcode(wait_status)))
+        except OSError:
+            pass
+        connection.close()
+
+
+def main(arguments: list[str]) -> None:
+    """``python -m facade3d.worker SOCKET PARENT_PID SCRIPT...``: serve the jobs of ``SCRIPT...``."""
+    logging.basicConfig(level=logging.WARNING, format="%(name)s %(levelname)s %(message)s")
+    serve(arguments[0], script_imports(arguments[2:]), int(arguments[1]))
+
+
+if __name__ == "__main__":
+    from facade3d.worker import main as main_of_module  # one module object, also in the children
+
+    main_of_module(sys.argv[1:])

@@ -1,0 +1,179 @@
+"""The job worker: jobs handed over run in a forked child with their own streams, directory,
+environment, thread count and exit status; without a worker they run where they are."""
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import psutil
+import pytest
+
+from facade3d import worker
+
+JOB = '''\
+"""A job script as the workflow's are: hand over first, then the work."""
+
+from facade3d.worker import hand_over
+
+hand_over()
+
+import json
+import os
+import sys
+import time
+
+record = {"pid": os.getpid(), "parent": os.getppid(), "cwd": os.getcwd(), "argv": sys.argv[1:], "answer": os.environ.get("ANSWER")}
+print(json.dumps(record), flush=True)
+print("to stderr", file=sys.stderr)
+if os.environ.get("PID_FILE"):
+    open(os.environ["PID_FILE"], "w").write(str(os.getpid()))
+    time.sleep(60)
+if os.environ.get("RAISE"):
+    raise ValueError("the job failed")
+sys.exit(os.environ.get("EXIT", 0) and (int(os.environ["EXIT"]) if os.environ["EXIT"].isdigit() else os.environ["EXIT"]))
+'''
+
+
+def wait_for(condition, timeout=60.0):
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError("timed out")
+        time.sleep(0.05)
+
+
+def ended(pid):
+    try:
+        return psutil.Process(pid).status() == psutil.STATUS_ZOMBIE
+    except psutil.NoSuchProcess:
+        return True
+
+
+@pytest.fixture
+def scripts(tmp_path):
+    folder = tmp_path / "scripts"
+    folder.mkdir()
+    (folder / "job.py").write_text(JOB)
+    return folder
+
+
+@pytest.fixture
+def started(scripts):
+    """A worker for ``scripts``, listening; stopped after the test."""
+    worker.start(scripts)
+    path = Path(os.environ[worker.ADDRESS_VARIABLE].partition(":")[2])
+    wait_for(path.exists)
+    yield path
+    worker.stop()
+    assert not path.exists()
+
+
+def run_job(scripts, cwd, *args, **env):
+    """(exit status, stderr, what the job printed, the job process's pid)."""
+    job = subprocess.Popen(
+        [sys.executable, str(scripts / "job.py"), *args],
+        cwd=cwd,
+        env={**os.environ, **env},
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    stdout, stderr = job.communicate(timeout=60)
+    return job.returncode, stderr, json.loads(stdout.splitlines()[0]) if stdout else None, job.pid
+
+
+def test_a_job_runs_in_a_child_of_the_worker(started, scripts, tmp_path):
+    status, stderr, record, pid = run_job(scripts, tmp_path, "a", "b", ANSWER="42")
+    assert status == 0, stderr
+    assert record["pid"] != pid and record["parent"] != pid  # a child of the worker, not of the job process
+    assert record["cwd"] == str(tmp_path) and record["argv"] == ["a", "b"] and record["answer"] == "42"
+    assert "to stderr" in stderr
+
+
+@pytest.mark.parametrize(
+    ("env", "status", "message"),
+    [({"EXIT": "3"}, 3, ""), ({"EXIT": "stopped here"}, 1, "stopped here"), ({"RAISE": "1"}, 1, "ValueError: the job failed")],
+)
+def test_the_job_process_exits_with_the_childs_status(started, scripts, tmp_path, env, status, message):
+    returned, stderr, _, _ = run_job(scripts, tmp_path, **env)
+    assert returned == status and message in stderr
+
+
+def test_killing_the_job_process_kills_its_child(started, scripts, tmp_path):
+    pid_file = tmp_path / "child.pid"
+    job = subprocess.Popen([sys.executable, str(scripts / "job.py")], cwd=tmp_path, env={**os.environ, "PID_FILE": str(pid_file)})
+    wait_for(lambda: pid_file.exists() and pid_file.read_text())
+    child = int(pid_file.read_text())
+    assert child != job.pid
+    job.send_signal(signal.SIGKILL)
+    job.wait()
+    wait_for(lambda: ended(child), timeout=10)
+
+
+@pytest.mark.parametrize("address", ["", "another-host:{socket}", "{host}:{socket}"])
+def test_without_a_worker_the_job_runs_where_it_is(scripts, tmp_path, address):
+    """No worker named, one on another host (a cluster node), or a socket nobody listens on."""
+    status, stderr, record, pid = run_job(
+        scripts, tmp_path, **{worker.ADDRESS_VARIABLE: address.format(host=socket.gethostname(), socket=tmp_path / "gone.sock")}
+    )
+    assert status == 0 and record["pid"] == pid, stderr
+
+
+def test_the_worker_stops_with_the_process_that_started_it(scripts):
+    starter = textwrap.dedent(
+        f"""
+        from facade3d import worker
+        worker.start({str(scripts)!r})
+        print(worker._started[0].pid)
+        """
+    )
+    pid = int(subprocess.run([sys.executable, "-c", starter], capture_output=True, text=True, check=True).stdout)
+    wait_for(lambda: ended(pid))
+
+
+def test_script_imports_are_the_top_level_ones_in_order(tmp_path):
+    (tmp_path / "a.py").write_text(
+        "import os, json\nfrom facade3d.exchange import write_json\nfrom . import sibling\n\ndef f():\n    import torch\n"
+    )
+    (tmp_path / "b.py").write_text('"""doc"""\nimport json\nimport numpy as np\n')
+    assert worker.script_imports([tmp_path / "a.py", tmp_path / "b.py"]) == ["os", "json", "facade3d.exchange", "numpy"]
+
+
+def test_a_module_that_does_not_import_is_left_to_the_job(scripts, tmp_path):
+    (scripts / "broken.py").write_text("import no_such_module_here\n")
+    worker.start(scripts)
+    try:
+        path = Path(os.environ[worker.ADDRESS_VARIABLE].partition(":")[2])
+        wait_for(path.exists)
+        status, stderr, record, pid = run_job(scripts, tmp_path)
+        assert status == 0 and record["pid"] != pid, stderr
+    finally:
+        worker.stop()
+
+
+def test_the_child_runs_with_the_jobs_thread_count(tmp_path):
+    folder = tmp_path / "scripts"
+    folder.mkdir()
+    (folder / "threads.py").write_text(
+        "from facade3d.worker import hand_over\n\nhand_over()\n\nimport torch\n\nprint(torch.get_num_threads())\n"
+    )
+    worker.start(folder)
+    try:
+        wait_for(Path(os.environ[worker.ADDRESS_VARIABLE].partition(":")[2]).exists)
+        for threads in ("1", "2"):
+            result = subprocess.run(
+                [sys.executable, str(folder / "threads.py")],
+                env={**os.environ, "OMP_NUM_THREADS": threads},
+                capture_output=True,
+                text=True,
+                timeout=60,
+            )
+            assert result.stdout.strip() == threads, result.stderr
+    finally:
+        worker.stop()
