@@ -137,12 +137,14 @@ def test_the_worker_stops_with_the_process_that_started_it(scripts):
     wait_for(lambda: ended(pid))
 
 
-def test_script_imports_are_the_top_level_ones_in_order(tmp_path):
-    (tmp_path / "a.py").write_text(
-        "import os, json\nfrom facade3d.exchange import write_json\nfrom . import sibling\n\ndef f():\n    import torch\n"
-    )
-    (tmp_path / "b.py").write_text('"""doc"""\nimport json\nimport numpy as np\n')
-    assert worker.script_imports([tmp_path / "a.py", tmp_path / "b.py"]) == ["os", "json", "facade3d.exchange", "numpy"]
+def test_the_worker_preloads_what_the_scripts_import_also_inside_the_functions_of_facade3d(tmp_path):
+    (tmp_path / "a.py").write_text("import os, json\nfrom facade3d.deviation import distances\n\ndef f():\n    import torch\n")
+    (tmp_path / "b.py").write_text('"""doc"""\nimport json\nfrom facade3d.heritage.orthophoto import render_orthophoto\n')
+    modules = worker.preload_modules([tmp_path / "a.py", tmp_path / "b.py"])
+    assert modules[:4] == ["os", "json", "facade3d", "facade3d.deviation"] and "torch" in modules  # a script's own, anywhere
+    assert {"facade3d.deviation.distances", "facade3d.heritage", "facade3d.heritage.orthophoto"} <= set(modules)
+    assert {"scipy.spatial", "open3d"} <= set(modules)  # imported inside the functions that need them
+    assert {"facade3d.crs", "facade3d.heritage.elevation_frame"} <= set(modules)  # relative imports, two levels and one
 
 
 def test_a_module_that_does_not_import_is_left_to_the_job(scripts, tmp_path):

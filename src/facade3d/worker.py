@@ -68,16 +68,59 @@ def hand_over() -> None:
     sys.exit(_STATUS.unpack(reply)[0])
 
 
-def script_imports(scripts: Iterable[str | os.PathLike[str]]) -> list[str]:
-    """The modules the given job scripts import at their top level, in first-seen order."""
-    modules: dict[str, None] = {}
-    for script in scripts:
-        for node in ast.parse(Path(script).read_text(), filename=str(script)).body:
+def preload_modules(scripts: Iterable[str | os.PathLike[str]]) -> list[str]:
+    """What the job ``scripts`` may import, in first-seen order: their own imports, and those of
+    the facade3d modules they reach, also inside functions (where a module serving several stages
+    imports its heavy packages), and those of their packages' ``__init__``. Relative imports
+    resolve; modules outside facade3d are not read."""
+    root = Path(__file__).resolve().parent
+    found: dict[str, None] = {}
+    queue = [(Path(script), "") for script in scripts]
+    read = set()
+    while queue:
+        path, package = queue.pop(0)
+        for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
             if isinstance(node, ast.Import):
-                modules.update((alias.name, None) for alias in node.names)
-            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-                modules[node.module] = None
-    return list(modules)
+                names = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                base = _absolute(node.module, node.level, package)
+                names = [base, *(f"{base}.{alias.name}" for alias in node.names if _source(root, f"{base}.{alias.name}"))]
+            else:
+                continue
+            for name in [prefix for name in names for prefix in _with_packages(name)]:
+                source = _source(root, name)
+                if source is None and name.partition(".")[0] != root.name:
+                    found[name] = None
+                elif source is not None and name not in read:
+                    read.add(name)
+                    found[name] = None
+                    queue.append((source, name if source.name == "__init__.py" else name.rpartition(".")[0]))
+    return list(found)
+
+
+def _with_packages(name: str) -> list[str]:
+    """``a.b.c`` and the packages importing it runs first: ``a``, ``a.b``, ``a.b.c``."""
+    parts = name.split(".")
+    return [".".join(parts[: i + 1]) for i in range(len(parts))]
+
+
+def _absolute(module: str | None, level: int, package: str) -> str:
+    if not level:
+        return module or ""
+    base = package.rsplit(".", level - 1)[0] if level > 1 else package
+    return f"{base}.{module}" if module else base
+
+
+def _source(root: Path, name: str) -> Path | None:
+    """The file of the facade3d module ``name``, or None if it is not one."""
+    head, _, rest = name.partition(".")
+    if head != root.name:
+        return None
+    path = root.joinpath(*rest.split(".")) if rest else root
+    for candidate in (path / "__init__.py", path.with_suffix(".py")):
+        if candidate.is_file():
+            return candidate
+    return None
 
 
 def serve(path: str, modules: Iterable[str], parent: int) -> None:
@@ -247,7 +290,7 @@ def _report_ended(jobs: dict[int, socket.socket], selector: selectors.BaseSelect
 def main(arguments: list[str]) -> None:
     """``python -m facade3d.worker SOCKET PARENT_PID SCRIPT...``: serve the jobs of ``SCRIPT...``."""
     logging.basicConfig(level=logging.WARNING, format="%(name)s %(levelname)s %(message)s")
-    serve(arguments[0], script_imports(arguments[2:]), int(arguments[1]))
+    serve(arguments[0], preload_modules(arguments[2:]), int(arguments[1]))
 
 
 if __name__ == "__main__":
