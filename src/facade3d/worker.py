@@ -87,7 +87,7 @@ def preload_modules(scripts: Iterable[str | os.PathLike[str]]) -> list[str]:
                 names = [base, *(f"{base}.{alias.name}" for alias in node.names if _source(root, f"{base}.{alias.name}"))]
             else:
                 continue
-            for name in [prefix for name in names for prefix in _with_packages(name)]:
+            for name in [prefix for imported in names for prefix in _with_packages(imported)]:
                 source = _source(root, name)
                 if source is None and name.partition(".")[0] != root.name:
                     found[name] = None
