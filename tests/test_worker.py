@@ -7,6 +7,7 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import textwrap
 import time
 from pathlib import Path
@@ -26,6 +27,7 @@ hand_over()
 import json
 import os
 import sys
+import tempfile
 import time
 
 record = {"pid": os.getpid(), "parent": os.getppid(), "cwd": os.getcwd(), "argv": sys.argv[1:], "answer": os.environ.get("ANSWER")}
@@ -179,3 +181,17 @@ def test_the_child_runs_with_the_jobs_thread_count(tmp_path):
             assert result.stdout.strip() == threads, result.stderr
     finally:
         worker.stop()
+
+
+def test_a_worker_that_cannot_listen_leaves_every_job_to_run_on_its_own(scripts, tmp_path, monkeypatch, capfd):
+    long = tmp_path / ("d" * 100)  # a socket path longer than AF_UNIX allows
+    long.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(long))
+    worker.start(scripts)
+    try:
+        assert worker._started[0].wait(60) == 0
+        status, stderr, record, pid = run_job(scripts, tmp_path)
+        assert status == 0 and record["pid"] == pid, stderr
+    finally:
+        worker.stop()
+    assert "cannot listen" in capfd.readouterr().err

@@ -17,6 +17,7 @@ the job runs where it is, as before. :func:`start` and :func:`stop` are the Snak
 from __future__ import annotations
 
 import ast
+import atexit
 import importlib
 import json
 import logging
@@ -134,7 +135,12 @@ def serve(path: str, modules: Iterable[str], parent: int) -> None:
     stopping = []
     signal.signal(signal.SIGTERM, lambda *_: stopping.append(True))
     listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
-    listener.bind(path)
+    try:
+        listener.bind(path)
+    except OSError as error:  # a TMPDIR path too long for a socket, or not writable
+        log.warning("worker: cannot listen on %s (%s); every job runs on its own", path, error)
+        listener.close()
+        return
     listener.listen(64)
     jobs: dict[int, socket.socket] = {}
     selector = selectors.DefaultSelector()
@@ -245,10 +251,10 @@ def _run_child(request: dict, fds: list[int]) -> None:
         status = 1
         sys.excepthook(*sys.exc_info())
     finally:
-        logging.shutdown()
+        atexit._run_exitfuncs()  # as the interpreter's exit would (logging's flush among them)
         sys.stdout.flush()
         sys.stderr.flush()
-    os._exit(status)
+    os._exit(status)  # not SystemExit: it would unwind into the worker's own loop
 
 
 def _limit_threads(threads: int) -> None:
