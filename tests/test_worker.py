@@ -71,9 +71,10 @@ def started(scripts):
     worker.start(scripts)
     path = Path(os.environ[worker.ADDRESS_VARIABLE].partition(":")[2])
     wait_for(path.exists)
+    assert path.parent.stat().st_mode & 0o777 == 0o700  # no other user can reach the socket
     yield path
     worker.stop()
-    assert not path.exists()
+    assert not path.parent.exists()
 
 
 def run_job(scripts, cwd, *args, **env):

@@ -140,6 +140,7 @@ def serve(path: str, modules: Iterable[str], parent: int) -> None:
     except OSError as error:  # a TMPDIR path too long for a socket, or not writable
         log.warning("worker: cannot listen on %s (%s); every job runs on its own", path, error)
         listener.close()
+        _remove(path)
         return
     listener.listen(64)
     jobs: dict[int, socket.socket] = {}
@@ -161,7 +162,7 @@ def serve(path: str, modules: Iterable[str], parent: int) -> None:
         for pid in jobs:
             _kill(pid)
         listener.close()
-        Path(path).unlink(missing_ok=True)
+        _remove(path)
 
 
 def start(scripts: str | os.PathLike[str]) -> None:
@@ -169,8 +170,8 @@ def start(scripts: str | os.PathLike[str]) -> None:
     point this process's later jobs at it (:data:`ADDRESS_VARIABLE`). Jobs started before it
     listens run on their own."""
     stop()
-    path = os.path.join(tempfile.gettempdir(), f"facade3d-worker-{os.getpid()}.sock")
-    Path(path).unlink(missing_ok=True)
+    # in a folder only this user may enter: whoever can connect has the worker run a script
+    path = os.path.join(tempfile.mkdtemp(prefix="facade3d-worker-"), "socket")
     command = [sys.executable, "-m", "facade3d.worker", path, str(os.getpid()), *map(str, sorted(Path(scripts).glob("*.py")))]
     _started.append(subprocess.Popen(command, stdin=subprocess.DEVNULL))
     os.environ[ADDRESS_VARIABLE] = f"{socket.gethostname()}:{path}"
@@ -187,6 +188,15 @@ def stop(timeout: float = 10.0) -> None:
         except subprocess.TimeoutExpired:
             process.kill()
             process.wait()
+
+
+def _remove(path: str) -> None:
+    """The socket and the private folder :func:`start` made for it."""
+    Path(path).unlink(missing_ok=True)
+    try:
+        Path(path).parent.rmdir()
+    except OSError:
+        pass
 
 
 def _receive_exactly(connection: socket.socket, size: int) -> bytes | None:
