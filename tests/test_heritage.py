@@ -550,6 +550,9 @@ def test_dxf_preview_shows_the_drawing(tmp_path, door_seen_as_window):
     assert max(picture.shape[:2]) == 1200 and (picture == 255).all(axis=2).mean() > 0.5  # the longer side 12 in at 100 dpi, on white
     door_green = np.array(ETRIMS.colors[ETRIMS.index("door")], dtype=int)  # the DOOR layer's colour
     assert (np.abs(picture - door_green).max(axis=2) < 40).sum() > 50
+    rows, columns = np.nonzero((picture < 250).any(axis=2))  # the drawing fills its frame, with a margin
+    longer = max(np.ptp(rows) / picture.shape[0], np.ptp(columns) / picture.shape[1])
+    assert 0.8 < longer < 0.98 and rows.min() > 0 and columns.min() > 0
     (tmp_path / "broken.dxf").write_text("not a drawing")
     with pytest.raises(InputError, match="broken.dxf.*not a readable DXF"):
         write_dxf_preview(tmp_path / "broken.dxf", tmp_path / "broken.png")

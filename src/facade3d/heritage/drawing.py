@@ -191,7 +191,6 @@ def write_dxf_preview(dxf_path: str | PathLike[str], png_path: str | PathLike[st
     import matplotlib.pyplot as plt
     from ezdxf.addons.drawing import Frontend, RenderContext
     from ezdxf.addons.drawing.config import BackgroundPolicy, Configuration
-    from ezdxf.addons.drawing.matplotlib import MatplotlibBackend
 
     try:
         doc = ezdxf.readfile(dxf_path)
@@ -206,7 +205,44 @@ def write_dxf_preview(dxf_path: str | PathLike[str], png_path: str | PathLike[st
     figure = plt.figure(figsize=size)
     axes = figure.add_axes((0, 0, 1, 1))
     config = Configuration(background_policy=BackgroundPolicy.WHITE)
-    Frontend(RenderContext(doc), MatplotlibBackend(axes, adjust_figure=False), config=config).draw_layout(msp, finalize=True)
+    Frontend(RenderContext(doc), _preview_backend(axes), config=config).draw_layout(msp, finalize=True)
+    x_margin, y_margin = axes.margins()  # as matplotlib's autoscaling would frame it
+    axes.set_xlim(box.extmin.x - x_margin * box.size.x, box.extmax.x + x_margin * box.size.x)
+    axes.set_ylim(box.extmin.y - y_margin * box.size.y, box.extmax.y + y_margin * box.size.y)
     with atomic_path(png_path) as tmp:
         figure.savefig(tmp, format="png", dpi=dpi, facecolor="white")
     plt.close(figure)
+
+
+def _preview_backend(axes):
+    """ezdxf's matplotlib backend with two shortcuts that leave the picture as it was: a text's
+    filled glyphs go on the axes without matplotlib's update of the data limits (the extrema of
+    every Bézier piece of every glyph, two thirds of the preview's time; the caller frames the
+    drawing's extents), and the survey points go in one scatter per colour at the end, not one each."""
+    from ezdxf.addons.drawing.matplotlib import SCATTER_POINT_SIZE, MatplotlibBackend
+    from ezdxf.npshapes import to_matplotlib_path
+    from matplotlib.patches import PathPatch
+
+    class PreviewBackend(MatplotlibBackend):
+        def __init__(self, ax):
+            super().__init__(ax, adjust_figure=False)
+            self.points: dict[str, list[tuple[float, float]]] = {}
+
+        def draw_point(self, pos, properties):
+            self.points.setdefault(properties.color, []).append((pos.x, pos.y))
+
+        def draw_filled_paths(self, paths, properties):
+            try:
+                patch = PathPatch(to_matplotlib_path(paths, detect_holes=True), color=properties.color, linewidth=0, fill=True)
+            except ValueError:  # no path to fill; ezdxf's backend leaves it out too
+                return
+            patch.set_zorder(self._get_z())
+            self.ax.add_artist(patch)
+
+        def finalize(self):
+            for colour, points in self.points.items():
+                x, y = zip(*points)
+                self.ax.scatter(x, y, s=SCATTER_POINT_SIZE, c=colour, zorder=self._get_z())
+            super().finalize()
+
+    return PreviewBackend(axes)
