@@ -32,6 +32,7 @@ from .elevation_frame import ElevationFrame
 log = logging.getLogger(__name__)
 
 DEFAULT_GSD_M = 0.005
+ROWS_PER_BLOCK = 128  # orthophoto rows cast and sampled at once
 FORMAT = "facade3d-orthophoto/1"
 SCALE_BARS_M = (0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0)
 
@@ -138,26 +139,31 @@ def render_orthophoto(
     stn = frame.to_frame(local_origin.to_campaign(vertices))
     scene = o3d.t.geometry.RaycastingScene()
     scene.add_triangles(o3d.core.Tensor(stn.astype(np.float32)), o3d.core.Tensor(faces.astype(np.uint32)))
-    rays = np.zeros((h, w, 6), dtype=np.float32)
-    rays[..., 0] = (s_min + (np.arange(w) + 0.5) * gsd_m)[None, :]
-    rays[..., 1] = (t_max - (np.arange(h) + 0.5) * gsd_m)[:, None]
-    rays[..., 2] = stn[:, 2].max() + 1.0
-    rays[..., 5] = -1.0
-    hits = scene.cast_rays(o3d.core.Tensor(rays))
-    triangle = hits["primitive_ids"].numpy().ravel()
-    hit = np.flatnonzero(triangle != o3d.t.geometry.RaycastingScene.INVALID_ID)
-    bary = hits["primitive_uvs"].numpy().reshape(-1, 2)[hit]  # float32
-    corners = faces[triangle[hit]]
-    uv = uv.astype(np.float32)
-    # open3d's barycentrics (b1, b2): hit point = (1 - b1 - b2) * v0 + b1 * v1 + b2 * v2
-    uv_hit = uv[corners[:, 0]] * (1.0 - bary[:, :1] - bary[:, 1:]) + uv[corners[:, 1]] * bary[:, :1] + uv[corners[:, 2]] * bary[:, 1:]
+    corner_uv = uv.astype(np.float32)[faces]  # (m, 3, 2): each hit reads its triangle's row, not three vertices'
     th, tw = texture.shape[:2]
-    rgb = sample_bilinear(texture, uv_hit[:, 1] * th - 0.5, uv_hit[:, 0] * tw - 0.5)  # (row, col) of texture pixel centres
+    columns = (s_min + (np.arange(w) + 0.5) * gsd_m).astype(np.float32)
     image = np.zeros((h * w, 4), dtype=np.uint8)
-    image[hit, :3] = rgb
-    image[hit, 3] = 255
+    hits_total = 0
+    for top in range(0, h, ROWS_PER_BLOCK):  # a block of rows at a time: arrays that stay in cache
+        rows = np.arange(top, min(h, top + ROWS_PER_BLOCK))
+        rays = np.zeros((len(rows), w, 6), dtype=np.float32)
+        rays[..., 0] = columns[None, :]
+        rays[..., 1] = (t_max - (rows + 0.5) * gsd_m)[:, None]
+        rays[..., 2] = stn[:, 2].max() + 1.0
+        rays[..., 5] = -1.0
+        cast = scene.cast_rays(o3d.core.Tensor(rays))
+        triangle = cast["primitive_ids"].numpy().ravel()
+        hit = np.flatnonzero(triangle != o3d.t.geometry.RaycastingScene.INVALID_ID)
+        bary = cast["primitive_uvs"].numpy().reshape(-1, 2)[hit]  # float32
+        corners = corner_uv[triangle[hit]]
+        # open3d's barycentrics (b1, b2): hit point = (1 - b1 - b2) * v0 + b1 * v1 + b2 * v2
+        uv_hit = corners[:, 0] * (1.0 - bary[:, :1] - bary[:, 1:]) + corners[:, 1] * bary[:, :1] + corners[:, 2] * bary[:, 1:]
+        pixel = top * w + hit
+        image[pixel, :3] = sample_bilinear(texture, uv_hit[:, 1] * th - 0.5, uv_hit[:, 0] * tw - 0.5)  # texture pixel centres
+        image[pixel, 3] = 255
+        hits_total += len(hit)
     image = image.reshape(h, w, 4)
-    log.info("orthophoto %dx%d px at %.4f m/px: %.1f%% of pixels hit the mesh", w, h, gsd_m, 100.0 * len(hit) / (h * w))
+    log.info("orthophoto %dx%d px at %.4f m/px: %.1f%% of pixels hit the mesh", w, h, gsd_m, 100.0 * hits_total / (h * w))
     return Orthophoto(image, frame, float(gsd_m), extent_st)
 
 
