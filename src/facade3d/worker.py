@@ -146,12 +146,20 @@ def serve(path: str, modules: Iterable[str], parent: int) -> None:
     jobs: dict[int, socket.socket] = {}
     selector = selectors.DefaultSelector()
     selector.register(listener, selectors.EVENT_READ)
+    ended, wake = socket.socketpair()  # a child's end wakes the loop at once (SIGCHLD)
+    ended.setblocking(False)
+    wake.setblocking(False)
+    signal.set_wakeup_fd(wake.fileno(), warn_on_full_buffer=False)
+    signal.signal(signal.SIGCHLD, lambda *_: None)
+    selector.register(ended, selectors.EVENT_READ)
     try:
         while not stopping and os.getppid() == parent:
-            for key, _ in selector.select(timeout=0.05):
-                if key.fileobj is listener:
+            for key, _ in selector.select(timeout=0.25):
+                if key.fileobj is ended:
+                    ended.recv(4096)
+                elif key.fileobj is listener:
                     connection, _ = listener.accept()
-                    pid = _fork_job(connection, listener, selector)
+                    pid = _fork_job(connection, selector, wake)
                     if pid is not None:
                         jobs[pid] = connection
                         selector.register(connection, selectors.EVENT_READ, pid)
@@ -161,7 +169,9 @@ def serve(path: str, modules: Iterable[str], parent: int) -> None:
     finally:
         for pid in jobs:
             _kill(pid)
-        listener.close()
+        signal.set_wakeup_fd(-1)
+        for sock in (listener, ended, wake):
+            sock.close()
         _remove(path)
 
 
@@ -209,8 +219,9 @@ def _receive_exactly(connection: socket.socket, size: int) -> bytes | None:
     return data
 
 
-def _fork_job(connection: socket.socket, listener: socket.socket, selector: selectors.BaseSelector) -> int | None:
-    """Read a job's request and fork its child; None if the request is incomplete."""
+def _fork_job(connection: socket.socket, selector: selectors.BaseSelector, wake: socket.socket) -> int | None:
+    """Read a job's request and fork its child, which closes the worker's sockets (those of
+    ``selector`` and ``wake``); None if the request is incomplete."""
     connection.settimeout(10)
     body, fds = None, []
     try:
@@ -228,8 +239,12 @@ def _fork_job(connection: socket.socket, listener: socket.socket, selector: sele
     sys.stderr.flush()
     pid = os.fork()
     if pid == 0:
+        signal.set_wakeup_fd(-1)
+        signal.signal(signal.SIGCHLD, signal.SIG_DFL)
+        for key in list(selector.get_map().values()):
+            key.fileobj.close()
         selector.close()
-        listener.close()
+        wake.close()
         connection.close()
         _run_child(json.loads(body), fds)
     for fd in fds:
