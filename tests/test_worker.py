@@ -133,7 +133,7 @@ def test_the_worker_stops_with_the_process_that_started_it(scripts):
         f"""
         from facade3d import worker
         worker.start({str(scripts)!r})
-        print(worker._started[0].pid)
+        print(worker._started[0][0].pid)
         """
     )
     pid = int(subprocess.run([sys.executable, "-c", starter], capture_output=True, text=True, check=True).stdout)
@@ -190,9 +190,19 @@ def test_a_worker_that_cannot_listen_leaves_every_job_to_run_on_its_own(scripts,
     monkeypatch.setattr(tempfile, "tempdir", str(long))
     worker.start(scripts)
     try:
-        assert worker._started[0].wait(60) == 0
+        assert worker._started[0][0].wait(60) == 0
         status, stderr, record, pid = run_job(scripts, tmp_path)
         assert status == 0 and record["pid"] == pid, stderr
     finally:
         worker.stop()
     assert "cannot listen" in capfd.readouterr().err
+
+
+def test_a_worker_stopped_while_it_imports_leaves_no_folder(tmp_path):
+    folder = tmp_path / "scripts"
+    folder.mkdir()
+    (folder / "heavy.py").write_text("import torch\n")  # seconds to import: stopped before it listens
+    worker.start(folder)
+    path = Path(os.environ[worker.ADDRESS_VARIABLE].partition(":")[2])
+    worker.stop()
+    assert not path.parent.exists()

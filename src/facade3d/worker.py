@@ -38,7 +38,7 @@ ADDRESS_VARIABLE = "FACADE3D_WORKER"
 _STREAMS = (0, 1, 2)
 _HEADER = struct.Struct("!Q")
 _STATUS = struct.Struct("!i")
-_started: list[subprocess.Popen] = []  # the worker this process started
+_started: list[tuple[subprocess.Popen, str]] = []  # the worker this process started, and its socket
 log = logging.getLogger(__name__)
 
 
@@ -183,7 +183,7 @@ def start(scripts: str | os.PathLike[str]) -> None:
     # in a folder only this user may enter: whoever can connect has the worker run a script
     path = os.path.join(tempfile.mkdtemp(prefix="facade3d-worker-"), "socket")
     command = [sys.executable, "-m", "facade3d.worker", path, str(os.getpid()), *map(str, sorted(Path(scripts).glob("*.py")))]
-    _started.append(subprocess.Popen(command, stdin=subprocess.DEVNULL))
+    _started.append((subprocess.Popen(command, stdin=subprocess.DEVNULL), path))
     os.environ[ADDRESS_VARIABLE] = f"{socket.gethostname()}:{path}"
 
 
@@ -191,13 +191,14 @@ def stop(timeout: float = 10.0) -> None:
     """Stop the worker :func:`start` started, if any; later jobs run on their own."""
     os.environ.pop(ADDRESS_VARIABLE, None)
     while _started:
-        process = _started.pop()
+        process, path = _started.pop()
         process.terminate()
         try:
             process.wait(timeout)
         except subprocess.TimeoutExpired:
             process.kill()
             process.wait()
+        _remove(path)  # a worker stopped while it was still importing leaves its folder
 
 
 def _remove(path: str) -> None:
