@@ -3,6 +3,7 @@ import os
 
 from snakemake.utils import min_version, validate
 
+from facade3d import worker
 from facade3d.jobs import import_from_checkout
 
 min_version("9.0")
@@ -44,20 +45,14 @@ onstart:
         and workflow.local_exec
         and not workflow.deployment_settings.deployment_method
     ):
-        from facade3d import worker
-
         worker.start(os.path.join(workflow.basedir, "workflow", "scripts"))
 
 
 onsuccess:
-    from facade3d import worker
-
     worker.stop()
 
 
 onerror:
-    from facade3d import worker
-
     worker.stop()
 
 

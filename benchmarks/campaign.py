@@ -109,9 +109,12 @@ def workdir(root: Path, facades: int, extra: dict | None = None) -> Path:
     return root
 
 
-def snakemake(root: Path, cores: int, *args: str, env: dict | None = None) -> float:
-    """Wall seconds of one Snakemake run of the benchmark sheet in ``root``."""
-    return run_snakemake(root, [*args, "--cores", str(cores), "--rerun-triggers", "mtime", "--configfile", "config/bench.yaml"], env)[0]
+def snakemake(root: Path, cores: int, *args: str, env: dict | None = None) -> tuple[float, float]:
+    """Wall and CPU seconds of one Snakemake run of the benchmark sheet in ``root``."""
+    elapsed, _, cpu = run_snakemake(
+        root, [*args, "--cores", str(cores), "--rerun-triggers", "mtime", "--configfile", "config/bench.yaml"], env
+    )
+    return elapsed, cpu
 
 
 def run_snakemake(root: Path, args: list[str], env: dict | None = None) -> tuple[float, str, float]:
@@ -181,9 +184,7 @@ def worker(args) -> None:
             for on in (False, True):
                 (Path(tmp) / str(on)).mkdir()
                 root = workdir(Path(tmp) / str(on), args.facades, {"rectify": {"max_size": args.max_size}, "worker": on})
-                elapsed, _, cpu = run_snakemake(
-                    root, [*targets(root), "--cores", str(args.cores), "--rerun-triggers", "mtime", "--configfile", "config/bench.yaml"]
-                )
+                elapsed, cpu = snakemake(root, args.cores, *targets(root))
                 rows.append(
                     {
                         "round": round_,
@@ -233,7 +234,7 @@ def scaling(args) -> None:
         for cores in args.cores:
             with tempfile.TemporaryDirectory() as tmp:
                 root = workdir(Path(tmp), facades, {"worker": args.worker == "on"})
-                times[cores] = snakemake(root, cores, *targets(root))
+                times[cores] = snakemake(root, cores, *targets(root))[0]
         base = times[args.cores[0]]
         for cores, seconds in times.items():
             rows.append(
@@ -349,7 +350,7 @@ def run_oracle(root: Path, args) -> None:
     import mesh as mesh_benchmark
 
     facades = oracle_workdir(root, tuple(args.size), args.max_size)
-    seconds = snakemake(root, args.cores, *targets(root))
+    seconds = snakemake(root, args.cores, *targets(root))[0]
     print(f"demo campaign {args.size[0]}x{args.size[1]}, rectified at most {args.max_size} px, oracle mode; {seconds:.0f} s\n")
     features = []
     for facade in facades:

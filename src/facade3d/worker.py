@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import ast
 import atexit
+import contextlib
 import importlib
 import json
 import logging
@@ -57,9 +58,7 @@ def hand_over() -> None:
     except OSError:
         connection.close()
         return
-    request = json.dumps(
-        {"script": os.path.abspath(sys.argv[0]), "argv": sys.argv, "cwd": os.getcwd(), "environ": dict(os.environ)}
-    ).encode()
+    request = json.dumps({"argv": sys.argv, "cwd": os.getcwd(), "environ": dict(os.environ)}).encode()
     with connection:
         socket.send_fds(connection, [_HEADER.pack(len(request))], list(_STREAMS))
         connection.sendall(request)
@@ -204,10 +203,8 @@ def stop(timeout: float = 10.0) -> None:
 def _remove(path: str) -> None:
     """The socket and the private folder :func:`start` made for it."""
     Path(path).unlink(missing_ok=True)
-    try:
+    with contextlib.suppress(OSError):  # not empty: not ours to remove
         Path(path).parent.rmdir()
-    except OSError:
-        pass
 
 
 def _receive_exactly(connection: socket.socket, size: int) -> bytes | None:
@@ -268,7 +265,7 @@ def _run_child(request: dict, fds: list[int]) -> None:
     _limit_threads(int(os.environ.get("OMP_NUM_THREADS", os.cpu_count() or 1)))
     status = 0
     try:
-        runpy.run_path(request["script"], run_name="__main__")
+        runpy.run_path(sys.argv[0], run_name="__main__")  # the job's script, in the job's directory
     except SystemExit as exit_:  # as the interpreter ends on it: None is 0, a message goes to stderr and is 1
         status = exit_.code if isinstance(exit_.code, int) else int(exit_.code is not None)
         if exit_.code is not None and not isinstance(exit_.code, int):
@@ -295,10 +292,8 @@ def _limit_threads(threads: int) -> None:
 
 
 def _kill(pid: int) -> None:
-    try:
+    with contextlib.suppress(ProcessLookupError):
         os.kill(pid, signal.SIGTERM)
-    except ProcessLookupError:
-        pass
 
 
 def _report_ended(jobs: dict[int, socket.socket], selector: selectors.BaseSelector) -> None:

@@ -142,6 +142,7 @@ def render_orthophoto(
     corner_uv = uv.astype(np.float32)[faces]  # (m, 3, 2): each hit reads its triangle's row, not three vertices'
     th, tw = texture.shape[:2]
     columns = (s_min + (np.arange(w) + 0.5) * gsd_m).astype(np.float32)
+    above = stn[:, 2].max() + 1.0  # every ray starts in front of the whole mesh
     image = np.zeros((h * w, 4), dtype=np.uint8)
     hits_total = 0
     for top in range(0, h, ROWS_PER_BLOCK):  # a block of rows at a time: arrays that stay in cache
@@ -149,7 +150,7 @@ def render_orthophoto(
         rays = np.zeros((len(rows), w, 6), dtype=np.float32)
         rays[..., 0] = columns[None, :]
         rays[..., 1] = (t_max - (rows + 0.5) * gsd_m)[:, None]
-        rays[..., 2] = stn[:, 2].max() + 1.0
+        rays[..., 2] = above
         rays[..., 5] = -1.0
         cast = scene.cast_rays(o3d.core.Tensor(rays))
         triangle = cast["primitive_ids"].numpy().ravel()
