@@ -146,6 +146,8 @@ segmentation:
     # null: the facade stretched to 256x256 (the paper's); N: native aspect at a shorter
     # side of N px (256x256 crops in training, overlapping tiles in inference).
     short_side: null
+    # Native aspect: the crops' scale range (low, high), drawn log-uniformly.
+    crop_scale: [0.75, 1.33]
     # Datasets (their train/validation parts; test parts are never used): synthetic
     # (results/training/synthetic), synthetic_variety (results/training/variety),
     # labelmefacade, cmp, ruemonge (under data_root).

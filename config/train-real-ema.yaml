@@ -3,7 +3,7 @@
 # a moving average of the weights validated and kept (ema_decay 0.999, about the last 10 epochs'
 # steps), compiled (needs g++) and 80 epochs to fit a session on 2 CPU cores (about an hour):
 #
-#   snakemake train_segmentation --configfile config/train-real.yaml --configfile config/train-real-ema.yaml --cores 2
+#   snakemake train_segmentation --configfile config/train-real.yaml config/train-real-ema.yaml --cores 2
 #
 # It writes results/models/segmentation-real-ema.pt; docs/models.md says how it scored.
 segmentation:

@@ -18,7 +18,6 @@ from facade3d.segment.network import (
     load_segmenter,
     partial_label_loss,
     predict,
-    tile_starts,
     train_segmentation,
 )
 from facade3d.segment.pix2pix import to_unit_range
@@ -84,8 +83,6 @@ def test_crops_keep_the_classes_and_are_seeded():
 
 
 def test_tiles_cover_the_facade_and_prediction_keeps_the_aspect():
-    assert tile_starts(256) == [0] and tile_starts(100) == [0]
-    assert tile_starts(400) == [0, 128, 144] and tile_starts(512) == [0, 128, 256]
     torch.manual_seed(0)
     model = Segmenter("unet_ce", ETRIMS, 4, short_side=288).eval()
     labels, colours = predict(model, np.zeros((500, 1000, 3), np.uint8))
@@ -101,7 +98,16 @@ def test_tiled_prediction_equals_the_network_on_a_single_tile():
     image = np.random.default_rng(0).integers(0, 255, (256, 256, 3), dtype=np.uint8)
     with torch.no_grad():
         direct = model(to_unit_range(torch.from_numpy(image.transpose(2, 0, 1).copy())[None])).argmax(1)[0].numpy()
-    assert (predict(model, image)[0] == direct).mean() > 0.999  # softmax then log: argmax ties may flip
+    assert (predict(model, image, mirror=False)[0] == direct).mean() > 0.999  # softmax then log: argmax ties may flip
+
+
+def test_mirrored_prediction_treats_a_facade_and_its_mirror_image_alike():
+    torch.manual_seed(2)
+    model = Segmenter("unet_ce", ETRIMS, 4, short_side=288).eval()
+    image = np.random.default_rng(1).integers(0, 255, (288, 512, 3), dtype=np.uint8)  # tiles placed symmetrically
+    labels = predict(model, image)[0]
+    assert (predict(model, image[:, ::-1].copy())[0] == labels[:, ::-1]).mean() > 0.999
+    assert (predict(model, image[:, ::-1].copy(), mirror=False)[0] == labels[:, ::-1]).mean() < 0.99
 
 
 def test_learning_rate_falls_linearly_over_the_decay_share():

@@ -299,6 +299,13 @@ properties:
             minimum: 256
             description: null = the facade stretched to 256x256 (the paper's); N = native aspect, scaled to a shorter side of N px, 256x256 crops in training and overlapping tiles in inference.
             default: null
+          crop_scale:
+            type: array
+            items: {type: number, exclusiveMinimum: 0}
+            minItems: 2
+            maxItems: 2
+            description: Native aspect (short_side) only, the random crops' scale range [low, high], drawn log-uniformly (1 = the façade at short_side).
+            default: [0.75, 1.33]
           data:
             type: array
             minItems: 1

@@ -24,6 +24,7 @@ import torch
 
 from ..grid import FacadeGrid
 from ..synth.relief import METRES_PER_PIXEL, view_slopes
+from ..tiles import tent_weights, tile_starts
 from .fcrn import FCRN, INPUT_SIZE, aligned_size, normalize_input
 from .relief_data import pad_to
 
@@ -92,19 +93,6 @@ def depth_from_relief(grid: FacadeGrid, relief: np.ndarray, size_m: tuple[float,
     return depth.astype(np.float32)
 
 
-def _tent(length: int) -> np.ndarray:
-    """Blending weights along a tile: highest in the middle, small but positive at the ends."""
-    return np.minimum(np.arange(length) + 1, length - np.arange(length)).astype(np.float32)
-
-
-def _starts(length: int, tile: int) -> list[int]:
-    """Tile offsets covering ``length`` with half-overlapping tiles, the last flush with the end."""
-    if length <= tile:
-        return [0]
-    starts = list(range(0, length - tile, tile // 2)) + [length - tile]
-    return sorted(set(starts))
-
-
 def predict_relief(model: FCRN, image: np.ndarray, slopes: np.ndarray | None = None, batch_size: int = 8) -> np.ndarray:
     """Relief (h, w) float32 metres of a façade image (h, w, 3) uint8 at the model's metric resolution:
     304x228 tiles (half-overlapping, a smaller façade padded by reflection as in training) blended with tent weights.
@@ -125,8 +113,8 @@ def predict_relief(model: FCRN, image: np.ndarray, slopes: np.ndarray | None = N
     aligned = aligned_size(INPUT_SIZE)
     height, width = image.shape[:2]
     padded = pad_to(image, INPUT_SIZE)
-    offsets = [(top, left) for top in _starts(padded.shape[0], tile_h) for left in _starts(padded.shape[1], tile_w)]
-    weights = np.outer(_tent(tile_h), _tent(tile_w))
+    offsets = [(top, left) for top in tile_starts(padded.shape[0], tile_h) for left in tile_starts(padded.shape[1], tile_w)]
+    weights = tent_weights(tile_h, tile_w)
     total = np.zeros(padded.shape[:2], dtype=np.float32)
     weight = np.zeros(padded.shape[:2], dtype=np.float32)
     device = next(model.parameters()).device

@@ -14,7 +14,8 @@ Two models on the same U-Net-256 (:mod:`.pix2pix`), chosen by ``model``:
 
 The façade reaches the network either stretched to 256x256 (``short_side`` None, the
 paper's) or at its native aspect: scaled to ``short_side`` and covered by overlapping
-256x256 tiles whose class probabilities are averaged (:func:`predict`). The checkpoint
+256x256 tiles whose class probabilities are blended (:func:`predict`; each tile's and its
+mirror image's averaged). The checkpoint
 records which, so a model is run the way it was trained.
 
 Training is seeded and resumable: after every epoch the networks, optimisers,
@@ -55,6 +56,7 @@ from .pix2pix import (
     palette_targets,
     to_unit_range,
 )
+from ..tiles import tent_weights, tile_starts
 from .train_data import CropAugment, SegmentationTensors, SquareAugment, resize_labels, resize_short_side
 
 log = logging.getLogger(__name__)
@@ -62,8 +64,6 @@ log = logging.getLogger(__name__)
 KIND = "facade-segmentation"
 MODELS = ("pix2pix", "unet_ce")
 CLASS_WEIGHTING = ("none", "median_frequency")
-#: Step between the native-aspect tiles, as a share of the tile (half-overlapping tiles).
-TILE_STRIDE = 0.5
 
 
 @dataclass(frozen=True)
@@ -76,6 +76,8 @@ class SegmentationSettings:
         scheme : class scheme of the outputs (``etrims`` for the workflow).
         class_weighting : ``none`` or ``median_frequency`` (unet_ce). short_side : None (square
         input) or the shorter side (pixels) of the native-aspect façade the 256x256 crops and tiles cut.
+        crop_scale : (low, high) of the native-aspect crops' scale (:class:`~.train_data.CropAugment`'s
+            ``scale_range``, drawn log-uniformly), so the network sees openings larger and smaller than at ``short_side``.
         repeat : times each epoch sees a dataset's training images (``{layout: n}``; 1 when not named),
         to give a small dataset of the photos users bring its weight beside larger ones.
         compile : train the generator through :func:`facade3d.training.training_module` compiled
@@ -102,6 +104,7 @@ class SegmentationSettings:
     threads: int = 2
     class_weighting: str = "none"
     short_side: int | None = None
+    crop_scale: tuple[float, float] = (0.75, 1.33)
     decay_share: float = 0.0
     repeat: dict[str, int] = field(default_factory=dict)
     compile: bool = False
@@ -121,6 +124,9 @@ class SegmentationSettings:
             raise ValueError(f"precision must be fp32, or bf16 with model unet_ce; got {self.precision!r} with {self.model}")
         if not 0 <= self.ema_decay < 1:
             raise ValueError(f"ema_decay must be in [0, 1), got {self.ema_decay}")
+        object.__setattr__(self, "crop_scale", tuple(float(v) for v in self.crop_scale))
+        if len(self.crop_scale) != 2 or not 0 < self.crop_scale[0] <= self.crop_scale[1]:
+            raise ValueError(f"crop_scale must be (low, high) with 0 < low <= high, got {self.crop_scale}")
         if self.short_side is not None and self.short_side < INPUT_SIZE:
             raise ValueError(f"short_side must be >= {INPUT_SIZE} (the tile) or None, got {self.short_side}")
         if self.model not in MODELS:
@@ -183,7 +189,7 @@ class Segmenter(nn.Module):
         inference = (
             {"mode": "square"}
             if self.short_side is None
-            else {"mode": "tiles", "short_side": self.short_side, "tile": INPUT_SIZE, "stride": int(INPUT_SIZE * TILE_STRIDE)}
+            else {"mode": "tiles", "short_side": self.short_side, "tile": INPUT_SIZE, "stride": INPUT_SIZE // 2}
         )
         if self.class_weights is not None:
             inference["class_weights"] = self.class_weights
@@ -214,7 +220,7 @@ def validation_scores(model: Segmenter, dataset: SegmentationTensors, device: to
     confusion = np.zeros((classes, classes), dtype=np.int64)
     for index in range(len(dataset)):
         image, codes = dataset.sample(index)
-        predicted = upsample_labels(predict(model, image)[0], codes.shape)
+        predicted = upsample_labels(predict(model, image, mirror=False)[0], codes.shape)
         known = codes < classes
         confusion += confusion_matrix(codes[known], predicted[known], classes)
     result = scores(confusion, model.scheme)
@@ -379,7 +385,7 @@ def training_tensors(
     sizes = {layout: {part: len(records) for part, records in parts.items()} for layout, parts in splits.items()}
     log.info("training data: %s", sizes)
     scheme = SCHEMES[settings.scheme]
-    augment = SquareAugment() if settings.short_side is None else CropAugment()
+    augment = SquareAugment() if settings.short_side is None else CropAugment(scale_range=settings.crop_scale)
     train = SegmentationTensors(
         training_records(splits, settings.repeat), scheme, augment, seed=settings.seed, short_side=settings.short_side
     )
@@ -497,34 +503,39 @@ def _as_tensor(image: np.ndarray, device: torch.device) -> torch.Tensor:
     return to_unit_range(torch.from_numpy(np.ascontiguousarray(image.transpose(2, 0, 1)))[None].to(device))
 
 
-def tile_starts(length: int, tile: int = INPUT_SIZE, stride: int = int(INPUT_SIZE * TILE_STRIDE)) -> list[int]:
-    """Starts of ``tile``-long windows ``stride`` apart that cover 0..length (the last one flush with the end)."""
-    if length <= tile:
-        return [0]
-    starts = list(range(0, length - tile + 1, stride))
-    return starts if starts[-1] == length - tile else [*starts, length - tile]
+def _mirrored_scores(model: Segmenter, images: torch.Tensor, mirror: bool) -> torch.Tensor:
+    """What tiles average (:meth:`Segmenter.scores`) of images (n, 3, h, w); with ``mirror``, the mean of
+    the images' and their left-right mirror images' scores (a façade mirrored is still a façade)."""
+    if not mirror:
+        return model.scores(model(images))
+    scores = model.scores(model(torch.cat([images, images.flip(-1)])))
+    return (scores[: len(images)] + scores[len(images) :].flip(-1)) / 2
 
 
-def _tiled_output(model: Segmenter, image: np.ndarray, device: torch.device) -> torch.Tensor:
-    """The network's averaged scores (1, k, h, w) over half-overlapping tiles of the native-aspect image."""
+def _tiled_scores(model: Segmenter, image: np.ndarray, device: torch.device, mirror: bool) -> torch.Tensor:
+    """The network's scores (1, k, h, w) over half-overlapping tiles of the native-aspect image,
+    blended with :func:`facade3d.tiles.tent_weights`."""
     image, _ = resize_short_side(image, np.zeros(image.shape[:2], np.uint8), model.short_side)
     height, width = image.shape[:2]
     padded = cv2.copyMakeBorder(image, 0, max(0, INPUT_SIZE - height), 0, max(0, INPUT_SIZE - width), cv2.BORDER_REFLECT_101)
-    ys, xs = tile_starts(padded.shape[0]), tile_starts(padded.shape[1])
-    tiles = torch.cat([_as_tensor(padded[y : y + INPUT_SIZE, x : x + INPUT_SIZE], device) for y in ys for x in xs])
-    scores = model.scores(model(tiles))
+    corners = [(y, x) for y in tile_starts(padded.shape[0], INPUT_SIZE) for x in tile_starts(padded.shape[1], INPUT_SIZE)]
+    tiles = torch.cat([_as_tensor(padded[y : y + INPUT_SIZE, x : x + INPUT_SIZE], device) for y, x in corners])
+    scores = _mirrored_scores(model, tiles, mirror)
+    weights = torch.from_numpy(tent_weights(INPUT_SIZE, INPUT_SIZE)).to(device)
     total = torch.zeros((1, scores.shape[1], *padded.shape[:2]), device=device)
-    count = torch.zeros((1, 1, *padded.shape[:2]), device=device)
-    for k, (y, x) in enumerate((y, x) for y in ys for x in xs):
-        total[..., y : y + INPUT_SIZE, x : x + INPUT_SIZE] += scores[k]
-        count[..., y : y + INPUT_SIZE, x : x + INPUT_SIZE] += 1
-    return (total / count)[..., :height, :width]
+    weight = torch.zeros((1, 1, *padded.shape[:2]), device=device)
+    for tile, (y, x) in zip(scores, corners):
+        total[..., y : y + INPUT_SIZE, x : x + INPUT_SIZE] += tile * weights
+        weight[..., y : y + INPUT_SIZE, x : x + INPUT_SIZE] += weights
+    return (total / weight)[..., :height, :width]
 
 
-def predict(model: Segmenter, image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def predict(model: Segmenter, image: np.ndarray, mirror: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Labels (h, w) uint8 in the model's scheme and the colour image (h, w, 3) float32 in [0, 1]
     of an RGB image (H, W, 3) uint8, as the model was trained: stretched to 256x256 (h = w = 256),
-    or at its native aspect scaled to the model's ``short_side`` (min(h, w) = short_side)."""
+    or at its native aspect scaled to the model's ``short_side`` (min(h, w) = short_side).
+    ``mirror``: average the scores of the image and of its mirror image (twice the network's
+    time; on the validation parts a little better for every dataset, docs/models.md)."""
     image = np.asarray(image)
     if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
         raise ValueError(f"image must be (h, w, 3) uint8, got {image.dtype} {image.shape}")
@@ -534,18 +545,18 @@ def predict(model: Segmenter, image: np.ndarray) -> tuple[np.ndarray, np.ndarray
         if model.short_side is None:
             shrink = image.shape[0] * image.shape[1] > INPUT_SIZE * INPUT_SIZE
             resized = cv2.resize(image, (INPUT_SIZE, INPUT_SIZE), interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR)
-            output = model(_as_tensor(resized, device))
+            scores = _mirrored_scores(model, _as_tensor(resized, device), mirror)
         else:
-            scores = _tiled_output(model, image, device)
-            output = scores if model.kind == "pix2pix" else scores.clamp_min(1e-12).log()
+            scores = _tiled_scores(model, image, device, mirror)
+        output = scores if model.kind == "pix2pix" else scores.clamp_min(1e-12).log()
         labels = model.classes(output)[0].to(torch.uint8).cpu().numpy()
         colours = model.colours(output)[0].permute(1, 2, 0).cpu().numpy().astype(np.float32)
     return labels, colours
 
 
-def predict_labels(model: Segmenter, image: np.ndarray) -> np.ndarray:
+def predict_labels(model: Segmenter, image: np.ndarray, mirror: bool = True) -> np.ndarray:
     """Class indices (h, w) uint8 in the model's scheme (eTRIMS for the workflow) of an RGB image, as :func:`predict`."""
-    return predict(model, image)[0]
+    return predict(model, image, mirror)[0]
 
 
 def upsample_labels(labels: np.ndarray, size: tuple[int, int]) -> np.ndarray:
