@@ -43,6 +43,7 @@ from torch import nn
 from ..checkpoint import load_checkpoint, pick_device, save_checkpoint
 from ..classes import SCHEMES, ClassScheme
 from ..errors import InputError
+from ..tiles import tent_weights, tile_starts
 from ..training import PRECISIONS, BestEpoch, PartialTraining, forward_precision, linear_decay, training_module, weight_average
 from .datasets import load_split, training_records
 from .pix2pix import (
@@ -56,7 +57,6 @@ from .pix2pix import (
     palette_targets,
     to_unit_range,
 )
-from ..tiles import tent_weights, tile_starts
 from .train_data import CropAugment, SegmentationTensors, SquareAugment, resize_labels, resize_short_side
 
 log = logging.getLogger(__name__)
