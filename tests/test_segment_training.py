@@ -329,6 +329,10 @@ def test_cli_train_segment_and_evaluate(tmp_path, capsys):
     assert row.split()[:2] == ["labelmefacade", "2"]
     scores = json.loads((tmp_path / "scores.json").read_text())
     assert scores["results"]["labelmefacade"]["images"] == 2 and set(scores["results"]["labelmefacade"]["iou"]) == set(ETRIMS.names)
+    assert scores["mirror"] is True
+    single = ["eval-segmentation", "--dataset", str(tmp_path / "lmf"), "--layout", "labelmefacade", "--weights", str(weights)]
+    assert main([*single, "--no-mirror", "--json", str(tmp_path / "single.json")]) == 0
+    assert json.loads((tmp_path / "single.json").read_text())["mirror"] is False
     assert main(["segment", "x.jpg", "--weights", str(tmp_path / "none.pt")]) == 2
     assert "weights file not found" in capsys.readouterr().err
 

@@ -22,6 +22,8 @@ from .checkpoint import SHIPPED_SEGMENTATION
 from .errors import InputError, InputErrors
 from .segment.datasets import LAYOUTS
 
+NO_MIRROR_HELP = "each tile alone, not averaged with its mirror image (half the network's time; the default averages both)"
+
 
 def _depth(args: argparse.Namespace) -> int:
     from .checkpoint import pick_device
@@ -91,7 +93,7 @@ def _segment(args: argparse.Namespace) -> int:
     out = Path(args.out)
     for image_path in args.images:
         image = read_rgb(image_path)
-        labels = predict_labels(model, image)
+        labels = predict_labels(model, image, mirror=not args.no_mirror)
         full = upsample_labels(labels, image.shape[:2])
         stem = Path(image_path).stem
         write_png(out / f"{stem}_labels.png", labels)
@@ -165,11 +167,12 @@ def _eval_segmentation(args: argparse.Namespace) -> int:
     from .segment.network import load_segmenter
 
     model, _ = load_segmenter(args.weights, device=pick_device(args.device), reference=args.reference, scheme=args.scheme)
-    results = {name: evaluate(model, records, args.max_images) for name, records in _split_records(args).items()}
+    mirror = not args.no_mirror
+    results = {name: evaluate(model, records, args.max_images, mirror) for name, records in _split_records(args).items()}
     print(_score_table(results, model.scheme))
     print("mean IoU: classes in the truth" + (", 'various' left out (eTRIMS' 8 classes)" if model.scheme.name == "etrims" else ""))
     if args.json:
-        write_json(args.json, {"weights": str(args.weights), "split": args.split, "results": results})
+        write_json(args.json, {"weights": str(args.weights), "split": args.split, "mirror": mirror, "results": results})
     return 0
 
 
@@ -367,6 +370,7 @@ def main(argv: list[str] | None = None) -> int:
     segment.add_argument("--reference", action="store_true", help="also accept a reference pix2pix latest_net_G.pth (unet_256, batch norm)")
     segment.add_argument("--scheme", default="etrims", help="palette a --reference generator paints (default: etrims)")
     segment.add_argument("--device", default="auto", help="torch device (default: the GPU when torch sees one)")
+    segment.add_argument("--no-mirror", action="store_true", help=NO_MIRROR_HELP)
     segment.set_defaults(run=_segment)
     train = commands.add_parser("train-segmentation", help="train a segmentation network on labelled facades")
     train.add_argument(
@@ -416,6 +420,7 @@ def main(argv: list[str] | None = None) -> int:
     evaluate.add_argument("--seed", type=int, default=2100, help="split seed (as in training)")
     evaluate.add_argument("--max-images", type=int, help="first N images of each split only")
     evaluate.add_argument("--json", help="also write the scores (per-class IoU, confusion matrix) here")
+    evaluate.add_argument("--no-mirror", action="store_true", help=NO_MIRROR_HELP)
     evaluate.add_argument("--reference", action="store_true", help="also accept a reference pix2pix latest_net_G.pth")
     evaluate.add_argument("--scheme", default="etrims", help="palette a --reference generator paints")
     evaluate.add_argument("--device", default="auto")

@@ -31,8 +31,9 @@ from .train_data import resize_labels
 log = logging.getLogger(__name__)
 
 
-def evaluate(model: Segmenter, records: Sequence, max_images: int | None = None) -> dict:
-    """Scores of ``model`` on dataset records (labels mapped to the model's scheme).
+def evaluate(model: Segmenter, records: Sequence, max_images: int | None = None, mirror: bool = True) -> dict:
+    """Scores of ``model`` on dataset records (labels mapped to the model's scheme), predicted as
+    :func:`~.network.predict` does (``mirror``: with the mirror image, as the workflow runs it).
 
     Returns :func:`~.metrics.scores` plus ``confusion`` (list of rows), ``mse_rgb`` (colours in
     [0, 1], see the module docstring), ``mse_rgb_pm1`` (the same on [-1, 1]), ``images``,
@@ -49,7 +50,7 @@ def evaluate(model: Segmenter, records: Sequence, max_images: int | None = None)
     for k, record in enumerate(records):
         image, labels = read_sample(record)
         codes = to_codes(labels, record.scheme, scheme)
-        predicted, colours = predict(model, image)
+        predicted, colours = predict(model, image, mirror)
         known = codes < classes
         confusion += confusion_matrix(codes[known], upsample_labels(predicted, codes.shape)[known], classes)
         ignored += int((~known).sum())
