@@ -13,10 +13,10 @@ Two models on the same U-Net-256 (:mod:`.pix2pix`), chosen by ``model``:
   costs -log of the probability of its whole set.
 
 The façade reaches the network either stretched to 256x256 (``short_side`` None, the
-paper's) or at its native aspect: scaled to ``short_side`` and covered by overlapping
-256x256 tiles whose class probabilities are blended (:func:`predict`; each tile's and its
-mirror image's averaged). The checkpoint
-records which, so a model is run the way it was trained.
+paper's) or at its native aspect: scaled to ``short_side`` and covered by half-overlapping
+256x256 tiles whose class probabilities are blended with tent weights (:mod:`facade3d.tiles`);
+either way each input's probabilities are averaged with its mirror image's (:func:`predict`).
+The checkpoint records which, so a model is run the way it was trained.
 
 Training is seeded and resumable: after every epoch the networks, optimisers,
 history and the best epoch so far go to ``<checkpoint>.partial``; a run that finds
