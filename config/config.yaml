@@ -179,6 +179,13 @@ elements:
   # Openings deeper than this (metres) are hollow (the room behind is seen): no wall is this
   # thick, while recessed doors reach ~1.8 m. Hollow openings become holes in the mesh.
   hollow_depth_m: 2.0
+  # Depth sources whose opening protrusions the reveal replaces where the survey outlines the
+  # opening on the wall (facade3d.reveal): the resected camera predicts where the back face's far
+  # edges appear at each depth, and the image edge they meet nearest the depth source's estimate
+  # gives the recess.
+  # On unseen facades it beats the single-image network; stereo and the exact depth are left
+  # alone by default. Survey points on the back face take precedence over both. []: off.
+  reveal_sources: [network]
 
 # Feature identification and clearing on the labelled cloud (cloud_features.ply).
 features:

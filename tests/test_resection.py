@@ -379,3 +379,15 @@ def test_a_model_short_of_the_surveyed_wall_is_not_converged(demo_front):
     assert "extent on wall plane 0" in record["refinement"]["reason"] and "top edge" in record["refinement"]["reason"]
     _, whole, _ = register_on_walls(features, grid, resect_demo(demo_front), survey, None, RegistrationSettings())
     assert whole["converged"] and whole["extent"][0]["disagreement_m"] < RegistrationSettings().extent_tolerance_m
+
+
+def test_a_surveyed_opening_without_back_points_takes_the_recess_the_reveal_measured(demo_front):
+    """The elements stage measured the window's recess from its reveal: the registration builds it there."""
+    (outdir, row, grid, depth, features, elements), survey, _, _, _ = demo_front
+    resection = resect_demo(demo_front)
+    _, plain, _ = register_on_walls(features, grid, resection, survey, elements, RegistrationSettings())
+    assert plain["protrusions"] and not any(p["source"].startswith("reveal") for p in plain["protrusions"])
+    revealed = elements.assign(protrusion_source="reveal", protrusion_m=0.123)
+    _, record, _ = register_on_walls(features, grid, resection, survey, revealed, RegistrationSettings())
+    taken = [p for p in record["protrusions"] if p["source"].startswith("reveal")]
+    assert len(taken) == len(plain["protrusions"]) and all(p["protrusion_m"] == 0.123 for p in taken)

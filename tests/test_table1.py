@@ -270,3 +270,13 @@ def test_markdown_without_a_known_error_or_a_source_column():
     text = table1_markdown(matched, ESTIMATES.iloc[:2])  # spurious without a source column: all of them count
     assert "(no matched element with a known protrusion)" in text.splitlines()
     assert "- network: found 0 of 0 openings with a protrusion, 2 spurious instance(s)" in text.splitlines()
+
+
+def test_table1_says_which_estimates_the_reveal_gave_and_the_depth_sources_own_error():
+    estimates = ESTIMATES.assign(protrusion_source="depth", depth_protrusion_m=ESTIMATES["protrusion_m"])
+    estimates.loc[1, ["protrusion_source", "depth_protrusion_m"]] = ["reveal", 0.30]  # the depth said 0.30, the reveal 0.52
+    matched = match_elements(estimates, TRUTH, "network").set_index("element")
+    assert matched.loc["w1", ["estimate_source", "depth_estimate_m", "estimate_m"]].tolist() == ["reveal", 0.30, 0.52]
+    assert matched.loc["d1", "estimate_source"] == "" and np.isnan(matched.loc["d1", "depth_estimate_m"])
+    (window,) = markdown_tables(table1_markdown(matched.reset_index(), estimates.iloc[:0]))[1].itertuples()
+    assert (window.mean, window.measured, window.depth_alone_mean) == ("0.02", "1", "0.2")

@@ -367,6 +367,12 @@ properties:
         exclusiveMinimum: 0
         description: Openings deeper than this are hollow (the room behind is seen) and become holes in the mesh, metres.
         default: 2.0
+      reveal_sources:
+        type: array
+        items: {enum: [network, stereo, ground_truth]}
+        uniqueItems: true
+        description: Depth sources whose opening protrusions the reveal seen in the photo replaces where the survey outlines the opening (facade3d.reveal); [] is off.
+        default: [network]
   features:
     type: object
     additionalProperties: false

@@ -16,7 +16,9 @@ The wall comes from the survey, the relief from the depth source:
    are the only openings there: a pixel is an opening's when its ray meets the wall inside
    the outline (a recess is seen only through its hole), every other pixel is wall whatever
    the segmentation says. The recess depth is the survey's back-face points' median, else
-   the back-face mode of the depth's relief inside the outline, and each ray meets the back
+   the reveal's (the elements stage measured it from the photo, :mod:`facade3d.reveal`, for the
+   element most of the outline's points belong to), else the back-face mode of the depth's
+   relief inside the outline, and each ray meets the back
    face or a reveal of that prism. Without surveyed outlines the segmentation's elements
    are the openings and keep the depth's relief (scaled to a surveyed back face where the
    elements stage found one); an element covering more than ``max_opening_share`` of the
@@ -45,7 +47,7 @@ from scipy.spatial import cKDTree
 from .classes import ETRIMS
 from .crs import LocalOrigin
 from .elements import back_face_depth
-from .openings import prism_relief, surveyed_openings, surveyed_raised
+from .openings import outline_on_plane_m, prism_relief, surveyed_openings, surveyed_raised
 from .plane import extent_disagreement, inside_hull, plane_axes, ransac_plane
 from .resection import WallPlane, check_points_problem, load_resection, rays_plane
 
@@ -61,6 +63,18 @@ def _plane_of_points(uv: np.ndarray, plane_pixels: list[np.ndarray]) -> np.ndarr
     owners = np.concatenate([np.full(len(p), k) for k, p in enumerate(plane_pixels)])
     tree = cKDTree(np.vstack([p.reshape(-1, 2) for p in plane_pixels]))
     return owners[tree.query(uv)[1]]
+
+
+def _revealed(instances: np.ndarray, elements: pd.DataFrame | None) -> pd.Series | None:
+    """The elements.csv row whose protrusion the reveal measured (``protrusion_source`` reveal) of the element
+    most of an opening's points (their ``instances``) belong to; None if there is none."""
+    if elements is None or not len(elements) or "protrusion_source" not in elements:
+        return None
+    ids, counts = np.unique(instances[instances > 0], return_counts=True)
+    if not len(ids):
+        return None
+    rows = elements[(elements["instance"] == int(ids[np.argmax(counts)])) & (elements["protrusion_source"] == "reveal")]
+    return rows.iloc[0] if len(rows) else None
 
 
 def _inside_extent(points: np.ndarray, plane: WallPlane, outline: np.ndarray, margin_m: float) -> np.ndarray:
@@ -150,7 +164,13 @@ def register_on_walls(
     for k, plane in enumerate(planes):
         mine = owner == k
         found = surveyed_openings(
-            survey_local, codes, plane.centre, plane.normal, settings.outline_codes, 2 * settings.relief_inlier_m, settings.outline_link_m
+            survey_local,
+            codes,
+            plane.centre,
+            plane.normal,
+            settings.outline_codes,
+            outline_on_plane_m(settings.relief_inlier_m),
+            settings.outline_link_m,
         )
         if not found:
             continue
@@ -162,7 +182,10 @@ def register_on_walls(
         for j, opening in enumerate(found):
             inside = mine & (which == j)
             depth, source = opening.depth_m, f"survey ({opening.back_points} back-face points)"
-            if not np.isfinite(depth) and inside.sum() >= 10:
+            revealed = _revealed(cloud["instance"][inside], elements)
+            if not np.isfinite(depth) and revealed is not None:
+                depth, source = float(revealed["protrusion_m"]), f"reveal ({revealed['element']} in elements.csv)"
+            elif not np.isfinite(depth) and inside.sum() >= 10:
                 depth, source = back_face_depth(relief[inside])[0], "depth (back-face mode inside the surveyed outline)"
             entry = {"element": opening.name, "points": int(inside.sum()), "source": source, "protrusion_m": round(float(depth), 4)}
             if np.isfinite(depth) and depth > hollow_depth_m:

@@ -27,6 +27,12 @@ MIN_BACK_M = 0.05
 MIN_PROUD_M = 0.01
 
 
+def outline_on_plane_m(relief_inlier_m: float) -> float:
+    """How far from the wall plane an outline point may lie: twice the relief planes' inlier distance
+    (the registration's ``relief_inlier_m``)."""
+    return 2 * relief_inlier_m
+
+
 @dataclass(frozen=True)
 class SurveyedOpening:
     """One opening: its name, outline hull (k, 2) in the plane's (s, t) metres, and its recess (metres, NaN when

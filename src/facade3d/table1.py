@@ -67,6 +67,8 @@ def match_elements(estimates: pd.DataFrame, truth: pd.DataFrame, source: str) ->
                 "estimate_element": best["element"] if found else "",
                 "iou": round(score, 3) if found else np.nan,
                 "estimate_m": estimate,
+                "estimate_source": best.get("protrusion_source", "depth") if found else "",
+                "depth_estimate_m": float(best.get("depth_protrusion_m", estimate)) if found else np.nan,
                 "truth_m": true["protrusion_m"] if known else np.nan,
                 "abs_error_m": abs(estimate - true["protrusion_m"]) if found and known else np.nan,
                 "status": status,
@@ -83,7 +85,8 @@ def unmatched_estimates(estimates: pd.DataFrame, matched: pd.DataFrame) -> pd.Da
 
 def table1_markdown(matched: pd.DataFrame, spurious: pd.DataFrame) -> str:
     """Table 1 in the paper's form, one estimate and error column per depth source, the mean
-    absolute error per class and source, and the paper's own figures."""
+    absolute error per class and source (with how many estimates the survey's back-face points or the
+    reveal measured, ``measured``, and the depth source's own error without them), and the paper's own figures."""
     sources = list(dict.fromkeys(matched["source"]))
     keys = ["facade", "element", "description"]
     first = matched[matched["source"] == sources[0]].set_index(keys)
@@ -95,7 +98,22 @@ def table1_markdown(matched: pd.DataFrame, spurious: pd.DataFrame) -> str:
     for source in sources:
         table[f"{source} error (m)"] = wide[("abs_error_m", source)]
     table["status"] = first["status"]
-    per_class = matched.dropna(subset=["abs_error_m"]).groupby(["source", "class"])["abs_error_m"].agg(["mean", "max", "count"]).round(4)
+    scored = matched.dropna(subset=["abs_error_m"])
+    if "depth_estimate_m" in scored:  # the depth source's own estimate, before the survey's or the reveal's took over
+        scored = scored.assign(
+            depth_alone_error_m=(scored["depth_estimate_m"] - scored["truth_m"]).abs(),
+            measured=scored["estimate_source"].isin(["survey", "reveal"]),
+        )
+        per_class = scored.groupby(["source", "class"]).agg(
+            mean=("abs_error_m", "mean"),
+            max=("abs_error_m", "max"),
+            count=("abs_error_m", "count"),
+            measured=("measured", "sum"),
+            depth_alone_mean=("depth_alone_error_m", "mean"),
+        )
+        per_class = per_class.round(4)
+    else:
+        per_class = scored.groupby(["source", "class"])["abs_error_m"].agg(["mean", "max", "count"]).round(4)
     found = [
         f"{source}: found {int(((matched['source'] == source) & (matched['status'] == 'matched')).sum())} of "
         f"{int(((matched['source'] == source) & matched['status'].isin(['matched', 'not found'])).sum())} openings with a protrusion, "

@@ -6,6 +6,7 @@ rule elements:
         depth=rules.depth.output.depth,
         depth_info=rules.depth.output.info,
         transform=rules.rectify.output.transform,
+        rectified=rules.rectify.output.image,
     output:
         table="results/{facade}/elements.csv",
         instances="results/{facade}/instances.png",
@@ -21,7 +22,7 @@ rule elements:
         runtime=5,
     params:
         options=config["elements"],
-        outline_codes=config["registration"]["outline_codes"],
+        registration=config["registration"],
     script:
         "../scripts/elements.py"
 
@@ -58,6 +59,7 @@ use rule elements as elements_compare with:
         depth=rules.depth_compare.output.depth,
         depth_info=rules.depth_compare.output.info,
         transform=rules.rectify.output.transform,
+        rectified=rules.rectify.output.image,
     output:
         table="results/{facade}/compare/{source}/elements.csv",
         instances="results/{facade}/compare/{source}/instances.png",

@@ -17,7 +17,7 @@ from facade3d.logs import log_to
 
 log_to(snakemake.log[0])
 
-options = snakemake.params.options
+options, registration = snakemake.params.options, snakemake.params.registration
 grid = FacadeGrid.load(snakemake.input.transform, snakemake.input.depth_info)
 labels = np.array(Image.open(snakemake.input.labels))
 points = grid.back_project(np.load(snakemake.input.depth))
@@ -25,25 +25,36 @@ elements, instances = find_elements(labels, ETRIMS, options["classes"], options[
 elements = with_protrusions(
     elements, instances, points, labels == ETRIMS.index("building"), options["band_px"], options["protrusion"], options["hollow_depth_m"]
 )
-if "resection" in snakemake.input.keys():  # the survey's back-face points of openings take precedence
+if "resection" in snakemake.input.keys():  # the survey's outlines and back-face points of openings
     from facade3d.crs import LocalOrigin
+    from facade3d.openings import outline_on_plane_m
+    from facade3d.rectify import Rectification
     from facade3d.resection import load_resection
+    from facade3d.reveal import reveal_protrusions
     from facade3d.survey import read_survey
 
     record = json.loads(open(snakemake.input.resection, encoding="utf-8").read())
     camera, planes = load_resection(record)
     survey = read_survey(snakemake.input.survey)
     origin = LocalOrigin(tuple(float(record["local_origin"][k]) for k in "ENH"))
-    elements = survey_protrusions(
-        elements,
-        instances,
-        grid,
-        camera,
-        planes,
-        origin.to_local(survey[["E", "N", "H"]].to_numpy()),
-        survey["code"].to_numpy(),
-        snakemake.params.outline_codes,
-    )
+    survey_local, codes = origin.to_local(survey[["E", "N", "H"]].to_numpy()), survey["code"].to_numpy()
+    if json.loads(open(snakemake.input.depth_info, encoding="utf-8").read())["source"] in options["reveal_sources"]:
+        rectification = Rectification.load(snakemake.input.transform)
+        elements = reveal_protrusions(
+            elements,
+            instances,
+            grid,
+            np.array(Image.open(snakemake.input.rectified).convert("L")),
+            lambda pixels: rectification.photo_to_rectified(grid.reference, pixels),
+            camera,
+            planes,
+            survey_local,
+            codes,
+            registration["outline_codes"],
+            outline_on_plane_m(registration["relief_inlier_m"]),
+            registration["outline_link_m"],
+        )
+    elements = survey_protrusions(elements, instances, grid, camera, planes, survey_local, codes, registration["outline_codes"])
 table = elements_table(
     snakemake.wildcards.facade, elements, grid.rectification.metres_per_pixel, grid.shape, options["protrusion"], options["hollow_depth_m"]
 )
