@@ -20,7 +20,9 @@ protrusion, by ``method``:
 
 Where the survey measured points on an opening's back face (``survey_protrusions``:
 outline-coded points behind the wall plane that project into the blob) their median
-depth takes precedence; ``protrusion_source`` says which (``survey``, ``depth``).
+depth takes precedence, and where the survey outlines an opening without back-face
+points its reveal seen in the photo may (:mod:`facade3d.reveal`); ``protrusion_source``
+says which (``survey``, ``reveal``, ``depth``).
 
 Hollow openings (the room is seen through them) are those deeper than
 ``hollow_depth_m``: no wall is that thick, and the mesh stage cuts them out.
