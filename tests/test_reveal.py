@@ -88,3 +88,15 @@ def test_the_back_face_peak_is_the_strong_edge_nearest_the_prior_or_a_weaker_one
     assert depths[_back_face_peak(bumps((0.2, 5.0), (0.7, 9.0)), shift, depths, settings, prior_m=0.6)] == pytest.approx(0.7)
     assert depths[_back_face_peak(bumps((0.2, 5.0), (0.7, 9.0)), shift, depths, settings, prior_m=0.3)] == pytest.approx(0.2)
     assert depths[_back_face_peak(bumps((0.5, 1.5), (0.7, 9.0)), shift, depths, settings, prior_m=0.9)] == pytest.approx(0.5)
+
+
+def test_peak_prominences_are_scipys():
+    from scipy.signal import find_peaks
+
+    from facade3d.reveal import peak_prominences
+
+    rng = np.random.default_rng(3)
+    for values in [rng.normal(size=200), np.round(rng.normal(size=300), 1), np.array([0.0, 2, 2, 2, 1, 3, 3, 0, 5, 0])]:
+        expected, properties = find_peaks(values, prominence=0.0)
+        peaks, prominence = peak_prominences(values)
+        assert peaks.tolist() == expected.tolist() and np.allclose(prominence, properties["prominences"])

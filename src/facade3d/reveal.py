@@ -229,12 +229,9 @@ def _back_face_peak(
     width (``frame_width_m`` of shift on the wall) — then that strong edge is the frame's inner edge (frame to
     glass) and the earlier peak the back face's own. Peaks need ``min_prominence``; an end of the sweep is
     none. None without peaks."""
-    from scipy.signal import find_peaks
-
-    filled = np.where(np.isfinite(score), score, np.nanmin(score))
-    peaks, properties = find_peaks(filled, prominence=settings.min_prominence)
-    beyond = shift_m[peaks] > settings.outline_tolerance_m
-    peaks, prominence = peaks[beyond], properties["prominences"][beyond]
+    peaks, prominence = peak_prominences(np.where(np.isfinite(score), score, np.nanmin(score)))
+    keep = (prominence >= settings.min_prominence) & (shift_m[peaks] > settings.outline_tolerance_m)
+    peaks, prominence = peaks[keep], prominence[keep]
     if not len(peaks):
         return None
     strong = np.flatnonzero(prominence >= settings.strong_fraction * prominence.max())
@@ -247,6 +244,28 @@ def _back_face_peak(
     if framed:
         return int(peaks[max(framed, key=lambda i: prominence[i])])
     return int(peaks[strong])
+
+
+def peak_prominences(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The local maxima of a 1D array (a plateau's middle; the ends are none) and their prominences: the height
+    over the higher of the two lowest points between the peak and a higher one on each side (or the end).
+    What ``scipy.signal.find_peaks`` gives, without importing scipy.signal (a second per job)."""
+    values = np.asarray(values, dtype=np.float64)
+    change = np.flatnonzero(np.diff(values) != 0) + 1
+    starts = np.concatenate([[0], change])
+    ends = np.concatenate([change, [len(values)]]) - 1
+    level = values[starts]
+    inner = np.arange(1, len(starts) - 1)
+    top = inner[(level[inner] > level[inner - 1]) & (level[inner] > level[inner + 1])]
+    peaks = (starts[top] + ends[top]) // 2
+    prominences = np.empty(len(peaks))
+    for j, (peak, height) in enumerate(zip(peaks, values[peaks])):
+        higher_left = np.flatnonzero(values[:peak] > height)
+        higher_right = np.flatnonzero(values[peak + 1 :] > height)
+        left = values[higher_left[-1] + 1 if len(higher_left) else 0 : peak + 1].min()
+        right = values[peak : peak + 1 + (higher_right[0] if len(higher_right) else len(values))].min()
+        prominences[j] = height - max(left, right)
+    return peaks, prominences
 
 
 def _edge_shift_m(camera, centre, normal, outline, axes, depths) -> np.ndarray:
