@@ -82,6 +82,8 @@ def test_the_back_face_peak_is_the_strong_edge_nearest_the_prior_or_a_weaker_one
     assert depths[_back_face_peak(bumps((0.3, 5.0), (0.7, 9.0)), shift, depths, settings)] == pytest.approx(0.3)  # glazing bar beyond
     assert depths[_back_face_peak(bumps((0.3, 1.5), (0.5, 9.0)), shift, depths, settings)] == pytest.approx(0.3)  # 6 cm frame
     assert depths[_back_face_peak(bumps((0.2, 1.5), (0.8, 9.0)), shift, depths, settings)] == pytest.approx(0.8)  # 18 cm: no frame
+    # the frame's outer edge is the peak just before its inner one; a stronger one further out lies on the reveal
+    assert depths[_back_face_peak(bumps((0.25, 2.5), (0.4, 1.5), (0.5, 9.0)), shift, depths, settings)] == pytest.approx(0.4)
     assert depths[_back_face_peak(bumps((0.05, 9.0), (0.6, 5.0)), shift, depths, settings)] == pytest.approx(0.6)  # the outline's own edge
     assert _back_face_peak(bumps((0.5, 0.3)), shift, depths, settings) is None  # nothing stands out
     # the depth source's estimate picks among strong edges, and the frame rule still applies to the one it picks
