@@ -6,7 +6,7 @@ import pytest
 
 from facade3d.camera import PinholeCamera
 from facade3d.openings import SurveyedOpening, prism_relief
-from facade3d.reveal import RevealSettings, _back_face_peak, image_gradient, reveal_depth
+from facade3d.reveal import RevealSettings, _back_face_peak, image_gradient, reveal_depth, reveal_sweep
 
 CENTRE = np.zeros(3)
 NORMAL = np.array([0.0, -1.0, 0.0])  # out of the wall, towards the cameras at y < 0; plane axes: s = x, t = z
@@ -39,7 +39,8 @@ def oblique() -> PinholeCamera:
 
 
 def measure(camera, image, settings=RevealSettings(), prior_m=float("nan")):
-    return reveal_depth(image_gradient(image), lambda pixels: pixels, camera, CENTRE, NORMAL, OUTLINE, settings, prior_m)
+    sweep = reveal_sweep(image_gradient(image), lambda pixels: pixels, camera, CENTRE, NORMAL, OUTLINE, settings)
+    return None if sweep is None else reveal_depth(sweep, settings, prior_m)
 
 
 @pytest.mark.parametrize("depth_m", [0.15, 0.35, 0.8, 1.5])

@@ -39,7 +39,7 @@ log = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class RevealSettings:
-    """Settings of :func:`reveal_depth`: the depths swept (m); how far (image px) a back-face edge must move
+    """Settings of :func:`reveal_sweep` and :func:`reveal_depth`: the depths swept (m); how far (image px) a back-face edge must move
     off the outline to count and how far (m on the wall) a peak must lie from it (the outline's own edge,
     within the survey's and the resection's error); the peaks' least prominence (grey levels per pixel across
     the edge) and the share of the most prominent's that makes one strong; a window frame's widest (m);
@@ -82,11 +82,12 @@ def reveal_protrusions(
     link_m: float = 0.6,
     settings: RevealSettings = RevealSettings(),
 ) -> list[Element]:
-    """Elements whose reveal gives their recess (source ``reveal``): each surveyed opening without back-face points
-    (:func:`facade3d.openings.surveyed_openings` on each wall plane, ``on_plane_m`` and ``link_m`` as there) gives
-    :func:`reveal_depth`, seen by ``camera`` (the resected reference photo) in ``image`` (the rectified photo, grey;
-    ``to_image`` maps photo pixels to it), to the elements most of whose blob (``instances`` on the ``grid``) lies
-    inside its outline. Elements without a measurement keep theirs."""
+    """Elements whose reveal gives their recess (source ``reveal``). Each surveyed opening without back-face
+    points (:func:`facade3d.openings.surveyed_openings` on each wall plane, ``on_plane_m`` and ``link_m`` as
+    there), seen by ``camera`` (the resected reference photo) in ``image`` (the rectified photo, grey;
+    ``to_image`` maps photo pixels to it), is swept (:func:`reveal_sweep`), and its recess (:func:`reveal_depth`,
+    the element's depth-source protrusion as the prior) goes to the elements most of whose blob (``instances``
+    on the ``grid``) lies inside its outline. Elements without a measurement keep theirs."""
     from .openings import surveyed_openings
     from .resection import rays_plane
 
@@ -109,9 +110,8 @@ def reveal_protrusions(
                 continue
             key = (k, around[0].name)
             if key not in measured:
-                measured[key] = reveal_depth(
-                    gradient, to_image, camera, plane.centre, plane.normal, around[0].hull, settings, element.protrusion_m
-                )
+                sweep = reveal_sweep(gradient, to_image, camera, plane.centre, plane.normal, around[0].hull, settings)
+                measured[key] = None if sweep is None else reveal_depth(sweep, settings, element.protrusion_m)
             found = measured[key]
             if found is None:
                 log.info("%s: the reveal of its surveyed outline %s does not show: depth source kept", element.name, around[0].name)
@@ -143,23 +143,9 @@ class RevealSweep:
     edges: np.ndarray
 
 
-def reveal_depth(
-    gradient: np.ndarray,
-    to_image: Callable[[np.ndarray], np.ndarray],
-    camera: PinholeCamera,
-    centre: np.ndarray,
-    normal: np.ndarray,
-    outline_st: np.ndarray,
-    settings: RevealSettings = RevealSettings(),
-    prior_m: float = float("nan"),
-) -> RevealDepth | None:
-    """The recess depth of the opening with ``outline_st`` (k, 2) (s, t) metres on the wall plane through ``centre``
-    with outward unit ``normal`` (axes of :func:`facade3d.plane.plane_axes`), seen by ``camera`` in the image whose
-    :func:`image_gradient` is ``gradient``; ``to_image`` maps photo pixels (n, 2) to that image's pixels. None where
-    the reveal does not show (the module's docstring)."""
-    sweep = reveal_sweep(gradient, to_image, camera, centre, normal, outline_st, settings)
-    if sweep is None:
-        return None
+def reveal_depth(sweep: RevealSweep, settings: RevealSettings = RevealSettings(), prior_m: float = float("nan")) -> RevealDepth | None:
+    """The recess a :func:`reveal_sweep` shows; ``prior_m``, the depth source's estimate, picks among its strong
+    edges. None where no edge stands out (the module's docstring)."""
     chosen = _back_face_peak(sweep.score, sweep.shift_m, sweep.depths_m, settings, prior_m)
     if chosen is None:
         return None
@@ -178,8 +164,11 @@ def reveal_sweep(
     outline_st: np.ndarray,
     settings: RevealSettings = RevealSettings(),
 ) -> RevealSweep | None:
-    """The edge strength along the back face's far edges at each candidate depth (:func:`reveal_depth`'s
-    arguments); None where the outline spans no area, lies behind the camera, or no far edge ever shows."""
+    """The edge strength along the back face's far edges at each candidate depth, for the opening with ``outline_st``
+    (k, 2) (s, t) metres on the wall plane through ``centre`` with outward unit ``normal`` (axes of
+    :func:`facade3d.plane.plane_axes`), seen by ``camera`` in the image whose :func:`image_gradient` is ``gradient``
+    (``to_image`` maps photo pixels (n, 2) to that image's pixels). None where the outline spans no area, lies
+    behind the camera, or no far edge ever shows (seen square-on or from afar)."""
     outline = _convex(np.asarray(outline_st, dtype=np.float64))
     if outline is None:
         return None
