@@ -10,7 +10,7 @@ For each seed a copy of the workflow renders the campaign of
 runs every façade to its deviation report and Table 1, in oracle mode (exact depth and
 labels) and network mode (the demo's trained networks). ``--survey`` leaves out what a
 lighter survey would not have (openings' back faces; their outlines too). Printed per façade and in total:
-openings found / spurious, protrusion error per class (and the depth source's own, before the
+openings found / spurious / measured from the reveal (:mod:`facade3d.reveal`), protrusion error per class (and the depth source's own, before the
 survey's back faces take precedence), the model's distance to the true surface (mean and p95;
 all vertices, and those on the true wall by the exact labels), the share of the true visible
 wall and opening surfaces within 5 cm of the model, converged, the check points' RMSE, and how far the
@@ -225,6 +225,7 @@ def measure(root: Path, facades: list[str]) -> pd.DataFrame:
                 "openings": len(mine),
                 "found": len(matched),
                 "spurious": spurious,
+                "from_reveal": int((matched.get("estimate_source", pd.Series(dtype=str)) == "reveal").sum()),
                 "window_mae_m": matched.loc[matched["class"] == "window", "abs_error_m"].mean(),
                 "door_mae_m": matched.loc[matched["class"] == "door", "abs_error_m"].mean(),
                 "worst_m": matched["abs_error_m"].max(),
@@ -336,6 +337,7 @@ def main() -> None:
         "openings",
         "found",
         "spurious",
+        "from_reveal",
         "window_mae_m",
         "door_mae_m",
         "worst_m",
@@ -358,6 +360,7 @@ def main() -> None:
         openings=("openings", "sum"),
         found=("found", "sum"),
         spurious=("spurious", "sum"),
+        from_reveal=("from_reveal", "sum"),
         window_mae_m=("window_mae_m", "mean"),
         door_mae_m=("door_mae_m", "mean"),
         worst_m=("worst_m", "max"),
