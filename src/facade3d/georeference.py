@@ -182,8 +182,8 @@ def register_on_walls(
         for j, opening in enumerate(found):
             inside = mine & (which == j)
             depth, source = opening.depth_m, f"survey ({opening.back_points} back-face points)"
-            revealed = _revealed(cloud["instance"][inside], elements)
-            if not np.isfinite(depth) and revealed is not None:
+            revealed = None if np.isfinite(depth) else _revealed(cloud["instance"][inside], elements)
+            if revealed is not None:
                 depth, source = float(revealed["protrusion_m"]), f"reveal ({revealed['element']} in elements.csv)"
             elif not np.isfinite(depth) and inside.sum() >= 10:
                 depth, source = back_face_depth(relief[inside])[0], "depth (back-face mode inside the surveyed outline)"

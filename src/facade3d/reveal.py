@@ -216,8 +216,8 @@ def _back_face_peak(
     source's estimate), or without one the first (going inwards, the first strong edge after the smooth reveal;
     glazing bars and mullions lie further in), unless a weaker peak before it lies within a window frame's
     width (``frame_width_m`` of shift on the wall) — then that strong edge is the frame's inner edge (frame to
-    glass) and the peak just before it the back face's own (those further out lie on the reveal). Peaks need ``min_prominence``; an end of the sweep is
-    none. None without peaks."""
+    glass) and the peak just before it the back face's own (those further out lie on the reveal). Peaks need
+    ``min_prominence``; an end of the sweep is none. None without peaks."""
     peaks, prominence = peak_prominences(np.where(np.isfinite(score), score, np.nanmin(score)))
     keep = (prominence >= settings.min_prominence) & (shift_m[peaks] > settings.outline_tolerance_m)
     peaks, prominence = peaks[keep], prominence[keep]

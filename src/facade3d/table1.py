@@ -99,21 +99,21 @@ def table1_markdown(matched: pd.DataFrame, spurious: pd.DataFrame) -> str:
         table[f"{source} error (m)"] = wide[("abs_error_m", source)]
     table["status"] = first["status"]
     scored = matched.dropna(subset=["abs_error_m"])
-    if "depth_estimate_m" in scored:  # the depth source's own estimate, before the survey's or the reveal's took over
-        scored = scored.assign(
-            depth_alone_error_m=(scored["depth_estimate_m"] - scored["truth_m"]).abs(),
-            measured=scored["estimate_source"].isin(["survey", "reveal"]),
-        )
-        per_class = scored.groupby(["source", "class"]).agg(
+    scored = scored.assign(  # the depth source's own estimate, before the survey's or the reveal's took over
+        depth_alone_error_m=(scored["depth_estimate_m"] - scored["truth_m"]).abs(),
+        measured=scored["estimate_source"].isin(["survey", "reveal"]),
+    )
+    per_class = (
+        scored.groupby(["source", "class"])
+        .agg(
             mean=("abs_error_m", "mean"),
             max=("abs_error_m", "max"),
             count=("abs_error_m", "count"),
             measured=("measured", "sum"),
             depth_alone_mean=("depth_alone_error_m", "mean"),
         )
-        per_class = per_class.round(4)
-    else:
-        per_class = scored.groupby(["source", "class"])["abs_error_m"].agg(["mean", "max", "count"]).round(4)
+        .round(4)
+    )
     found = [
         f"{source}: found {int(((matched['source'] == source) & (matched['status'] == 'matched')).sum())} of "
         f"{int(((matched['source'] == source) & matched['status'].isin(['matched', 'not found'])).sum())} openings with a protrusion, "
