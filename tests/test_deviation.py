@@ -26,7 +26,7 @@ from facade3d.deviation.files import write_deviation_csv, write_deviation_ply, w
 from facade3d.deviation.stats import deviation_stats
 from facade3d.deviation.summary import campaign_summary, comparison_markdown, comparison_table, summary_markdown
 from facade3d.errors import InputError
-from facade3d.exchange import read_ply
+from facade3d.exchange import read_ply, write_csv_columns
 from facade3d.survey import read_survey
 
 # Campaign coordinates in the national grid: the origin must be taken off in float64.
@@ -249,6 +249,24 @@ def test_csv_columns(tmp_path):
     write_deviation_csv(tmp_path / "b.csv", evaluation, uv=[[4, 5]])
     table = pd.read_csv(tmp_path / "b.csv")
     assert table.iloc[0].tolist() == [1.0, 2.0, 3.0, 4, 5, 0.25, -0.125]
+
+
+def test_csv_columns_are_what_pandas_writes(tmp_path):
+    rng = np.random.default_rng(3)
+    columns = {"x": rng.normal(0, 50, 300), "u": rng.integers(-5, 500, 300), "tiny": rng.normal(0, 1e-7, 300), "d": rng.normal(0, 1, 300)}
+    columns["x"][[4, 9]] = np.nan
+    columns["d"][[9, 20]] = np.nan
+    columns["x"][5], columns["tiny"][6], columns["d"][7] = -0.0, np.inf, -np.inf
+    write_csv_columns(tmp_path / "ours.csv", columns)
+    pd.DataFrame(columns).to_csv(tmp_path / "pandas.csv", index=False, float_format="%.6f", lineterminator="\n")
+    assert (tmp_path / "ours.csv").read_bytes() == (tmp_path / "pandas.csv").read_bytes()
+    write_csv_columns(tmp_path / "empty.csv", {"x": np.array([]), "u": np.array([], dtype=int)})
+    assert (tmp_path / "empty.csv").read_text() == "x,u\n"
+    with pytest.raises(ValueError, match="different lengths"):
+        write_csv_columns(tmp_path / "bad.csv", {"x": np.zeros(2), "y": np.zeros(3)})
+    with pytest.raises(ValueError, match="integer and float"):
+        write_csv_columns(tmp_path / "bad.csv", {"flag": np.array([True, False])})
+    assert not (tmp_path / "bad.csv").exists()
 
 
 def test_grid_map_and_histogram_pngs(tmp_path):
@@ -566,9 +584,12 @@ def brute_force_signed_distance(points, mesh, triangles):
     return np.array(out)
 
 
-def test_signed_distances_equal_a_brute_force_search_on_a_random_mesh():
+@pytest.mark.parametrize("few_faces", [0, 10**6], ids=["kd-trees", "box by box"])
+def test_signed_distances_equal_a_brute_force_search_on_a_random_mesh(monkeypatch, few_faces):
     """Faces of 1 cm to 20 m (several of _faces_within's size classes), some centred near the origin, some far from
-    it, and points near them and far from them: every distance and sign as the face-by-face search gives it."""
+    it, and points near them and far from them: every distance and sign as the face-by-face search gives it, with
+    the faces paired through kd-trees and box by box."""
+    monkeypatch.setattr("facade3d.deviation.distances.FEW_FACES", few_faces)
     rng = np.random.default_rng(11)
     sizes = rng.choice([0.01, 0.3, 2.0, 20.0], 60)
     corners = rng.uniform(-10, 10, (60, 1, 3)) + rng.normal(0, 1, (60, 3, 3)) * sizes[:, None, None]

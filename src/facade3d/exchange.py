@@ -99,6 +99,28 @@ def write_text(path: str | PathLike[str], text: str) -> None:
         tmp.write_text(text, encoding="utf-8")
 
 
+def write_csv_columns(path: str | PathLike[str], columns: dict[str, np.ndarray], float_format: str = "%.6f") -> None:
+    """A CSV of equal-length integer or float columns (floats by ``float_format``, NaN empty): byte for byte what
+    ``pandas.DataFrame.to_csv(index=False, float_format=..., lineterminator="\\n")`` writes, in about a third of
+    its time (one formatting per row instead of one per value); written atomically."""
+    values = [np.asarray(column) for column in columns.values()]
+    if len({len(column) for column in values}) > 1:
+        raise ValueError(f"columns of different lengths: {[len(column) for column in values]}")
+    kinds = [column.dtype.kind for column in values]
+    if not set(kinds) <= {"i", "u", "f"}:
+        raise ValueError(f"only integer and float columns can be written, got dtypes {[str(c.dtype) for c in values]}")
+    formats = ["%d" if kind in "iu" else float_format for kind in kinds]
+    rows = [",".join(formats) % row for row in zip(*(column.tolist() for column in values))]
+    gaps = np.zeros(len(rows), dtype=bool)
+    for column, kind in zip(values, kinds):
+        if kind == "f":
+            gaps |= np.isnan(column)
+    for i in np.flatnonzero(gaps):  # a row with a NaN, value by value
+        rows[i] = ",".join("" if kind == "f" and np.isnan(c[i]) else f % c[i] for f, c, kind in zip(formats, values, kinds))
+    with atomic_path(path) as tmp:
+        tmp.write_text(",".join(columns) + "\n" + "".join(row + "\n" for row in rows), encoding="utf-8")
+
+
 def read_rgb(path: str | PathLike[str]) -> np.ndarray:
     """An image file as (h, w, 3) uint8 RGB; ValueError naming the file when it is not an image.
 

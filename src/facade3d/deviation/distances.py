@@ -53,6 +53,7 @@ from ..plane import fit_plane
 
 DEGENERATE_AREA_M2 = 1e-12  # faces below this area have no normal and are left out
 TIE_M = 1e-9  # faces this much further than the closest one are equally close (an edge, a corner)
+FEW_FACES = 64  # a size class of faces this small is paired with the points box by box, not by kd-trees
 LEVEL_M = 1e-5  # a vertex this close to the closest face's plane counts as in front (float32 models)
 
 
@@ -182,28 +183,33 @@ def closest_points_on_triangles(triangles: np.ndarray, points: np.ndarray) -> np
 def _faces_within(points: np.ndarray, faces: np.ndarray, radius: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(point index, face index) pairs (int64) of every face (t, 3, 3) whose bounding box lies
     within ``radius`` (n,) of the point (n, 3). Points grouped by radius and faces by size (within
-    4x each) pair up through kd-trees of the points and of the boxes' centres."""
+    4x each) pair up through kd-trees of the points and of the boxes' centres; a size class of at
+    most ``FEW_FACES`` faces (a survey mesh's few large wall and ground faces, which a kd-tree would
+    pair with nearly every point) is tested box by box instead."""
     from scipy.spatial import cKDTree
 
     low, high = faces.min(axis=1), faces.max(axis=1)
     centres, half = (low + high) / 2, np.linalg.norm(high - low, axis=1) / 2
     face_class = np.ceil(np.log(np.maximum(half, 1e-2)) / np.log(4.0)).astype(np.int64)
     point_class = np.ceil(np.log(np.maximum(radius, 1e-2)) / np.log(4.0)).astype(np.int64)
-    face_groups = [
-        (members, cKDTree(centres[members]), half[members].max())
-        for members in (np.flatnonzero(face_class == c) for c in np.unique(face_class))
-    ]
+    face_groups = [np.flatnonzero(face_class == c) for c in np.unique(face_class)]
+    many = [(members, cKDTree(centres[members]), half[members].max()) for members in face_groups if len(members) > FEW_FACES]
+    few = np.concatenate([members for members in face_groups if len(members) <= FEW_FACES] + [np.empty(0, np.int64)])
     point_ids, face_ids = [], []
     for c in np.unique(point_class):
         members = np.flatnonzero(point_class == c)
         tree, reach = cKDTree(points[members]), radius[members].max()
-        for face_members, face_tree, face_half in face_groups:
+        for face_members, face_tree, face_half in many:
             pairs = tree.sparse_distance_matrix(face_tree, reach + face_half, output_type="ndarray")
             point_id, face_id = members[pairs["i"]], face_members[pairs["j"]]
             # a box within r of a point has its centre within r + its half diagonal (1 nm spare for rounding)
             close = pairs["v"] <= radius[point_id] + half[face_id] + 1e-9
             point_ids.append(point_id[close])
             face_ids.append(face_id[close])
+        for face in few:
+            inside = np.all((points[members] >= low[face] - reach) & (points[members] <= high[face] + reach), axis=1)
+            point_ids.append(members[inside])
+            face_ids.append(np.full(int(inside.sum()), face, dtype=np.int64))
     point_id, face_id = np.concatenate(point_ids), np.concatenate(face_ids)
     point = points[point_id]
     gap = np.maximum(np.maximum(low[face_id] - point, point - high[face_id]), 0.0)

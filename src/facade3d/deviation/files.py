@@ -5,10 +5,9 @@ from __future__ import annotations
 from os import PathLike
 
 import numpy as np
-import pandas as pd
 
 from ..crs import LocalOrigin
-from ..exchange import atomic_path, with_ply_names, write_ply
+from ..exchange import with_ply_names, write_csv_columns, write_ply
 from .evaluation import MEASURES, Evaluation, FacadeDeviation
 from .figures import HistogramRow, deviation_grid, scale_colours, write_histogram_png, write_map_png
 
@@ -16,14 +15,13 @@ from .figures import HistogramRow, deviation_grid, scale_colours, write_histogra
 def write_deviation_csv(path: str | PathLike[str], evaluation: Evaluation, uv: np.ndarray | None = None) -> None:
     """Per vertex: x, y, z (local metres), u, v (with ``uv``), distance_to_survey_m and, when known,
     signed_distance_to_truth_m."""
-    table = pd.DataFrame(evaluation.vertices, columns=["x", "y", "z"])
+    columns = dict(zip("xyz", np.asarray(evaluation.vertices, dtype=np.float64).T))
     if uv is not None:
-        table["u"], table["v"] = np.asarray(uv, dtype=np.int64).T
-    table["distance_to_survey_m"] = evaluation.to_survey
+        columns["u"], columns["v"] = np.asarray(uv, dtype=np.int64).T
+    columns["distance_to_survey_m"] = np.asarray(evaluation.to_survey, dtype=np.float64)
     if evaluation.to_truth is not None:
-        table["signed_distance_to_truth_m"] = evaluation.to_truth
-    with atomic_path(path) as tmp:
-        table.to_csv(tmp, index=False, float_format="%.6f", lineterminator="\n")
+        columns["signed_distance_to_truth_m"] = np.asarray(evaluation.to_truth, dtype=np.float64)
+    write_csv_columns(path, columns)
 
 
 def write_deviation_ply(
