@@ -110,7 +110,8 @@ def write_csv_columns(path: str | PathLike[str], columns: dict[str, np.ndarray],
     if not set(kinds) <= {"i", "u", "f"}:
         raise ValueError(f"only integer and float columns can be written, got dtypes {[str(c.dtype) for c in values]}")
     formats = ["%d" if kind in "iu" else float_format for kind in kinds]
-    rows = [",".join(formats) % row for row in zip(*(column.tolist() for column in values))]
+    row_format = ",".join(formats)
+    rows = [row_format % row for row in zip(*(column.tolist() for column in values))]
     gaps = np.zeros(len(rows), dtype=bool)
     for column, kind in zip(values, kinds):
         if kind == "f":

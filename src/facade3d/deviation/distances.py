@@ -198,7 +198,8 @@ def _faces_within(points: np.ndarray, faces: np.ndarray, radius: np.ndarray) -> 
     point_ids, face_ids = [], []
     for c in np.unique(point_class):
         members = np.flatnonzero(point_class == c)
-        tree, reach = cKDTree(points[members]), radius[members].max()
+        mine = points[members]
+        tree, reach = cKDTree(mine), radius[members].max()
         for face_members, face_tree, face_half in many:
             pairs = tree.sparse_distance_matrix(face_tree, reach + face_half, output_type="ndarray")
             point_id, face_id = members[pairs["i"]], face_members[pairs["j"]]
@@ -207,7 +208,7 @@ def _faces_within(points: np.ndarray, faces: np.ndarray, radius: np.ndarray) -> 
             point_ids.append(point_id[close])
             face_ids.append(face_id[close])
         for face in few:
-            inside = np.all((points[members] >= low[face] - reach) & (points[members] <= high[face] + reach), axis=1)
+            inside = np.all((mine >= low[face] - reach) & (mine <= high[face] + reach), axis=1)
             point_ids.append(members[inside])
             face_ids.append(np.full(int(inside.sum()), face, dtype=np.int64))
     point_id, face_id = np.concatenate(point_ids), np.concatenate(face_ids)
