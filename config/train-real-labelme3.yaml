@@ -1,4 +1,4 @@
-# A candidate for the shipped segmentation model: config/train-real.yaml's data, network,
+# A candidate that was not shipped (session 19): config/train-real.yaml's data, network,
 # crops and schedule with LabelMeFacade's 90 training photos three times per epoch (930 images
 # an epoch instead of 750): v1 calls 60 % of the windows in its own LabelMeFacade training photos
 # building, where CMP's and the synthetic façades' windows it fits. Compiled (needs g++; about
