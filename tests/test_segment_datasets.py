@@ -7,7 +7,7 @@ import pytest
 
 from facade3d.classes import CMP, ETRIMS, FACADE, RUEMONGE, labels_from_colours, to_facade_classes
 from facade3d.errors import InputError
-from facade3d.segment.datasets import load_cmp, load_labelmefacade, load_ruemonge, read_sample, training_records
+from facade3d.segment.datasets import SegmentationRecord, load_cmp, load_labelmefacade, load_ruemonge, read_sample, training_records
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 needs_data = pytest.mark.skipif(not DATA.is_dir(), reason=f"{DATA} not present")
@@ -72,3 +72,24 @@ def test_training_records_repeat_a_dataset():
     assert training_records(parts, {"labelmefacade": 3}) == ["c1", "c2", "l1", "l1", "l1"]
     with pytest.raises(ValueError, match="ruemonge"):
         training_records(parts, {"ruemonge": 2})
+
+
+def test_training_records_mark_partial_labels_in_the_training_part_only():
+    def record(name, scheme=ETRIMS):
+        return SegmentationRecord(name, Path(f"{name}.jpg"), Path(f"{name}.png"), scheme, True)
+
+    parts = {
+        "cmp": {"train": [record("c1", CMP)], "val": [], "test": []},
+        "labelmefacade": {"train": [record("l1")], "val": [record("lv")], "test": [record("lt")]},
+    }
+    marked = training_records(parts, {"labelmefacade": 2}, {"labelmefacade": {"building": ["building", "window"]}})
+    assert [(r.name, r.partial_labels) for r in marked] == [
+        ("c1", ()),
+        ("l1", (("building", ("building", "window")),)),
+        ("l1", (("building", ("building", "window")),)),
+    ]
+    assert parts["labelmefacade"]["val"][0].partial_labels == ()
+    with pytest.raises(ValueError, match="partial_labels names dataset"):
+        training_records(parts, {}, {"ruemonge": {"void": ["sky"]}})
+    with pytest.raises(ValueError, match="cmp has no class 'building'"):
+        training_records(parts, {}, {"cmp": {"building": ["window"]}})

@@ -280,6 +280,10 @@ def test_cli_train_segment_and_evaluate(tmp_path, capsys):
                 "--repeat",
                 "labelmefacade",
                 "2",
+                "--partial-label",
+                "labelmefacade",
+                "building",
+                "building,window",
                 "--weights",
                 str(weights),
                 "--model",
@@ -301,6 +305,7 @@ def test_cli_train_segment_and_evaluate(tmp_path, capsys):
     assert weights.is_file() and Path(str(weights) + ".json").is_file()
     data = json.loads(Path(str(weights) + ".json").read_text())["training"]["data"]
     assert data["repeat"] == {"labelmefacade": 2} and data["datasets"]["labelmefacade"]["test"] == 2
+    assert data["partial_labels"] == {"labelmefacade": {"building": ["building", "window"]}}
     assert main(["segment", str(tmp_path / "lmf" / "images" / "img3.jpg"), "--weights", str(weights), "--out", str(tmp_path / "out")]) == 0
     labels = np.array(Image.open(tmp_path / "out" / "img3_labels.png"))
     full = np.array(Image.open(tmp_path / "out" / "img3_labels_full.png"))
@@ -350,6 +355,26 @@ def test_training_tensors_repeat_a_dataset_and_follow_the_input_shape(tmp_path):
     assert isinstance(native.augment, CropAugment) and native.short_side == 256
     with pytest.raises(ValueError, match="repeat names dataset"):
         training_tensors({"labelmefacade": tmp_path / "lmf"}, SegmentationSettings(repeat={"cmp": 2}))
+
+
+def test_partial_labels_become_a_set_code_in_training_only(tmp_path):
+    write_labelmefacade(tmp_path / "lmf", np.random.default_rng(2))
+    opening = ["building", "window", "door"]
+    settings = SegmentationSettings(seed=7, partial_labels={"labelmefacade": {"building": opening}})
+    train, _, record = training_tensors({"labelmefacade": tmp_path / "lmf"}, settings)
+    assert record["partial_labels"] == {"labelmefacade": {"building": opening}}
+    code = len(target_codes(ETRIMS)[1])  # the first code after the global sets
+    assert train.sets.shape[0] == code + 1 and train.sets[code].nonzero()[0].tolist() == sorted(ETRIMS.index(c) for c in opening)
+    codes = train.sample(0)[1]
+    assert (codes == code).any() and not (codes == ETRIMS.index("building")).any()
+    held_out = SegmentationTensors(load_split("labelmefacade", tmp_path / "lmf", 7)["test"], ETRIMS)  # as drawn
+    assert (held_out.sample(0)[1] == ETRIMS.index("building")).any() and held_out.sets.shape[0] == code
+    with pytest.raises(ValueError, match="no class 'windows' in scheme etrims"):
+        training_tensors(
+            {"labelmefacade": tmp_path / "lmf"}, SegmentationSettings(partial_labels={"labelmefacade": {"building": ["windows"]}})
+        )
+    with pytest.raises(ValueError, match="partial_labels must map"):
+        SegmentationSettings(partial_labels={"labelmefacade": ["building"]})
 
 
 def test_synthetic_training_set_rectified_onto_the_wall(tmp_path):

@@ -317,6 +317,13 @@ properties:
             additionalProperties: {type: integer, minimum: 1}
             description: "Times each epoch sees a dataset's training images, by dataset name (1 when not named), e.g. {labelmefacade: 3}."
             default: {}
+          partial_labels:
+            type: object
+            additionalProperties:
+              type: object
+              additionalProperties: {type: array, minItems: 1, items: {type: string}}
+            description: "Labels known to leave things out, by dataset name: in that dataset's training part, a class read as any of the classes listed, e.g. {labelmefacade: {building: [building, window, door]}} (the loss then scores the probability of the set); validation and test keep the labels as drawn."
+            default: {}
           compile:
             type: boolean
             description: Train the generator through torch.compile (fused kernels, same network; compiling takes a minute or two at the start; benchmarks/throughput.py measures it).

@@ -3,7 +3,7 @@
 facade3d depth IMAGE... --weights W [--facade-size W_M H_M] [--camera S_M T_M D_M] [--out DIR] [--size H W]
 facade3d check-inputs [--samples config/samples.tsv] [--crs EPSG:2100] [--method resection|similarity]
 facade3d segment IMAGE... [--weights W] [--out DIR] [--reference]
-facade3d train-segmentation --data LAYOUT DIR [--data ...] [--repeat LAYOUT N] [--compile] --weights W [--model pix2pix|unet_ce] [--ngf N] [--epochs N]
+facade3d train-segmentation --data LAYOUT DIR [--data ...] [--repeat LAYOUT N] [--partial-label LAYOUT CLASS C1,C2] [--compile] --weights W [--model pix2pix|unet_ce] [--ngf N] [--epochs N]
 facade3d eval-segmentation [--weights W] [--data-root DIR] [--synthetic LAYOUT=DIR] | [--dataset DIR --layout L] [--json F]
 facade3d fetch-data [--data-root DIR] [--dataset cmp labelmefacade] [--url NAME=URL]
 facade3d ship-segmentation --weights W --out resources/models/segmentation-vN.pt [--data-root DIR] [--synthetic LAYOUT=DIR]
@@ -106,6 +106,14 @@ def _segment(args: argparse.Namespace) -> int:
     return 0
 
 
+def _partial_labels(triples: list[list[str]]) -> dict[str, dict[str, list[str]]]:
+    """``--partial-label LAYOUT CLASS C1,C2`` options as :class:`SegmentationSettings`' ``partial_labels``."""
+    labels: dict[str, dict[str, list[str]]] = {}
+    for layout, name, members in triples:
+        labels.setdefault(layout, {})[name] = [m for m in members.split(",") if m]
+    return labels
+
+
 def _train_segmentation(args: argparse.Namespace) -> int:
     from .checkpoint import pick_device
     from .segment.network import SegmentationSettings, train_segmentation, training_tensors
@@ -125,6 +133,7 @@ def _train_segmentation(args: argparse.Namespace) -> int:
         seed=args.seed,
         threads=args.threads,
         repeat={layout: int(times) for layout, times in args.repeat or []},
+        partial_labels=_partial_labels(args.partial_label or []),
         compile=args.compile,
     )
     train, validation, record = training_tensors(data, settings)
@@ -383,6 +392,13 @@ def main(argv: list[str] | None = None) -> int:
     )
     train.add_argument(
         "--repeat", nargs=2, action="append", metavar=("LAYOUT", "N"), help="each epoch sees LAYOUT's training images N times (repeatable)"
+    )
+    train.add_argument(
+        "--partial-label",
+        nargs=3,
+        action="append",
+        metavar=("LAYOUT", "CLASS", "CLASSES"),
+        help="in LAYOUT's training part, CLASS stands for any of the comma-separated CLASSES (labels that leave things out; repeatable)",
     )
     train.add_argument("--weights", required=True, help="checkpoint to write (resumes from <weights>.partial)")
     train.add_argument("--model", default="pix2pix", choices=["pix2pix", "unet_ce"])

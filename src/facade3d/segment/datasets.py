@@ -14,7 +14,8 @@ pick an epoch.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
 from os import PathLike
 from pathlib import Path
 
@@ -35,6 +36,8 @@ class SegmentationRecord:
     scheme: ClassScheme
     colour_coded: bool
     corners: str = ""  # wall corners in the photo (synthetic set): read_sample rectifies onto them
+    #: training only: (source class, target classes it may stand for), for labels known to be partial
+    partial_labels: tuple[tuple[str, tuple[str, ...]], ...] = ()
 
 
 def _folder(root: str | PathLike[str], *parts: str) -> Path:
@@ -157,10 +160,33 @@ def load_split(layout: str, root: str | PathLike[str], seed: int = 2100) -> dict
     return {part: [by_name[n] for n in part_names] for part, part_names in names.items()}
 
 
-def training_records(parts: dict[str, dict[str, list[SegmentationRecord]]], repeat: dict[str, int]) -> list[SegmentationRecord]:
+def training_records(
+    parts: dict[str, dict[str, list[SegmentationRecord]]],
+    repeat: dict[str, int],
+    partial_labels: Mapping[str, Mapping[str, Sequence[str]]] | None = None,
+) -> list[SegmentationRecord]:
     """The training parts of ``parts`` (``{layout: load_split(...)}``) in one list, each dataset's
-    records ``repeat[layout]`` times (once when not named). ValueError for a repeat of a dataset not given."""
-    unknown = sorted(set(repeat) - set(parts))
-    if unknown:
-        raise ValueError(f"repeat names dataset(s) not trained on: {', '.join(unknown)} (trained on: {', '.join(parts)})")
-    return [record for layout, split_parts in parts.items() for record in split_parts["train"] * repeat.get(layout, 1)]
+    records ``repeat[layout]`` times (once when not named).
+
+    ``partial_labels`` ``{layout: {class: [classes]}}`` marks a dataset's labels of ``class`` as
+    standing for any of ``classes`` in its training records only (their validation and test parts
+    keep the labels as drawn), e.g. LabelMeFacade's *building*, drawn over windows nobody outlined.
+    ValueError for a dataset not given, or a class not in the dataset's scheme.
+    """
+    partial_labels = partial_labels or {}
+    for option, named in (("repeat", repeat), ("partial_labels", partial_labels)):
+        unknown = sorted(set(named) - set(parts))
+        if unknown:
+            raise ValueError(f"{option} names dataset(s) not trained on: {', '.join(unknown)} (trained on: {', '.join(parts)})")
+    records = []
+    for layout, split_parts in parts.items():
+        marks = tuple((name, tuple(members)) for name, members in partial_labels.get(layout, {}).items())
+        train = split_parts["train"]
+        if marks:
+            for record in train:
+                unknown = [name for name, _ in marks if name not in record.scheme.names]
+                if unknown:
+                    raise ValueError(f"partial_labels: {layout} has no class {unknown[0]!r} (scheme {record.scheme.name})")
+            train = [replace(record, partial_labels=marks) for record in train]
+        records += train * repeat.get(layout, 1)
+    return records

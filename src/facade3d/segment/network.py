@@ -80,6 +80,9 @@ class SegmentationSettings:
             ``scale_range``, drawn log-uniformly), so the network sees openings larger and smaller than at ``short_side``.
         repeat : times each epoch sees a dataset's training images (``{layout: n}``; 1 when not named),
         to give a small dataset of the photos users bring its weight beside larger ones.
+        partial_labels : ``{layout: {class: [classes]}}``, a dataset's labels of ``class`` read in
+            its training part as "any of ``classes``" (:func:`~.datasets.training_records`), for
+            labels known to leave things out; validation and test keep the labels as drawn.
         compile : train the generator through :func:`facade3d.training.training_module` compiled
         (``benchmarks/throughput.py``).
         ema_decay : validate and keep an exponential moving average of the generator's weights
@@ -107,6 +110,7 @@ class SegmentationSettings:
     crop_scale: tuple[float, float] = (0.75, 1.33)
     decay_share: float = 0.0
     repeat: dict[str, int] = field(default_factory=dict)
+    partial_labels: dict[str, dict[str, list[str]]] = field(default_factory=dict)
     compile: bool = False
     ema_decay: float = 0.0
     precision: str = "fp32"
@@ -137,6 +141,11 @@ class SegmentationSettings:
             raise ValueError(f"gan_mode must be vanilla or lsgan, got {self.gan_mode!r}")
         if any(not isinstance(times, int) or times < 1 for times in self.repeat.values()):
             raise ValueError(f"repeat must give each dataset a whole number of times >= 1, got {self.repeat}")
+        if any(
+            not isinstance(classes, dict) or not all(isinstance(m, (list, tuple)) and m for m in classes.values())
+            for classes in self.partial_labels.values()
+        ):
+            raise ValueError(f"partial_labels must map each dataset to {{class: [classes]}}, got {self.partial_labels}")
         if min(self.ngf, self.ndf, self.epochs, self.batch_size, self.threads) < 1 or self.learning_rate <= 0:
             raise ValueError(f"ngf, ndf, epochs, batch_size, threads must be >= 1 and learning_rate > 0: {self}")
 
@@ -387,10 +396,20 @@ def training_tensors(
     scheme = SCHEMES[settings.scheme]
     augment = SquareAugment() if settings.short_side is None else CropAugment(scale_range=settings.crop_scale)
     train = SegmentationTensors(
-        training_records(splits, settings.repeat), scheme, augment, seed=settings.seed, short_side=settings.short_side
+        training_records(splits, settings.repeat, settings.partial_labels),
+        scheme,
+        augment,
+        seed=settings.seed,
+        short_side=settings.short_side,
     )
     validation = SegmentationTensors([r for parts in splits.values() for r in parts["val"]], scheme, short_side=settings.short_side)
-    record = {"datasets": sizes, "repeat": settings.repeat, "split_seed": settings.seed, "augment": repr(augment)}
+    record = {
+        "datasets": sizes,
+        "repeat": settings.repeat,
+        "partial_labels": settings.partial_labels,
+        "split_seed": settings.seed,
+        "augment": repr(augment),
+    }
     return train, validation if len(validation) else None, record
 
 

@@ -168,6 +168,23 @@ class CropAugment:
         return colour_jitter(image, rng, self.brightness, self.contrast, self.saturation), labels
 
 
+def _with_partial_sets(
+    sets: np.ndarray, records: Sequence[SegmentationRecord], scheme: ClassScheme
+) -> tuple[np.ndarray, dict[tuple[str, ...], int]]:
+    """``sets`` (codes, classes) with a row for each distinct set of the records' ``partial_labels``
+    that is not a row already, and the code of each such set; ValueError for a class not in ``scheme``."""
+    rows, codes = [tuple(row) for row in sets], {}
+    for members in dict.fromkeys(members for record in records for _, members in record.partial_labels):
+        unknown = [m for m in members if m not in scheme.names]
+        if unknown:
+            raise ValueError(f"partial_labels: no class {unknown[0]!r} in scheme {scheme.name} ({', '.join(scheme.names)})")
+        row = tuple(name in members for name in scheme.names)
+        if row not in rows:
+            rows.append(row)
+        codes[members] = rows.index(row)
+    return np.array(rows, dtype=bool), codes
+
+
 class SegmentationTensors(torch.utils.data.Dataset):
     """Records as ``(image (3, h, w) uint8, targets (h, w) int64)``.
 
@@ -175,7 +192,8 @@ class SegmentationTensors(torch.utils.data.Dataset):
     samples scaled to ``short_side`` (aspect kept), and ``augment`` (a :class:`CropAugment`)
     cuts the square crops; without augment such items keep their own size (batch size 1).
     Targets are codes: in eTRIMS those of :func:`~facade3d.classes.target_codes` (``sets``
-    says which classes a code allows), else the scheme's class indices.
+    says which classes a code allows), else the scheme's class indices; a record's
+    ``partial_labels`` add one set code per distinct set of classes after those.
 
     Samples are read once and kept resized in memory (a few hundred facades at 256 px
     are tens of MB). augment : None gives the resized sample; else item ``i`` of epoch
@@ -203,7 +221,7 @@ class SegmentationTensors(torch.utils.data.Dataset):
         self.seed = int(seed)
         self.size = int(size)
         self.short_side = None if short_side is None else int(short_side)
-        self.sets = target_codes(scheme, scheme)[1]
+        self.sets, self._partial_codes = _with_partial_sets(target_codes(scheme, scheme)[1], self.records, scheme)
         self.epoch = 0
         self._cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
@@ -221,6 +239,8 @@ class SegmentationTensors(torch.utils.data.Dataset):
             record = self.records[index]
             image, labels = read_sample(record)
             codes = to_codes(labels, record.scheme, self.scheme)
+            for name, members in record.partial_labels:
+                codes[labels == record.scheme.index(name)] = self._partial_codes[members]
             if self.short_side is None:
                 self._cache[index] = resize_pair(image, codes, self.size)
             else:
