@@ -35,8 +35,12 @@ class FacadeGrid:
         """The grid a depth stage used (its ``depth.json``) over a rectification (``rectify.json``)."""
         import json
 
-        info = json.loads(open(depth_json, encoding="utf-8").read())
-        return cls.of(Rectification.load(rectify_json), *info["grid"], np.array(info["intrinsics"]), info["reference_photo"])
+        return cls.from_info(Rectification.load(rectify_json), json.loads(open(depth_json, encoding="utf-8").read()))
+
+    @classmethod
+    def from_info(cls, rectification: Rectification, info: dict) -> FacadeGrid:
+        """The grid of a depth stage's record (``depth.json``, read) over the full-size ``rectification``."""
+        return cls.of(rectification, *info["grid"], np.array(info["intrinsics"]), info["reference_photo"])
 
     @property
     def shape(self) -> tuple[int, int]:

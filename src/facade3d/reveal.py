@@ -19,6 +19,9 @@ over the depths swept, or no edge stands out of the sweep, there is no measureme
 depth source's protrusion stays. The segmentation's outline is no substitute for the
 survey's: it stops where the reveal looks like wall, which biases the sweep (measured in
 docs/results.md).
+
+:func:`with_survey` is the elements stage's use of the survey: the reveal where the stage reads
+it, then the back-face points (:func:`facade3d.elements.survey_protrusions`).
 """
 
 from __future__ import annotations
@@ -26,13 +29,17 @@ from __future__ import annotations
 import logging
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 
 from .camera import PinholeCamera
-from .elements import Element
+from .elements import Element, survey_protrusions
 from .plane import plane_axes
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 log = logging.getLogger(__name__)
 
@@ -310,3 +317,46 @@ def _sample(gradient: np.ndarray, pixels: np.ndarray) -> np.ndarray:
     rows_cols = pixels.reshape(-1, 2)[:, ::-1].T
     channels = [map_coordinates(gradient[..., c], rows_cols, order=1, mode="constant", cval=0.0) for c in range(2)]
     return np.stack(channels, axis=-1).reshape(pixels.shape)
+
+
+def with_survey(
+    elements: list[Element],
+    instances: np.ndarray,
+    grid,
+    rectification,
+    resection: dict,
+    survey: pd.DataFrame,
+    registration: dict,
+    rectified: np.ndarray | None = None,
+) -> list[Element]:
+    """Elements with what the survey measures of them: the recess of each outlined opening read from its
+    reveal in ``rectified`` (the rectified photo, grey (h, w), over the full-size ``rectification``;
+    None: not read; :func:`facade3d.reveal.reveal_protrusions`), then the back-face points'
+    (:func:`~facade3d.elements.survey_protrusions`), which take precedence. ``resection`` is a ``resection.json`` record,
+    ``survey`` the survey table (:func:`facade3d.survey.read_survey`), ``registration`` the
+    configuration's ``registration`` section (outline codes and the outlines' tolerances)."""
+    from .crs import LocalOrigin
+    from .resection import load_resection
+
+    camera, planes = load_resection(resection)
+    origin = LocalOrigin(tuple(float(resection["local_origin"][k]) for k in "ENH"))
+    survey_local, codes = origin.to_local(survey[["E", "N", "H"]].to_numpy()), survey["code"].to_numpy()
+    outline_codes = registration["outline_codes"]
+    if rectified is not None:
+        from .openings import outline_on_plane_m
+
+        elements = reveal_protrusions(
+            elements,
+            instances,
+            grid,
+            rectified,
+            lambda pixels: rectification.photo_to_rectified(grid.reference, pixels),
+            camera,
+            planes,
+            survey_local,
+            codes,
+            outline_codes,
+            outline_on_plane_m(registration["relief_inlier_m"]),
+            registration["outline_link_m"],
+        )
+    return survey_protrusions(elements, instances, grid, camera, planes, survey_local, codes, outline_codes)
