@@ -1,4 +1,4 @@
-# A candidate (session 21): config/train-real.yaml's data, network, crops and schedule, with
+# A candidate that was not shipped (session 21): config/train-real.yaml's data, network, crops and schedule, with
 # LabelMeFacade's *building* labels read in its training part as "building, window or door".
 # LabelMeFacade outlines some of a street view's windows and doors and paints the rest of the
 # wall building (often whole upper floors), so plain cross-entropy teaches the network to call
@@ -7,7 +7,8 @@
 #
 #   snakemake train_segmentation --configfile config/train-real.yaml config/train-real-partial.yaml --cores 2
 #
-# It writes results/models/segmentation-real-partial.pt; docs/models.md says how it scored.
+# It writes results/models/segmentation-real-partial.pt. It found twice LabelMeFacade's labelled
+# windows but called much else window (window IoU 0.178 against v1's 0.237): docs/models.md.
 segmentation:
   weights: results/models/segmentation-real-partial.pt
   train:
