@@ -41,6 +41,32 @@ def test_instances_rectangles_and_an_arch():
     assert set(np.unique(instances)) == {0, 1, 2, 3}
 
 
+def test_a_row_of_doors_the_segmentation_bridged_is_cut_into_its_doors():
+    labels = np.full((80, 130), BUILDING, np.uint8)
+    for left, height in ((10, 50), (40, 45), (70, 55), (100, 50)):  # garage doors 24 px wide, piers 6 px
+        labels[78 - height : 78, left : left + 24] = DOOR
+    labels[70:78, 34:40] = DOOR  # the pier between the first two read as door at the bottom
+    labels[74:78, 64:70] = DOOR
+    labels[60:78:3, 94:100] = DOOR  # a ragged pier, joined at the bottom
+    labels[77, 94:100] = DOOR
+    assert len(find_elements(labels, ETRIMS, valley=None)[0]) == 1
+    doors, instances = find_elements(labels, ETRIMS)
+    assert [round(e.rect[0]) for e in sorted(doors, key=lambda e: e.rect[0])] == pytest.approx([23, 52, 82, 112], abs=3)
+    assert (instances[:, 10:34] > 0).all(axis=1).sum() == 50 and not instances[74:78, 64:70].any()  # the bridge is no door's
+
+
+def test_convex_and_ragged_openings_are_not_cut():
+    elements, _ = find_elements(drawn_labels(), ETRIMS)  # an arched door among rectangles
+    assert len(elements) == 3
+    labels = np.full((80, 80), BUILDING, np.uint8)
+    labels[10:50, 20:50] = WINDOW
+    labels[14:46, 14:16] = WINDOW  # a shutter's edge, a sliver beside the window, joined by a row
+    labels[30, 16:20] = WINDOW
+    labels[60:75, 10:70] = DOOR
+    labels[60:63, 30:36] = BUILDING  # a notch in a wide door's top
+    assert [e.cls for e in find_elements(labels, ETRIMS)[0]] == ["window", "door"]
+
+
 def test_a_thin_blob_keeps_a_polygon_outline():
     labels = np.full((40, 60), ETRIMS.index("building"), np.uint8)
     labels[10, 5:45] = ETRIMS.index("window")  # one pixel high, 40 long

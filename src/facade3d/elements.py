@@ -47,6 +47,8 @@ RECTANGULAR = 0.95  # blobs filling at least this share of their rectangle count
 PROTRUSION_METHODS = ("back_face", "median", "mean")
 BACK_FACE_BIN_M = 0.01
 BACK_FACE_BAND_M = 0.03
+COMPACT = 0.7  # profile_cuts: the share of its rectangle each part fills
+VALLEY = 0.6  # profile_cuts: a column (row) at most this share of the highest on either side parts two openings
 
 
 @dataclass(frozen=True)
@@ -74,10 +76,66 @@ class Element:
         return f"{self.cls}_{self.instance}"
 
 
+def profile_cuts(mask: np.ndarray, min_area_px: int, valley: float = VALLEY) -> list[np.ndarray]:
+    """A blob (boolean mask) cut into the openings a row of them makes when the segmentation bridges the
+    piers or spandrels between them (X-Y cuts of document layout analysis): where the blob's column (or row)
+    profile, its pixels per column, falls in its interior to at most ``valley`` of the highest column on
+    either side, the blob is cut there (at the deepest such column, then each part again, both ways), as
+    long as each part keeps ``min_area_px`` pixels, its highest column is at least half the other
+    part's, it spans at least a third as many columns, and it fills ``COMPACT`` of the rectangle of its
+    columns and highest column (a ragged edge's sliver, a ragged blob, is no row of openings). The valley's
+    own columns (the bridge: those at most ``valley`` of the lower side's highest) go to neither part, so
+    the pier read as opening is not recessed with them. A convex blob (a window, an arched door) has no such
+    valley and stays whole. Returns the parts' masks (the blob itself when nothing is cut)."""
+    parts, done = [mask], []
+    while parts:
+        part = parts.pop()
+        cut = _deepest_cut(part, min_area_px, valley)
+        if cut is None:
+            done.append(part)
+            continue
+        axis, start, stop = cut
+        lines = np.arange(part.shape[1 - axis])
+        before = part & np.expand_dims(lines < start, axis=axis)
+        after = part & np.expand_dims(lines >= stop, axis=axis)
+        parts += [before, after]
+    return done
+
+
+def _deepest_cut(mask: np.ndarray, min_area_px: int, valley: float) -> tuple[int, int, int] | None:
+    """(axis, start, stop) of the deepest profile valley of ``mask`` (axis 0: columns, 1: rows; the valley's
+    lines start..stop-1, those at most ``valley`` of the lower side's highest), or None."""
+    best, best_ratio = None, valley
+    for axis in (0, 1):
+        profile = mask.sum(axis=axis)
+        filled = np.nonzero(profile)[0]
+        if len(filled) < 3:
+            continue
+        profile = profile[filled[0] : filled[-1] + 1]
+        left, right = np.maximum.accumulate(profile), np.maximum.accumulate(profile[::-1])[::-1]
+        area = np.cumsum(profile)
+        for i in range(1, len(profile) - 1):
+            (low, high), (short, long) = sorted((left[i - 1], right[i + 1])), sorted((i + 1, len(profile) - i - 1))
+            ratio = profile[i] / low
+            if ratio > best_ratio or low < high / 2 or short < long / 3 or min(area[i], area[-1] - area[i]) < min_area_px:
+                continue
+            compact = area[i] >= COMPACT * (i + 1) * left[i] and area[-1] - area[i] >= COMPACT * (len(profile) - i - 1) * right[i + 1]
+            if compact:
+                low_lines = profile <= valley * low
+                start, stop = i, i + 1
+                while start > 0 and low_lines[start - 1]:
+                    start -= 1
+                while stop < len(profile) and low_lines[stop]:
+                    stop += 1
+                best, best_ratio = (axis, filled[0] + start, filled[0] + stop), ratio
+    return best
+
+
 def find_elements(
-    labels: np.ndarray, scheme: ClassScheme, classes=("window", "door"), min_area_px: int = 30
+    labels: np.ndarray, scheme: ClassScheme, classes=("window", "door"), min_area_px: int = 30, valley: float | None = VALLEY
 ) -> tuple[list[Element], np.ndarray]:
-    """Element instances of ``classes`` in a label grid (h, w) and the instance map (h, w) int32."""
+    """Element instances of ``classes`` in a label grid (h, w) and the instance map (h, w) int32: connected
+    components, each cut where its profile has a valley (:func:`profile_cuts`; ``valley`` None: not cut)."""
     labels = np.asarray(labels)
     if labels.ndim != 2:
         raise ValueError(f"labels must be (h, w), got {labels.shape}")
@@ -85,8 +143,10 @@ def find_elements(
     elements = []
     for cls in classes:
         components, count = ndimage.label(labels == scheme.index(cls))
-        for k in range(1, count + 1):
-            mask = components == k
+        blobs = (components == k for k in range(1, count + 1))
+        if valley is not None:
+            blobs = (part for blob in blobs for part in profile_cuts(blob, min_area_px, valley))
+        for mask in blobs:
             area = int(mask.sum())
             if area < min_area_px:
                 continue
