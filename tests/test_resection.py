@@ -360,6 +360,28 @@ def test_a_wall_the_segmentation_took_for_a_window_stays_on_the_survey_wall(demo
     assert on_wall.sum() > 1000 and np.percentile(distance, 95) < 0.01
 
 
+def test_opening_labels_that_no_element_claims_stay_on_the_survey_wall(demo_front):
+    """Wall pixels labelled door in a column the elements stage dropped: wall, not the network's wavy relief."""
+    (outdir, row, grid, depth, features, elements), survey, _, _, _ = demo_front
+    wall = (features["class"] == ETRIMS.index("building")) & (features["instance"] == 0)
+    column = wall & (features["u"] >= np.percentile(features["u"][wall], 40)) & (features["u"] < np.percentile(features["u"][wall], 45))
+    mislabelled = features.copy()
+    mislabelled["class"][column] = ETRIMS.index("door")
+    mislabelled["z"] = mislabelled["z"] * (1 + 0.05 * np.sin(mislabelled["u"] / 20.0))  # a network's wavy depth
+    registered, _, origin = register_on_walls(
+        mislabelled,
+        grid,
+        resect_demo(demo_front),
+        survey.assign(code=survey["code"].replace("opening", "x")),
+        elements,
+        RegistrationSettings(),
+    )
+    columns = set(zip(features["u"][column], features["v"][column]))
+    in_column = np.array([(u, v) in columns for u, v in zip(registered["u"], registered["v"])])
+    distance = true_distance(outdir, np.column_stack([registered[k][in_column] for k in "xyz"]), origin.offset)
+    assert in_column.sum() > 500 and np.percentile(distance, 95) < 0.01
+
+
 def test_the_resections_blunders_are_named_for_the_other_stages():
     from facade3d.resection import rejected_control_points
 

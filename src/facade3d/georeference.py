@@ -21,8 +21,10 @@ The wall comes from the survey, the relief from the depth source:
    relief inside the outline, and each ray meets the back
    face or a reveal of that prism. Without surveyed outlines the segmentation's elements
    are the openings and keep the depth's relief (scaled to a surveyed back face where the
-   elements stage found one); an element covering more than ``max_opening_share`` of the
-   facade is wall the segmentation mistook, and stays on the wall. Hollow openings (deeper than ``hollow_depth_m``) are put
+   elements stage found one); an opening-labelled point that no element claims (a blob under
+   ``min_area_px``, a column the profile cuts dropped) is wall, as the elements stage judged
+   it; an element covering more than ``max_opening_share`` of the facade is wall the
+   segmentation mistook, and stays on the wall. Hollow openings (deeper than ``hollow_depth_m``) are put
    ``hollow_offset_m`` in and flagged for the mesh to cut.
    Raised features (survey codes ``raised_codes``: ledges, string courses, pilasters) put
    the wall pixels inside the rectangle their points span that far proud of the wall.
@@ -201,6 +203,9 @@ def register_on_walls(
                 relief[inside] = 0.0
                 entry["treatment"] = "no recess measured: on the wall"
             openings.append(entry)
+    if elements is not None and settings.protrude:
+        claimed = np.isin(cloud["instance"], elements.get("instance", pd.Series(dtype=int)).to_numpy(dtype=int))
+        relief[~claimed & ~np.isin(owner, list(surveyed_planes))] = 0.0  # the elements stage found no opening there
     raised_records = []
     for k, plane in enumerate(planes):
         mine = owner == k

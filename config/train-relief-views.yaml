@@ -1,0 +1,18 @@
+# v1's recipe with the moving average held at the full rate, on three times the views (docs/models.md:
+# issue 18's over-fitting check, not shipped unless it says so there): 1 500 demo-recipe and 2 100
+# generalization-recipe façades (v1: 500 / 700) and 9 training views of each real photo made 3D (v1: 3),
+# each with its own drawn relief, camera and sun; validation and test views as many per photo as v1's.
+# About 12 min for the relief set and 3.5 min per epoch on 2 quiet CPU cores (needs g++ for compile):
+#
+#   snakemake train_depth --configfile config/train-relief.yaml config/train-relief-ema.yaml config/train-relief-views.yaml --cores 2
+#
+# It rewrites results/training/relief (other settings than v1's set).
+relief_training_set:
+  synthetic: 1500
+  variety: 2100
+  views: {train: 9, val: 1, test: 1}
+depth:
+  weights: results/models/depth-relief-views.pt
+  train:
+    epochs: 12
+    decay_share: 0
