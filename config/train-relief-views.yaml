@@ -2,7 +2,7 @@
 # issue 18's over-fitting check, not shipped unless it says so there): 1 500 demo-recipe and 2 100
 # generalization-recipe façades (v1: 500 / 700) and 9 training views of each real photo made 3D (v1: 3),
 # each with its own drawn relief, camera and sun; validation and test views as many per photo as v1's.
-# About 12 min for the relief set and 3.5 min per epoch on 2 quiet CPU cores (needs g++ for compile):
+# About 12 min for the relief set and 3.5 min per epoch on 2 quiet CPU cores after the first, compiling one (needs g++ for compile):
 #
 #   snakemake train_depth --configfile config/train-relief.yaml config/train-relief-ema.yaml config/train-relief-views.yaml --cores 2
 #
