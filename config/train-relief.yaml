@@ -1,4 +1,4 @@
-# Training of a relief model (docs/models.md: none is shipped yet): FCRN-18 on metric façade
+# Training of the shipped relief model (docs/models.md: depth-relief-v1): FCRN-18 on metric façade
 # views with exact relief (results/training/relief: both synthetic recipes and the CMP /
 # LabelMeFacade photos made 3D), about 5.4 min per epoch on 2 CPU cores:
 #
