@@ -6,6 +6,7 @@ import pytest
 from facade3d.camera import PinholeCamera
 from facade3d.classes import ETRIMS
 from facade3d.crs import LocalOrigin, crs_label, geographic_position, parse_crs
+from facade3d.exchange import read_exif_focal_px, write_jpeg
 
 
 def test_parse_crs_accepts_codes_and_proj_strings():
@@ -48,6 +49,14 @@ def test_camera_rays_match_projection():
     pixel, depth = camera.project(point[None, :])
     assert pixel[0] == pytest.approx([20, 10])
     assert depth[0] == pytest.approx(7.0 * scale[10, 20])
+
+
+def test_exif_focal_length_is_the_same_for_a_photo_stored_upright(tmp_path):
+    landscape, portrait = tmp_path / "landscape.jpg", tmp_path / "portrait.jpg"
+    write_jpeg(landscape, np.zeros((400, 600, 3), np.uint8), focal_px=720.0)
+    write_jpeg(portrait, np.zeros((600, 400, 3), np.uint8), focal_px=720.0)
+    assert read_exif_focal_px(portrait) == pytest.approx(read_exif_focal_px(landscape))
+    assert read_exif_focal_px(portrait) == pytest.approx(720.0, rel=0.02)  # the 35 mm equivalent is whole millimetres
 
 
 def test_camera_rejects_bad_rotation():

@@ -136,14 +136,19 @@ def read_rgb(path: str | PathLike[str]) -> np.ndarray:
 
 
 def read_exif_focal_px(path: str | PathLike[str]) -> float | None:
-    """Focal length in pixels from EXIF FocalLengthIn35mmFilm (36 mm-wide frame), or None."""
+    """Focal length in pixels from EXIF FocalLengthIn35mmFilm, or None.
+
+    The 35 mm frame's 36 mm side is the image's longer side (as OpenSfM reads it), so a
+    photo stored upright (portrait pixels, no EXIF rotation left) gets the same focal
+    length as the landscape original.
+    """
     try:
         with Image.open(path) as image:
             focal_35mm = image.getexif().get_ifd(0x8769).get(0xA405)
-            width = image.width
+            longer = max(image.size)
     except OSError:
         return None
-    return float(focal_35mm) / 36.0 * width if focal_35mm else None
+    return float(focal_35mm) / 36.0 * longer if focal_35mm else None
 
 
 #: zlib level of every PNG the project writes with Pillow: level 6 (Pillow's default) takes about 3x as long
@@ -161,13 +166,13 @@ def write_png(path: str | PathLike[str], image: np.ndarray) -> None:
 
 
 def write_jpeg(path: str | PathLike[str], image: np.ndarray, focal_px: float | None = None, quality: int = 95) -> None:
-    """uint8 (h, w, 3) -> JPEG; with ``focal_px``, EXIF FocalLength for a 36 mm-wide sensor."""
+    """uint8 (h, w, 3) -> JPEG; with ``focal_px``, EXIF FocalLength for a 36 mm-wide sensor along the longer side."""
     picture = Image.fromarray(np.asarray(image, dtype=np.uint8))
     exif = Image.Exif()
     exif[0x010F] = "facade3d"
     exif[0x0110] = "synthetic pinhole"
     if focal_px is not None:
-        focal_mm = focal_px * 36.0 / picture.width
+        focal_mm = focal_px * 36.0 / max(picture.size)
         details = exif.get_ifd(0x8769)
         details[0x920A] = round(focal_mm, 3)
         details[0xA405] = int(round(focal_mm))
