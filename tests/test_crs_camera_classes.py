@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from PIL import Image
 
 from facade3d.camera import PinholeCamera
 from facade3d.classes import ETRIMS
@@ -57,6 +58,19 @@ def test_exif_focal_length_is_the_same_for_a_photo_stored_upright(tmp_path):
     write_jpeg(portrait, np.zeros((600, 400, 3), np.uint8), focal_px=720.0)
     assert read_exif_focal_px(portrait) == pytest.approx(read_exif_focal_px(landscape))
     assert read_exif_focal_px(portrait) == pytest.approx(720.0, rel=0.02)  # the 35 mm equivalent is whole millimetres
+
+
+def test_exif_focal_length_from_the_focal_plane_resolution(tmp_path):
+    """A DSLR writes no 35 mm equivalent: 50 mm on a 36 mm sensor 600 px wide is 833.3 px."""
+    exif = Image.Exif()
+    details = exif.get_ifd(0x8769)
+    details[0x920A] = 50.0
+    details[0xA20E] = 600 / (36 / 25.4)  # pixels per inch
+    details[0xA210] = 2
+    Image.fromarray(np.zeros((400, 600, 3), np.uint8)).save(tmp_path / "dslr.jpg", exif=exif)
+    assert read_exif_focal_px(tmp_path / "dslr.jpg") == pytest.approx(50 / 36 * 600, rel=1e-3)
+    Image.fromarray(np.zeros((400, 600, 3), np.uint8)).save(tmp_path / "bare.jpg")
+    assert read_exif_focal_px(tmp_path / "bare.jpg") is None
 
 
 def test_camera_rejects_bad_rotation():

@@ -135,20 +135,34 @@ def read_rgb(path: str | PathLike[str]) -> np.ndarray:
         raise ValueError(f"{path}: not a readable image ({exc})") from None
 
 
-def read_exif_focal_px(path: str | PathLike[str]) -> float | None:
-    """Focal length in pixels from EXIF FocalLengthIn35mmFilm, or None.
+#: EXIF FocalPlaneResolutionUnit -> millimetres (2 inch, the standard's default; 3 cm; 4 mm; 5 um).
+EXIF_RESOLUTION_UNIT_MM = {2: 25.4, 3: 10.0, 4: 1.0, 5: 0.001}
 
-    The 35 mm frame's 36 mm side is the image's longer side (as OpenSfM reads it), so a
-    photo stored upright (portrait pixels, no EXIF rotation left) gets the same focal
-    length as the landscape original.
+
+def read_exif_focal_px(path: str | PathLike[str]) -> float | None:
+    """Focal length in pixels from EXIF, or None when the file has none.
+
+    FocalLengthIn35mmFilm first: the 35 mm frame's 36 mm side is the image's longer side
+    (as OpenSfM reads it), so a photo stored upright (portrait pixels, no EXIF rotation
+    left) gets the same focal length as the landscape original. Else FocalLength (mm)
+    times FocalPlaneXResolution (pixels per FocalPlaneResolutionUnit), which cameras
+    that write no 35 mm equivalent (many DSLRs) give; it holds for the sensor's own
+    pixel grid, not for a resized copy.
     """
     try:
         with Image.open(path) as image:
-            focal_35mm = image.getexif().get_ifd(0x8769).get(0xA405)
+            details = image.getexif().get_ifd(0x8769)
             longer = max(image.size)
     except OSError:
         return None
-    return float(focal_35mm) / 36.0 * longer if focal_35mm else None
+    focal_35mm = details.get(0xA405)
+    if focal_35mm:
+        return float(focal_35mm) / 36.0 * longer
+    focal_mm, pixels_per_unit = details.get(0x920A), details.get(0xA20E)
+    unit_mm = EXIF_RESOLUTION_UNIT_MM.get(details.get(0xA210, 2))
+    if focal_mm and pixels_per_unit and unit_mm:
+        return float(focal_mm) * float(pixels_per_unit) / unit_mm
+    return None
 
 
 #: zlib level of every PNG the project writes with Pillow: level 6 (Pillow's default) takes about 3x as long
