@@ -365,6 +365,26 @@ def test_a_known_focal_is_neither_estimated_nor_warned_about(caplog):
     assert caplog.messages == [] and result.focal_source == "sheet" and result.focal_sigma_px is None
 
 
+def test_an_exif_focal_the_points_refuse_is_estimated_instead_and_warned_about(caplog):
+    cropped = unknown_focal(1700.0 / 1.5 / SIZE[0])  # a copy cropped to two thirds keeps the camera's 35 mm focal
+    with caplog.at_level(logging.WARNING, logger="facade3d.resection"):
+        result = resect(SPREAD, CAMERA.project(SPREAD)[0], intrinsics=cropped, focal_source="EXIF")
+    assert result.focal_source == "estimated from 8 control points"
+    assert result.camera.focal_px == pytest.approx(1700.0, rel=1e-6)
+    assert len(caplog.messages) == 1 and caplog.messages[0].startswith("photo p.jpg: only ")
+    assert caplog.messages[0].endswith(
+        "(EXIF): check focal_px and the control points' pixels; estimating the focal length from "
+        "the 8 control points instead (a cropped or resized photo keeps its camera's EXIF)"
+    )
+
+
+@pytest.mark.parametrize("source, points", [("sheet", 8), ("EXIF", 5)])
+def test_a_sheet_focal_or_too_few_points_to_estimate_it_keeps_the_refusal(source, points):
+    cropped = unknown_focal(1700.0 / 1.5 / SIZE[0])
+    with pytest.raises(ResectionError, match=rf"^photo p\.jpg: only \d of {points} control point\(s\) agree .* \({source}\): check"):
+        resect(SPREAD[:points], CAMERA.project(SPREAD[:points])[0], intrinsics=cropped, focal_source=source)
+
+
 def test_six_points_off_a_plane_estimate_the_focal(caplog):
     with caplog.at_level(logging.WARNING, logger="facade3d.resection"):
         result = resect(SPREAD[:6], CAMERA.project(SPREAD[:6])[0], intrinsics=unknown_focal(), focal_source="default", focal_known=False)

@@ -215,8 +215,39 @@ def resect_photo(
     """Pose of one photo from its control points: world (n, 3) local metres, pixels (n, 2) in the photo.
 
     intrinsics : K; its focal length is estimated (and ``focal_source`` says so) when not
-    ``focal_known`` and there are at least ``FOCAL_MIN_POINTS`` points.
+    ``focal_known`` and there are at least ``FOCAL_MIN_POINTS`` points. A focal length from
+    EXIF (``focal_source == "EXIF"``) that the points refuse is estimated then too, with a
+    warning: a cropped or resized copy keeps its camera's EXIF. One from the sample sheet is
+    the user's word and is never overridden.
     """
+    try:
+        return _resect_photo(photo, world, pixels, names, size, intrinsics, focal_source, focal_known, settings)
+    except ResectionError as refused:
+        if not (focal_known and focal_source == "EXIF" and len(world) >= FOCAL_MIN_POINTS):
+            raise
+        log.warning(
+            "%s; estimating the focal length from the %d control points instead (a cropped or resized photo keeps its camera's EXIF)",
+            refused,
+            len(world),
+        )
+        try:
+            return _resect_photo(photo, world, pixels, names, size, intrinsics, focal_source, False, settings)
+        except ResectionError:
+            raise refused from None
+
+
+def _resect_photo(
+    photo: str,
+    world: np.ndarray,
+    pixels: np.ndarray,
+    names: list[str],
+    size: tuple[int, int],
+    intrinsics: np.ndarray,
+    focal_source: str,
+    focal_known: bool,
+    settings: ResectionSettings,
+) -> PhotoResection:
+    """`resect_photo` with the focal length taken as given."""
     world = np.ascontiguousarray(world, dtype=np.float64)
     pixels = np.ascontiguousarray(pixels, dtype=np.float64)
     where = f"photo {photo}"
