@@ -138,6 +138,10 @@ class PinholeCamera:
         )
 
 
+#: ``intrinsics_for``'s source of a focal length read from EXIF (the resection may override it).
+EXIF_FOCAL_SOURCE = "EXIF"
+
+
 def intrinsics_for(
     width: int,
     height: int,
@@ -157,7 +161,7 @@ def intrinsics_for(
     if focal_px is not None and np.isfinite(focal_px):
         focal, source = float(focal_px), "sample sheet"
     elif exif_focal_px is not None:
-        focal, source = float(exif_focal_px), "EXIF"
+        focal, source = float(exif_focal_px), EXIF_FOCAL_SOURCE
     else:
         focal, source = default_focal_factor * max(width, height), f"default ({default_focal_factor} x longer side)"
     cx = (width - 1) / 2.0 if cx is None or not np.isfinite(cx) else float(cx)

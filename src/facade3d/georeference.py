@@ -203,9 +203,10 @@ def register_on_walls(
                 relief[inside] = 0.0
                 entry["treatment"] = "no recess measured: on the wall"
             openings.append(entry)
+    unsurveyed = ~np.isin(owner, list(surveyed_planes))  # points whose relief the segmentation's elements decide
     if elements is not None and settings.protrude:
         claimed = np.isin(cloud["instance"], elements.get("instance", pd.Series(dtype=int)).to_numpy(dtype=int))
-        relief[~claimed & ~np.isin(owner, list(surveyed_planes))] = 0.0  # the elements stage found no opening there
+        relief[~claimed & unsurveyed] = 0.0  # the elements stage found no opening there
     raised_records = []
     for k, plane in enumerate(planes):
         mine = owner == k
@@ -223,7 +224,7 @@ def register_on_walls(
             )
     if elements is not None and len(elements) and settings.protrude:
         for _, element in elements.iterrows():
-            inside = (cloud["instance"] == int(element["instance"])) & ~np.isin(owner, list(surveyed_planes))
+            inside = (cloud["instance"] == int(element["instance"])) & unsurveyed
             if "feature" in cloud.dtype.names:
                 inside &= cloud["feature"] > 0
             if not inside.any():

@@ -32,7 +32,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .camera import PinholeCamera
+from .camera import EXIF_FOCAL_SOURCE, PinholeCamera
 from .crs import transform_points
 from .gcp import RESECTION_MIN_POINTS, control_geometry_problem, sort_by_use
 from .plane import fit_plane, inside_hull, plane_axes, ransac_plane
@@ -216,14 +216,14 @@ def resect_photo(
 
     intrinsics : K; its focal length is estimated (and ``focal_source`` says so) when not
     ``focal_known`` and there are at least ``FOCAL_MIN_POINTS`` points. A focal length from
-    EXIF (``focal_source == "EXIF"``) that the points refuse is estimated then too, with a
+    EXIF (``focal_source`` is ``EXIF_FOCAL_SOURCE``) that the points refuse is estimated then too, with a
     warning: a cropped or resized copy keeps its camera's EXIF. One from the sample sheet is
     the user's word and is never overridden.
     """
     try:
         return _resect_photo(photo, world, pixels, names, size, intrinsics, focal_source, focal_known, settings)
     except ResectionError as refused:
-        if not (focal_known and focal_source == "EXIF" and len(world) >= FOCAL_MIN_POINTS):
+        if not (focal_known and focal_source == EXIF_FOCAL_SOURCE and len(world) >= FOCAL_MIN_POINTS):
             raise
         log.warning(
             "%s; estimating the focal length from the %d control points instead (a cropped or resized photo keeps its camera's EXIF)",
