@@ -1,15 +1,18 @@
 # facade3d: georeferenced, textured 3D facade models from photos and a survey.
 import os
+import sys
 
 from snakemake.utils import min_version, validate
 
+# The workflow and every job import facade3d from this checkout's src/ (not another facade3d
+# installed in the environment), also inside a `--sdm conda` environment (environment.yml
+# holds the dependencies, not facade3d itself).
+sys.path.insert(0, os.path.join(workflow.basedir, "src"))
 from facade3d import worker
 from facade3d.jobs import import_from_checkout
 
 min_version("9.0")
 
-# Every job imports facade3d from this checkout's src/, also inside a `--sdm conda`
-# environment (environment.yml holds the dependencies, not facade3d itself).
 import_from_checkout(os.path.join(workflow.basedir, "src"))
 
 

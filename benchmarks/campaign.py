@@ -6,6 +6,7 @@ Usage (after ``make demo``, which trains the depth model this reuses):
     .venv/bin/python benchmarks/campaign.py scaling  [--facades 1 4 16] [--cores 1 2] [--worker on]
     .venv/bin/python benchmarks/campaign.py dryrun   [--facades 1000]
     .venv/bin/python benchmarks/campaign.py worker   [--facades 4] [--max-size 1024] [--cores 1] [--rounds 2]
+    .venv/bin/python benchmarks/campaign.py jobfloor [--jobs 40] [--rounds 3]
     .venv/bin/python benchmarks/campaign.py oracle   [--size 1024 768] [--keep DIR]
 
 Each mode copies the workflow (not its results) into a temporary folder, together
@@ -23,6 +24,10 @@ depth sources, and a generated workflow of as many empty rules per façade (Snak
 ``worker`` runs N façades with the job worker off (every job its own interpreter) and on
 (:mod:`facade3d.worker`), off then on in each round, and prints each run's wall and CPU seconds and
 which of the façades' JSON, CSV and PLY files the two runs did not write byte for byte alike.
+``jobfloor`` runs a chain of N trivial ``script:`` jobs (each hands over as the workflow's do, imports
+numpy and writes its output) with the worker off and on, and prints each run's median job seconds
+(the ``benchmark:`` files: the job process's start to its exit) and wall seconds per job: the cost
+of a job to Snakemake and to the job itself, without its work.
 ``oracle`` renders the demo campaign afresh at ``--size`` (needs no ``make demo``) and runs it in
 oracle mode (exact depth and labels) to every façade's heritage outputs, then prints the feature
 clearing (features.json), the mesh accuracy of both methods (``benchmarks/mesh.py`` on the run)
@@ -210,6 +215,62 @@ def worker(args) -> None:
         f"differ: {', '.join(sorted(differ)) or 'none'}\n"
     )
     print(table.to_markdown(index=False))
+
+
+FLOOR_SNAKEFILE = """\
+import os, sys
+sys.path.insert(0, {src!r})
+from facade3d import worker
+onstart:
+    if config["worker"]:
+        worker.start(os.path.join(workflow.basedir, "scripts"))
+onsuccess:
+    worker.stop()
+rule all:
+    input: "out/{jobs}.txt"
+rule first:
+    output: "out/0.txt"
+    shell: "sleep 8; touch {{output}}"  # the worker's imports, before the chain starts
+rule step:
+    input: lambda w: f"out/{{int(w.i) - 1}}.txt"
+    output: "out/{{i}}.txt"
+    wildcard_constraints: i=r"[1-9][0-9]*"
+    benchmark: "bench/{{i}}.tsv"
+    script: "scripts/step.py"
+"""
+FLOOR_SCRIPT = """\
+from facade3d.handover import hand_over
+
+hand_over()
+
+import numpy as np
+
+open(snakemake.output[0], "w").write(str(np.int64(1)))
+"""
+
+
+def jobfloor(args) -> None:
+    """A chain of ``--jobs`` trivial script jobs, worker off then on, ``--rounds`` times."""
+    rows = []
+    for round_ in range(1, args.rounds + 1):
+        for on in (False, True):
+            with tempfile.TemporaryDirectory() as tmp:
+                root = Path(tmp)
+                (root / "scripts").mkdir()
+                (root / "scripts" / "step.py").write_text(FLOOR_SCRIPT)
+                (root / "Snakefile").write_text(FLOOR_SNAKEFILE.format(src=str(REPO / "src"), jobs=args.jobs))
+                elapsed, _, _ = run_snakemake(root, ["--cores", "1", "--quiet", "--config", f"worker={on}"])
+                seconds = [pd.read_csv(path, sep="\t")["s"].iloc[0] for path in (root / "bench").glob("*.tsv")]
+                rows.append(
+                    {
+                        "round": round_,
+                        "worker": "on" if on else "off",
+                        "median job (s)": round(statistics.median(seconds), 3),
+                        "wall per job (s)": round((elapsed - 8.0) / args.jobs, 3),
+                    }
+                )
+    print(f"a chain of {args.jobs} trivial script jobs on 1 core; wall per job leaves out the first job's 8 s\n")
+    print(pd.DataFrame(rows).to_markdown(index=False))
 
 
 def importtime_env(root: Path) -> dict:
@@ -466,6 +527,10 @@ def main(argv=None) -> int:
     forked.add_argument("--cores", type=int, default=1)
     forked.add_argument("--rounds", type=int, default=2, help="off-then-on pairs")
     forked.set_defaults(run=worker)
+    floor = modes.add_parser("jobfloor")
+    floor.add_argument("--jobs", type=int, default=40)
+    floor.add_argument("--rounds", type=int, default=3, help="off-then-on pairs")
+    floor.set_defaults(run=jobfloor)
     orc = modes.add_parser("oracle")
     orc.add_argument("--size", type=int, nargs=2, default=[1024, 768], metavar=("WIDTH", "HEIGHT"), help="photo size")
     orc.add_argument("--max-size", type=int, default=1024, help="rectify.max_size of the run")

@@ -15,12 +15,12 @@ from pathlib import Path
 import psutil
 import pytest
 
-from facade3d import worker
+from facade3d import handover, worker
 
 JOB = '''\
 """A job script as the workflow's are: hand over first, then the work."""
 
-from facade3d.worker import hand_over
+from facade3d.handover import hand_over
 
 hand_over()
 
@@ -69,7 +69,7 @@ def scripts(tmp_path):
 def started(scripts):
     """A worker for ``scripts``, listening; stopped after the test."""
     worker.start(scripts)
-    path = Path(os.environ[worker.ADDRESS_VARIABLE].partition(":")[2])
+    path = Path(os.environ[handover.ADDRESS_VARIABLE].partition(":")[2])
     wait_for(path.exists)
     assert path.parent.stat().st_mode & 0o777 == 0o700  # no other user can reach the socket
     yield path
@@ -123,9 +123,67 @@ def test_killing_the_job_process_kills_its_child(started, scripts, tmp_path):
 def test_without_a_worker_the_job_runs_where_it_is(scripts, tmp_path, address):
     """No worker named, one on another host (a cluster node), or a socket nobody listens on."""
     status, stderr, record, pid = run_job(
-        scripts, tmp_path, **{worker.ADDRESS_VARIABLE: address.format(host=socket.gethostname(), socket=tmp_path / "gone.sock")}
+        scripts, tmp_path, **{handover.ADDRESS_VARIABLE: address.format(host=socket.gethostname(), socket=tmp_path / "gone.sock")}
     )
     assert status == 0 and record["pid"] == pid, stderr
+
+
+SNAKEMAKE_JOB = """\
+import json, os, sys
+print(json.dumps({"pid": os.getpid(), "imported": sorted(m for m in ("torch", "snakemake.iocontainers") if m in sys.modules)}), flush=True)
+sys.exit(int(os.environ.get("EXIT", 0)))
+"""
+
+
+def run_snakemake_job(folder, **env):
+    """Run a script from ``folder/.snakemake/scripts`` (where Snakemake writes its job scripts), no
+    hand_over() in it: (exit status, stderr, what it printed, the job process's pid)."""
+    scripts = folder / ".snakemake" / "scripts"
+    scripts.mkdir(parents=True, exist_ok=True)
+    (scripts / "tmpabc.job.py").write_text(SNAKEMAKE_JOB)
+    job = subprocess.Popen(
+        [sys.executable, str(scripts / "tmpabc.job.py")],
+        cwd=folder,
+        env={**os.environ, **env},
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    stdout, stderr = job.communicate(timeout=60)
+    return job.returncode, stderr, json.loads(stdout.splitlines()[0]) if stdout else None, job.pid
+
+
+def test_the_site_hook_hands_a_snakemake_job_over_before_its_first_line(started, tmp_path):
+    assert os.environ["PYTHONPATH"].split(os.pathsep)[0] == str(worker.SITE)
+    status, stderr, record, pid = run_snakemake_job(tmp_path, EXIT="3")
+    assert status == 3, stderr
+    assert record["pid"] != pid  # the worker's child ran it, with what the preamble imports already there
+    assert "snakemake.iocontainers" in record["imported"]
+
+
+def test_the_site_hook_leaves_other_programs_and_other_sitecustomize_alone(started, scripts, tmp_path):
+    theirs = tmp_path / "theirs"
+    theirs.mkdir()
+    (theirs / "sitecustomize.py").write_text("import os\nos.environ['THEIRS'] = 'ran'\n")
+    env = {"PYTHONPATH": os.pathsep.join([os.environ["PYTHONPATH"], str(theirs)])}
+    program = [sys.executable, "-c", "import os, sys; print(os.getpid(), os.environ.get('THEIRS'))"]
+    pid, theirs_ran = subprocess.run(program, env={**os.environ, **env}, capture_output=True, text=True, check=True).stdout.split()
+    assert theirs_ran == "ran"
+    status, stderr, record, job_pid = run_snakemake_job(tmp_path, **env)
+    assert status == 0 and record["pid"] != job_pid, stderr
+
+
+def test_stopping_the_worker_takes_the_site_hook_off_the_path(scripts, monkeypatch):
+    monkeypatch.setenv("PYTHONPATH", "/somewhere")
+    worker.start(scripts)
+    assert os.environ["PYTHONPATH"] == os.pathsep.join([str(worker.SITE), "/somewhere"])
+    worker.stop()
+    assert os.environ["PYTHONPATH"] == "/somewhere"
+
+
+def test_without_a_worker_the_site_hook_lets_the_job_run_where_it_is(tmp_path):
+    status, stderr, record, pid = run_snakemake_job(tmp_path, PYTHONPATH=str(worker.SITE))
+    assert status == 0 and record["pid"] == pid and record["imported"] == [], stderr
 
 
 def test_the_worker_stops_with_the_process_that_started_it(scripts):
@@ -154,7 +212,7 @@ def test_a_module_that_does_not_import_is_left_to_the_job(scripts, tmp_path):
     (scripts / "broken.py").write_text("import no_such_module_here\n")
     worker.start(scripts)
     try:
-        path = Path(os.environ[worker.ADDRESS_VARIABLE].partition(":")[2])
+        path = Path(os.environ[handover.ADDRESS_VARIABLE].partition(":")[2])
         wait_for(path.exists)
         status, stderr, record, pid = run_job(scripts, tmp_path)
         assert status == 0 and record["pid"] != pid, stderr
@@ -166,11 +224,11 @@ def test_the_child_runs_with_the_jobs_thread_count(tmp_path):
     folder = tmp_path / "scripts"
     folder.mkdir()
     (folder / "threads.py").write_text(
-        "from facade3d.worker import hand_over\n\nhand_over()\n\nimport torch\n\nprint(torch.get_num_threads())\n"
+        "from facade3d.handover import hand_over\n\nhand_over()\n\nimport torch\n\nprint(torch.get_num_threads())\n"
     )
     worker.start(folder)
     try:
-        wait_for(Path(os.environ[worker.ADDRESS_VARIABLE].partition(":")[2]).exists)
+        wait_for(Path(os.environ[handover.ADDRESS_VARIABLE].partition(":")[2]).exists)
         for threads in ("1", "2"):
             result = subprocess.run(
                 [sys.executable, str(folder / "threads.py")],
@@ -203,6 +261,6 @@ def test_a_worker_stopped_while_it_imports_leaves_no_folder(tmp_path):
     folder.mkdir()
     (folder / "heavy.py").write_text("import torch\n")  # seconds to import: stopped before it listens
     worker.start(folder)
-    path = Path(os.environ[worker.ADDRESS_VARIABLE].partition(":")[2])
+    path = Path(os.environ[handover.ADDRESS_VARIABLE].partition(":")[2])
     worker.stop()
     assert not path.parent.exists()

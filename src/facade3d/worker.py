@@ -2,14 +2,20 @@
 
 Snakemake runs every ``script:`` job in a new interpreter, which imports numpy, torch, open3d,
 ... again: about 10 of a façade's 15 s (docs/performance.md). With the worker running, a job
-script's first statement, :func:`hand_over`, sends the job to the worker over a Unix socket
+script's first statement, :func:`.handover.hand_over`, sends the job to the worker over a Unix socket
 with its standard streams; the worker forks, and the child, which finds every package
 imported, runs the same script in the job's directory, environment and thread count. The job
 process waits and exits with the child's status; if the job process is killed, so is the child.
 Each job still runs in its own process (its own logging, exception hook, threads), and the DAG
 keeps one rule per stage.
 
-Without a worker (none started, another host, the socket gone) :func:`hand_over` returns and
+A job is handed over earlier still, before the Snakemake preamble of its script imports
+snakemake (about 0.1 s a job): :func:`start` puts :data:`SITE` first on the jobs' ``PYTHONPATH``,
+whose ``sitecustomize`` calls :func:`.handover.hand_over_at_start` as the interpreter starts; the worker has
+imported what the preamble needs (:data:`PREAMBLE_MODULES`). The script's own ``hand_over()``
+is then a no-op in the child, and stays the way in where the interpreter skipped the site hook.
+
+Without a worker (none started, another host, the socket gone) ``hand_over()`` returns and
 the job runs where it is, as before. :func:`start` and :func:`stop` are the Snakefile's
 ``onstart`` / ``onsuccess`` hooks; the worker also stops when the process that started it ends.
 """
@@ -27,45 +33,21 @@ import runpy
 import selectors
 import signal
 import socket
-import struct
 import subprocess
 import sys
 import tempfile
 from collections.abc import Iterable
 from pathlib import Path
 
-#: The environment variable that tells a job where the worker listens: ``host:socket path``.
-ADDRESS_VARIABLE = "FACADE3D_WORKER"
-_STREAMS = (0, 1, 2)
-_HEADER = struct.Struct("!Q")
-_STATUS = struct.Struct("!i")
+from .handover import ADDRESS_VARIABLE, HEADER, STATUS, STREAMS, receive_exactly
+
+#: The folder :func:`start` puts first on the jobs' ``PYTHONPATH``: its only module, ``sitecustomize``,
+#: hands a Snakemake job script over as its interpreter starts (:func:`.handover.hand_over_at_start`).
+SITE = Path(__file__).resolve().parent / "worker_site"
+#: What the Snakemake preamble of a Python job script imports, preloaded for the children.
+PREAMBLE_MODULES = ("snakemake.iocontainers", "snakemake.logging")
 _started: list[tuple[subprocess.Popen, str]] = []  # the worker this process started, and its socket
 log = logging.getLogger(__name__)
-
-
-def hand_over() -> None:
-    """Run this job in the worker and exit with its status; return if there is no worker to run it.
-
-    Called first in a job script. In the worker's child it returns at once: the child's
-    environment has no worker address, and it runs the script itself."""
-    address = os.environ.get(ADDRESS_VARIABLE, "")
-    host, _, path = address.partition(":")
-    if not path or host != socket.gethostname():
-        return
-    connection = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
-    try:
-        connection.connect(path)
-    except OSError:
-        connection.close()
-        return
-    request = json.dumps({"argv": sys.argv, "cwd": os.getcwd(), "environ": dict(os.environ)}).encode()
-    with connection:
-        socket.send_fds(connection, [_HEADER.pack(len(request))], list(_STREAMS))
-        connection.sendall(request)
-        reply = _receive_exactly(connection, _STATUS.size)
-    if reply is None:
-        sys.exit(f"facade3d worker at {path} ended before the job did")
-    sys.exit(_STATUS.unpack(reply)[0])
 
 
 def preload_modules(scripts: Iterable[str | os.PathLike[str]]) -> list[str]:
@@ -184,11 +166,16 @@ def start(scripts: str | os.PathLike[str]) -> None:
     command = [sys.executable, "-m", "facade3d.worker", path, str(os.getpid()), *map(str, sorted(Path(scripts).glob("*.py")))]
     _started.append((subprocess.Popen(command, stdin=subprocess.DEVNULL), path))
     os.environ[ADDRESS_VARIABLE] = f"{socket.gethostname()}:{path}"
+    os.environ["PYTHONPATH"] = os.pathsep.join([str(SITE), *_python_path()])
 
 
 def stop(timeout: float = 10.0) -> None:
     """Stop the worker :func:`start` started, if any; later jobs run on their own."""
     os.environ.pop(ADDRESS_VARIABLE, None)
+    if _python_path():
+        os.environ["PYTHONPATH"] = os.pathsep.join(_python_path())
+    else:
+        os.environ.pop("PYTHONPATH", None)
     while _started:
         process, path = _started.pop()
         process.terminate()
@@ -200,21 +187,16 @@ def stop(timeout: float = 10.0) -> None:
         _remove(path)  # a worker stopped while it was still importing leaves its folder
 
 
+def _python_path() -> list[str]:
+    """This process's ``PYTHONPATH`` without :data:`SITE`."""
+    return [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p and p != str(SITE)]
+
+
 def _remove(path: str) -> None:
     """The socket and the private folder :func:`start` made for it."""
     Path(path).unlink(missing_ok=True)
     with contextlib.suppress(OSError):  # not empty: not ours to remove
         Path(path).parent.rmdir()
-
-
-def _receive_exactly(connection: socket.socket, size: int) -> bytes | None:
-    data = b""
-    while len(data) < size:
-        chunk = connection.recv(size - len(data))
-        if not chunk:
-            return None
-        data += chunk
-    return data
 
 
 def _fork_job(connection: socket.socket, selector: selectors.BaseSelector, wake: socket.socket) -> int | None:
@@ -223,12 +205,12 @@ def _fork_job(connection: socket.socket, selector: selectors.BaseSelector, wake:
     connection.settimeout(10)
     body, fds = None, []
     try:
-        header, fds, _, _ = socket.recv_fds(connection, _HEADER.size, len(_STREAMS))
-        if len(header) == _HEADER.size:
-            body = _receive_exactly(connection, _HEADER.unpack(header)[0])
+        header, fds, _, _ = socket.recv_fds(connection, HEADER.size, len(STREAMS))
+        if len(header) == HEADER.size:
+            body = receive_exactly(connection, HEADER.unpack(header)[0])
     except OSError:
         body = None
-    if body is None or len(fds) != len(_STREAMS):
+    if body is None or len(fds) != len(STREAMS):
         for fd in fds:
             os.close(fd)
         connection.close()
@@ -254,7 +236,7 @@ def _run_child(request: dict, fds: list[int]) -> None:
     """Become the job: its streams, directory, environment and threads; run its script; exit."""
     for signum in (signal.SIGTERM, signal.SIGINT):
         signal.signal(signum, signal.SIG_DFL)
-    for target, fd in zip(_STREAMS, fds):
+    for target, fd in zip(STREAMS, fds):
         os.dup2(fd, target)
         os.close(fd)
     os.chdir(request["cwd"])
@@ -308,7 +290,7 @@ def _report_ended(jobs: dict[int, socket.socket], selector: selectors.BaseSelect
         connection = jobs.pop(pid)
         selector.unregister(connection)
         try:
-            connection.sendall(_STATUS.pack(os.waitstatus_to_exitcode(wait_status)))
+            connection.sendall(STATUS.pack(os.waitstatus_to_exitcode(wait_status)))
         except OSError:
             pass
         connection.close()
@@ -317,7 +299,7 @@ def _report_ended(jobs: dict[int, socket.socket], selector: selectors.BaseSelect
 def main(arguments: list[str]) -> None:
     """``python -m facade3d.worker SOCKET PARENT_PID SCRIPT...``: serve the jobs of ``SCRIPT...``."""
     logging.basicConfig(level=logging.WARNING, format="%(name)s %(levelname)s %(message)s")
-    serve(arguments[0], preload_modules(arguments[2:]), int(arguments[1]))
+    serve(arguments[0], [*PREAMBLE_MODULES, *preload_modules(arguments[2:])], int(arguments[1]))
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
 """Check the brought network weights before any facade runs (rule check_weights)."""
 
-from facade3d.worker import hand_over
+from facade3d.handover import hand_over
 
 hand_over()  # the job runs in the workflow's worker when one is started (facade3d.worker)
 

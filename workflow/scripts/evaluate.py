@@ -1,6 +1,6 @@
 """Deviation of one facade model from the survey and the reference mesh (rule evaluate)."""
 
-from facade3d.worker import hand_over
+from facade3d.handover import hand_over
 
 hand_over()  # the job runs in the workflow's worker when one is started (facade3d.worker)
 

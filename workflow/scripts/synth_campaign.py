@@ -1,6 +1,6 @@
 """Build the synthetic demo campaign (rule synth_campaign)."""
 
-from facade3d.worker import hand_over
+from facade3d.handover import hand_over
 
 hand_over()  # the job runs in the workflow's worker when one is started (facade3d.worker)
 
