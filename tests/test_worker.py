@@ -79,8 +79,12 @@ def started(scripts):
 
 def run_job(scripts, cwd, *args, **env):
     """(exit status, stderr, what the job printed, the job process's pid)."""
+    return run_script(scripts / "job.py", cwd, *args, **env)
+
+
+def run_script(script, cwd, *args, **env):
     job = subprocess.Popen(
-        [sys.executable, str(scripts / "job.py"), *args],
+        [sys.executable, str(script), *args],
         cwd=cwd,
         env={**os.environ, **env},
         stdout=subprocess.PIPE,
@@ -141,16 +145,7 @@ def run_snakemake_job(folder, **env):
     scripts = folder / ".snakemake" / "scripts"
     scripts.mkdir(parents=True, exist_ok=True)
     (scripts / "tmpabc.job.py").write_text(SNAKEMAKE_JOB)
-    job = subprocess.Popen(
-        [sys.executable, str(scripts / "tmpabc.job.py")],
-        cwd=folder,
-        env={**os.environ, **env},
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    stdout, stderr = job.communicate(timeout=60)
-    return job.returncode, stderr, json.loads(stdout.splitlines()[0]) if stdout else None, job.pid
+    return run_script(scripts / "tmpabc.job.py", folder, **env)
 
 
 def test_the_site_hook_hands_a_snakemake_job_over_before_its_first_line(started, tmp_path):
