@@ -217,6 +217,8 @@ def worker(args) -> None:
     print(table.to_markdown(index=False))
 
 
+#: Seconds the chain's first job sleeps while the worker imports (left out of the wall per job).
+FLOOR_HEAD_START_S = 8
 FLOOR_SNAKEFILE = """\
 import os, sys
 sys.path.insert(0, {src!r})
@@ -230,7 +232,7 @@ rule all:
     input: "out/{jobs}.txt"
 rule first:
     output: "out/0.txt"
-    shell: "sleep 8; touch {{output}}"  # the worker's imports, before the chain starts
+    shell: "sleep {head_start}; touch {{output}}"  # the worker's imports, before the chain starts
 rule step:
     input: lambda w: f"out/{{int(w.i) - 1}}.txt"
     output: "out/{{i}}.txt"
@@ -258,7 +260,9 @@ def jobfloor(args) -> None:
                 root = Path(tmp)
                 (root / "scripts").mkdir()
                 (root / "scripts" / "step.py").write_text(FLOOR_SCRIPT)
-                (root / "Snakefile").write_text(FLOOR_SNAKEFILE.format(src=str(REPO / "src"), jobs=args.jobs))
+                (root / "Snakefile").write_text(
+                    FLOOR_SNAKEFILE.format(src=str(REPO / "src"), jobs=args.jobs, head_start=FLOOR_HEAD_START_S)
+                )
                 elapsed, _, _ = run_snakemake(root, ["--cores", "1", "--quiet", "--config", f"worker={on}"])
                 seconds = [pd.read_csv(path, sep="\t")["s"].iloc[0] for path in (root / "bench").glob("*.tsv")]
                 rows.append(
@@ -266,10 +270,10 @@ def jobfloor(args) -> None:
                         "round": round_,
                         "worker": "on" if on else "off",
                         "median job (s)": round(statistics.median(seconds), 3),
-                        "wall per job (s)": round((elapsed - 8.0) / args.jobs, 3),
+                        "wall per job (s)": round((elapsed - FLOOR_HEAD_START_S) / args.jobs, 3),
                     }
                 )
-    print(f"a chain of {args.jobs} trivial script jobs on 1 core; wall per job leaves out the first job's 8 s\n")
+    print(f"a chain of {args.jobs} trivial script jobs on 1 core; wall per job leaves out the first job's {FLOOR_HEAD_START_S} s\n")
     print(pd.DataFrame(rows).to_markdown(index=False))
 
 

@@ -172,8 +172,8 @@ def start(scripts: str | os.PathLike[str]) -> None:
 def stop(timeout: float = 10.0) -> None:
     """Stop the worker :func:`start` started, if any; later jobs run on their own."""
     os.environ.pop(ADDRESS_VARIABLE, None)
-    if _python_path():
-        os.environ["PYTHONPATH"] = os.pathsep.join(_python_path())
+    if rest := _python_path():
+        os.environ["PYTHONPATH"] = os.pathsep.join(rest)
     else:
         os.environ.pop("PYTHONPATH", None)
     while _started:
