@@ -7,6 +7,11 @@
         test-split pixel accuracy, mean IoU and window / door IoU of each checkpoint on each dataset
         (labels mapped onto the checkpoint's scheme; test split of facade3d.segment.datasets.load_split);
         --inference tiles square runs a native-aspect model both ways (square: stretched to 256x256)
+    .venv/bin/python benchmarks/segmentation.py paired --weights A.pt B.pt [--data-root ../shared/data] \
+            [--synthetic LAYOUT=DIR ...] [--draws 2000]
+        B against A on every test split, image by image: pixel accuracy, mean IoU, window and door IoU
+        of each, B - A, and the 95 % interval of B - A over test sets drawn from the split's images
+        with replacement (a paired bootstrap), so a difference can be told from the choice of images
     .venv/bin/python benchmarks/segmentation.py styles [--weights W] [--seeds 7001 7002] [--inference tiles square]
         unseen facades of the generalization recipe (every style), rendered and rectified onto their
         true wall corners: building IoU and openings found (IoU >= 0.5) on the facade grid, per style
@@ -29,12 +34,14 @@ import torch
 from PIL import Image
 from tabulate import tabulate
 
+from facade3d.checkpoint import SHIPPED_SEGMENTATION
 from facade3d.classes import ETRIMS
 from facade3d.elements import find_elements
 from facade3d.grid import FacadeGrid
 from facade3d.samples import oracle_labels_path, read_sample_sheet, row_images
 from facade3d.segment.datasets import load_split
-from facade3d.segment.evaluation import evaluate
+from facade3d.segment.evaluation import evaluate, test_splits
+from facade3d.segment.metrics import scores
 from facade3d.segment.network import SegmentationSettings, Segmenter, load_segmenter, pix2pix_step
 from facade3d.segment.pix2pix import GANLoss, NLayerDiscriminator, palette_targets
 
@@ -213,6 +220,42 @@ def styles(args: argparse.Namespace) -> None:
     )
 
 
+def paired(args: argparse.Namespace) -> None:
+    first, second = (load_segmenter(w)[0].eval() for w in args.weights)
+    if first.scheme.names != second.scheme.names:
+        raise SystemExit(f"{args.weights[0]} and {args.weights[1]} do not label the same classes")
+    synthetic = dict(item.split("=", 1) for item in args.synthetic or [])
+    void = ("various",) if first.scheme.names == ETRIMS.names else ()
+    rng = np.random.default_rng(args.seed)
+    rows = []
+    for split, records in test_splits(args.data_root, synthetic, args.split_seed).items():
+        confusions = np.array([[evaluate(model, [record])["confusion"] for record in records] for model in (first, second)])
+        draws = [np.bincount(rng.integers(0, len(records), len(records)), minlength=len(records)) for _ in range(args.draws)]
+        for name, measure in PAIRED_MEASURES.items():
+            a, b = (measure(scores(c.sum(axis=0), first.scheme, void)) for c in confusions)
+            spread = [
+                measure(scores(np.tensordot(w, confusions[1], 1), first.scheme, void))
+                - measure(scores(np.tensordot(w, confusions[0], 1), first.scheme, void))
+                for w in draws
+            ]
+            known = np.array(spread)[~np.isnan(spread)]
+            interval = "—" if not known.size else "{:+.3f} .. {:+.3f}".format(*np.percentile(known, [2.5, 97.5]))
+            rows.append([split, len(records), name, a, b, b - a, interval])
+    headers = ["test split", "images", "score", Path(args.weights[0]).name, Path(args.weights[1]).name, "B - A", "95 % interval of B - A"]
+    print(tabulate(rows, headers=headers, floatfmt=".3f"))
+    print(
+        f"{args.draws} paired bootstrap draws over each split's images (seed {args.seed}); tiles and mirror image as the workflow runs them"
+    )
+
+
+PAIRED_MEASURES = {
+    "pixel accuracy": lambda s: s["pixel_accuracy"],
+    "mean IoU": lambda s: s["mean_iou"],
+    "window IoU": lambda s: s["iou"]["window"] if s["iou"]["window"] is not None else float("nan"),
+    "door IoU": lambda s: s["iou"]["door"] if s["iou"]["door"] is not None else float("nan"),
+}
+
+
 def opening_matches(truth: np.ndarray, predicted: np.ndarray) -> int:
     """True instances (ids 1.. in an instance map) with a predicted one of IoU >= 0.5 (one-to-one: IoU > 0.5 is unique)."""
     matched = 0
@@ -241,8 +284,16 @@ def main(argv: list[str] | None = None) -> int:
     c.add_argument("--json")
     c.set_defaults(run=compare)
     c.add_argument("--inference", nargs="+", choices=["tiles", "square"], help="run each model these ways (default: as trained)")
+    pa = commands.add_parser("paired")
+    pa.add_argument("--weights", nargs=2, required=True, metavar=("A", "B"))
+    pa.add_argument("--data-root", default="../shared/data")
+    pa.add_argument("--synthetic", action="append", metavar="LAYOUT=DIR", help="synthetic sets whose test parts are compared too")
+    pa.add_argument("--split-seed", type=int, default=2100, help="split seed (as in training)")
+    pa.add_argument("--draws", type=int, default=2000)
+    pa.add_argument("--seed", type=int, default=0, help="seed of the bootstrap draws")
+    pa.set_defaults(run=paired)
     st = commands.add_parser("styles")
-    st.add_argument("--weights", nargs="+", default=["resources/models/segmentation-v1.pt"])
+    st.add_argument("--weights", nargs="+", default=[str(SHIPPED_SEGMENTATION)])
     st.add_argument("--recipe", default="resources/generalization_campaign.v2.yaml")
     st.add_argument("--seeds", type=int, nargs="+", default=[7001, 7002])
     st.add_argument("--photo", type=int, nargs=2, default=[1024, 768], metavar=("WIDTH", "HEIGHT"))
