@@ -122,7 +122,7 @@ segmentation:
   # synthetic-only results/models/segmentation_unet_ce_ngf8.pt); any other path is a
   # checkpoint you bring (facade3d format, or the reference pix2pix latest_net_G.pth
   # with reference_weights: true), checked before any facade runs.
-  weights: resources/models/segmentation-v1.pt
+  weights: resources/models/segmentation-v2.pt
   reference_weights: false
   train:
     # pix2pix (the paper's: U-Net-256 + PatchGAN, GAN + 100 x L1; config/paper.yaml) or

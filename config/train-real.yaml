@@ -1,4 +1,4 @@
-# Training of the shipped segmentation model (resources/models/segmentation-v1.pt) on real
+# Training of segmentation-v1 (the shipped model before v2; v2 adds config/train-real-wide.yaml) on real
 # labelled façades plus both synthetic recipes, on 2 CPU cores (about 80 min):
 #
 #   snakemake train_segmentation --configfile config/train-real.yaml --cores 2

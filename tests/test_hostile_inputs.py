@@ -27,6 +27,7 @@ from conftest import REPO
 from PIL import Image
 from pyproj import Transformer
 
+from facade3d.checkpoint import SHIPPED_SEGMENTATION
 from facade3d.cli import main
 from facade3d.errors import InputErrors
 from facade3d.models import check_brought_weights
@@ -344,7 +345,6 @@ def with_changed_weights(path: Path) -> None:
     torch.save(payload, path)
 
 
-SHIPPED_SEGMENTATION = REPO / "resources" / "models" / "segmentation-v1.pt"
 WEIGHTS_CASES = [
     ("segmentation-as-depth", "depth", SHIPPED_SEGMENTATION, None, "holds a 'facade-segmentation' model, expected 'fcrn-depth'"),
     ("depth-as-segmentation", "segmentation", "depth", None, "holds a 'fcrn-depth' model, expected 'facade-segmentation'"),

@@ -9,11 +9,13 @@ import yaml
 from conftest import REPO
 from PIL import Image
 
+from facade3d.checkpoint import SHIPPED_SEGMENTATION
 from facade3d.errors import InputError
 from facade3d.samples import read_sample_sheet
 from facade3d.targets import BROUGHT_WEIGHTS_CHECK, FACADE_PRODUCTS, Plan, campaign_files, relief_cache_mb
 
 DEFAULTS = yaml.safe_load((REPO / "config" / "config.yaml").read_text())
+SHIPPED_SEGMENTATION_IN_REPO = str(SHIPPED_SEGMENTATION.relative_to(REPO))
 
 
 def configured(**overrides):
@@ -141,7 +143,7 @@ def test_brought_weights_are_inputs_checked_before_any_facade(demo, tmp_path):
     brought = tmp_path / "fcrn.pt"
     brought.write_bytes(b"weights")
     plan = Plan(configured(depth={"weights": str(brought)}), samples, campaign, nothing_there)
-    assert plan.brought_weights == {"segmentation": "resources/models/segmentation-v1.pt", "depth": str(brought)}
+    assert plan.brought_weights == {"segmentation": SHIPPED_SEGMENTATION_IN_REPO, "depth": str(brought)}
     assert plan.depth_training_output == "results/models/fcrn_resnet18.pt"
     inputs = plan.facade_inputs("historic_front")
     assert inputs["weights_checked"] == BROUGHT_WEIGHTS_CHECK and inputs["campaign_sheet"] == "results/campaign/samples.tsv"
@@ -149,7 +151,7 @@ def test_brought_weights_are_inputs_checked_before_any_facade(demo, tmp_path):
     oracle = configured(depth={"source": "ground_truth"}, segmentation={"source": "ground_truth"}, table1={"compare_sources": []})
     assert Plan(oracle, samples, (), nothing_there).brought_weights == {}
     shipped = Plan(DEFAULTS, samples, (), nothing_there).brought_weights  # the shipped models are checked like brought ones
-    assert shipped == {"segmentation": "resources/models/segmentation-v1.pt", "depth": "resources/models/depth-relief-v1.pt"}
+    assert shipped == {"segmentation": SHIPPED_SEGMENTATION_IN_REPO, "depth": "resources/models/depth-relief-v1.pt"}
 
 
 def test_per_facade_checks_leave_every_sheet_file_to_the_jobs(demo):

@@ -15,6 +15,7 @@ import yaml
 from conftest import REPO, chromium, console_errors
 from PIL import Image
 
+from facade3d.checkpoint import SHIPPED_SEGMENTATION
 from facade3d.synth.campaign import CampaignSettings, sample_sheet
 
 pytestmark = pytest.mark.workflow
@@ -285,7 +286,7 @@ def test_brought_weights_of_the_wrong_kind_stop_the_run_before_any_facade(workdi
     """A segmentation checkpoint given as depth weights: check_weights fails first, no facade job runs,
     and the brought file is unchanged."""
     brought = tmp_path / "depth.pt"
-    shutil.copy(REPO / "resources" / "models" / "segmentation-v1.pt", brought)
+    shutil.copy(SHIPPED_SEGMENTATION, brought)
     before = brought.read_bytes()
     config = small_config(workdir, recipe, depth={"weights": str(brought)})
     result = snakemake(workdir, "results/historic_front/depth.npy", "--configfile", str(config))

@@ -229,7 +229,7 @@ properties:
       weights:
         type: string
         description: Segmentation checkpoint; the shipped model by default, trained by the workflow when under results/models/, else brought.
-        default: resources/models/segmentation-v1.pt
+        default: resources/models/segmentation-v2.pt
       reference_weights:
         type: boolean
         description: The weights are a reference pix2pix latest_net_G.pth (netG unet_256, batch norm).

@@ -29,7 +29,7 @@ FORMAT = "facade3d-checkpoint/1"
 MODELS_DIR = "results/models"
 #: The models the project ships (resources/models/ of the repository), each with its provenance beside it.
 SHIPPED_MODELS = Path(__file__).resolve().parents[2] / "resources" / "models"
-SHIPPED_SEGMENTATION = SHIPPED_MODELS / "segmentation-v1.pt"
+SHIPPED_SEGMENTATION = SHIPPED_MODELS / "segmentation-v2.pt"
 
 
 def is_own_model(configured: str) -> bool:
