@@ -3,7 +3,8 @@
 Usage (network mode reuses the models `make demo` trained):
 
     .venv/bin/python benchmarks/generalization.py --seeds 7001 7002 [--modes oracle network] [--size 2048 1536]
-        [--facades 6] [--method resection|similarity] [--survey full|no-back-points|wall-only] [--depth-weights PATH] [--keep DIR]
+        [--facades 6] [--method resection|similarity] [--survey full|no-back-points|wall-only] [--depth-weights PATH]
+        [--segmentation-weights PATH] [--keep DIR]
 
 For each seed a copy of the workflow renders the campaign of
 ``resources/generalization_campaign.v2.yaml`` (``--facades`` façades drawn from the seed) and
@@ -65,9 +66,10 @@ def prepare(
     method: str,
     survey: str = "full",
     depth_weights: str | None = None,
+    segmentation_weights: str | None = None,
 ) -> list[str]:
     """A copy of the workflow in ``root`` configured for the seed's campaign (network mode: with
-    ``depth_weights``, else the configured ones); returns the façade ids."""
+    ``depth_weights`` and ``segmentation_weights``, else the configured ones); returns the façade ids."""
     from facade3d.synth.campaign import CampaignSettings, load_recipe, sample_sheet
 
     for name in ("Snakefile", "workflow", "config", "resources", "environment.yml"):
@@ -97,8 +99,8 @@ def prepare(
     }
     if mode == "oracle":
         config.update(depth={"source": "ground_truth"}, segmentation={"source": "ground_truth"}, training_set={"enabled": False})
-    elif depth_weights:
-        config["depth"] = {"weights": depth_weights}
+    else:
+        config.update({stage: {"weights": w} for stage, w in (("depth", depth_weights), ("segmentation", segmentation_weights)) if w})
     (root / "config" / "bench.yaml").write_text(yaml.safe_dump(config))
     return list(sheet["facade"])
 
@@ -307,6 +309,7 @@ def main() -> None:
         "--survey", default="full", choices=list(SURVEYS), help="what the survey measured besides the wall (default: everything)"
     )
     parser.add_argument("--depth-weights", help="network mode's depth checkpoint, relative to the checkout (default: the configured one)")
+    parser.add_argument("--segmentation-weights", help="network mode's segmentation checkpoint (default: the configured one)")
     parser.add_argument("--cores", type=int, default=2)
     parser.add_argument("--keep", type=Path, help="keep each run's folder under this directory")
     args = parser.parse_args()
@@ -316,7 +319,9 @@ def main() -> None:
     for mode in args.modes:
         for seed in args.seeds:
             base = Path(tempfile.mkdtemp(prefix=f"facade3d-gen-{mode}-{seed}-"))
-            facades = prepare(base, seed, tuple(args.size), args.facades, mode, args.method, args.survey, args.depth_weights)
+            facades = prepare(
+                base, seed, tuple(args.size), args.facades, mode, args.method, args.survey, args.depth_weights, args.segmentation_weights
+            )
             targets = [f"results/{f}/deviation.json" for f in facades] + ["results/table1.csv"]
             seconds, _, _ = run_snakemake(
                 base,
