@@ -170,6 +170,9 @@ elements:
   classes: [window, door]
   # Blobs smaller than this (grid pixels) are noise.
   min_area_px: 30
+  # Blobs of a class smaller than this (square metres, where the facade's scale is known) are no
+  # element of it: no door is 0.5 m^2 (a shadow or a dark corner labelled door is).
+  min_area_m2: {door: 0.5}
   # Width (grid pixels) of the wall band around an element that its protrusion is measured against.
   band_px: 6
   # back_face: the depth of the opening's back face (the densest mode of its points' distances

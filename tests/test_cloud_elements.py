@@ -9,7 +9,7 @@ from scipy import ndimage
 
 from facade3d.classes import ETRIMS
 from facade3d.cloud import labelled_cloud, read_cloud_ply, write_cloud_ply
-from facade3d.elements import back_face_depth, elements_table, find_elements, survey_protrusions, with_protrusions
+from facade3d.elements import back_face_depth, class_min_area_px, elements_table, find_elements, survey_protrusions, with_protrusions
 
 WINDOW, DOOR, BUILDING = ETRIMS.index("window"), ETRIMS.index("door"), ETRIMS.index("building")
 
@@ -53,6 +53,17 @@ def test_a_row_of_doors_the_segmentation_bridged_is_cut_into_its_doors():
     doors, instances = find_elements(labels, ETRIMS)
     assert [round(e.rect[0]) for e in sorted(doors, key=lambda e: e.rect[0])] == pytest.approx([23, 52, 82, 112], abs=3)
     assert (instances[:, 10:34] > 0).all(axis=1).sum() == 50 and not instances[74:78, 64:70].any()  # the bridge is no door's
+
+
+def test_a_door_smaller_than_any_door_is_no_element_where_the_scale_is_known():
+    labels = drawn_labels()
+    labels[100:112, 10:20] = DOOR  # 10 x 12 px: a shadow at the foot of the wall, 0.3 m^2 at 5 cm a pixel
+    smallest = class_min_area_px({"door": 0.5}, (0.05, 0.05))
+    assert smallest == {"door": 200} and class_min_area_px({"door": 0.5}, None) == {}
+    assert sorted(e.cls for e in find_elements(labels, ETRIMS)[0]) == ["door", "door", "window", "window"]
+    elements, instances = find_elements(labels, ETRIMS, class_min_area_px=smallest)
+    assert sorted(e.cls for e in elements) == ["door", "window", "window"]  # the arched door (1 900 px) stays
+    assert not instances[100:112, 10:20].any()  # its pixels are no element's: wall to the later stages
 
 
 def test_convex_and_ragged_openings_are_not_cut():

@@ -359,6 +359,13 @@ properties:
         minimum: 1
         description: Smallest blob (grid pixels) that is an element.
         default: 30
+      min_area_m2:
+        type: object
+        additionalProperties:
+          type: number
+          minimum: 0
+        description: Smallest element of a class (square metres), where the facade's metric scale is known.
+        default: {door: 0.5}
       band_px:
         type: integer
         minimum: 1

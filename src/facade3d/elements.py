@@ -31,6 +31,8 @@ Hollow openings (the room is seen through them) are those deeper than
 from __future__ import annotations
 
 import logging
+import math
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
 
 import cv2
@@ -132,10 +134,16 @@ def _deepest_cut(mask: np.ndarray, min_area_px: int, valley: float) -> tuple[int
 
 
 def find_elements(
-    labels: np.ndarray, scheme: ClassScheme, classes=("window", "door"), min_area_px: int = 30, valley: float | None = VALLEY
+    labels: np.ndarray,
+    scheme: ClassScheme,
+    classes=("window", "door"),
+    min_area_px: int = 30,
+    valley: float | None = VALLEY,
+    class_min_area_px: Mapping[str, int] | None = None,
 ) -> tuple[list[Element], np.ndarray]:
     """Element instances of ``classes`` in a label grid (h, w) and the instance map (h, w) int32: connected
-    components, each cut where its profile has a valley (:func:`profile_cuts`; ``valley`` None: not cut)."""
+    components, each cut where its profile has a valley (:func:`profile_cuts`; ``valley`` None: not cut).
+    A part under ``min_area_px`` pixels, or under its class's ``class_min_area_px``, is no element."""
     labels = np.asarray(labels)
     if labels.ndim != 2:
         raise ValueError(f"labels must be (h, w), got {labels.shape}")
@@ -148,7 +156,7 @@ def find_elements(
             blobs = (part for blob in blobs for part in profile_cuts(blob, min_area_px, valley))
         for mask in blobs:
             area = int(mask.sum())
-            if area < min_area_px:
+            if area < max(min_area_px, (class_min_area_px or {}).get(cls, 0)):
                 continue
             contours, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
             contour = max(contours, key=cv2.contourArea)
@@ -298,6 +306,15 @@ COLUMNS = [
     "wall_points",
     "hollow",
 ]
+
+
+def class_min_area_px(min_area_m2: Mapping[str, float], metres_per_pixel: tuple[float, float] | None) -> dict[str, int]:
+    """Each class's smallest element in grid pixels from its smallest in square metres (no door is
+    0.3 m wide), on a grid of ``metres_per_pixel``; none without the façade's metric scale."""
+    if metres_per_pixel is None:
+        return {}
+    pixel_m2 = metres_per_pixel[0] * metres_per_pixel[1]
+    return {cls: math.ceil(area / pixel_m2) for cls, area in min_area_m2.items()}
 
 
 def elements_table(

@@ -11,7 +11,7 @@ import numpy as np
 from PIL import Image
 
 from facade3d.classes import ETRIMS
-from facade3d.elements import elements_table, find_elements, with_protrusions
+from facade3d.elements import class_min_area_px, elements_table, find_elements, with_protrusions
 from facade3d.exchange import atomic_path, write_png
 from facade3d.grid import FacadeGrid
 from facade3d.logs import log_to
@@ -25,7 +25,8 @@ depth_info = json.loads(Path(snakemake.input.depth_info).read_text(encoding="utf
 grid = FacadeGrid.from_info(rectification, depth_info)
 labels = np.array(Image.open(snakemake.input.labels))
 points = grid.back_project(np.load(snakemake.input.depth))
-elements, instances = find_elements(labels, ETRIMS, options["classes"], options["min_area_px"])
+smallest = class_min_area_px(options["min_area_m2"], grid.rectification.metres_per_pixel)
+elements, instances = find_elements(labels, ETRIMS, options["classes"], options["min_area_px"], class_min_area_px=smallest)
 elements = with_protrusions(
     elements, instances, points, labels == ETRIMS.index("building"), options["band_px"], options["protrusion"], options["hollow_depth_m"]
 )
