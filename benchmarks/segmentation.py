@@ -221,7 +221,7 @@ def styles(args: argparse.Namespace) -> None:
 
 
 def paired(args: argparse.Namespace) -> None:
-    first, second = (load_segmenter(w)[0].eval() for w in args.weights)
+    first, second = (load_segmenter(w)[0] for w in args.weights)
     if first.scheme.names != second.scheme.names:
         raise SystemExit(f"{args.weights[0]} and {args.weights[1]} do not label the same classes")
     synthetic = dict(item.split("=", 1) for item in args.synthetic or [])
@@ -231,14 +231,12 @@ def paired(args: argparse.Namespace) -> None:
     for split, records in test_splits(args.data_root, synthetic, args.split_seed).items():
         confusions = np.array([[evaluate(model, [record])["confusion"] for record in records] for model in (first, second)])
         draws = [np.bincount(rng.integers(0, len(records), len(records)), minlength=len(records)) for _ in range(args.draws)]
+        totals = [scores(c.sum(axis=0), first.scheme, void) for c in confusions]
+        resampled = [[scores(np.tensordot(w, c, 1), first.scheme, void) for c in confusions] for w in draws]
         for name, measure in PAIRED_MEASURES.items():
-            a, b = (measure(scores(c.sum(axis=0), first.scheme, void)) for c in confusions)
-            spread = [
-                measure(scores(np.tensordot(w, confusions[1], 1), first.scheme, void))
-                - measure(scores(np.tensordot(w, confusions[0], 1), first.scheme, void))
-                for w in draws
-            ]
-            known = np.array(spread)[~np.isnan(spread)]
+            a, b = (measure(total) for total in totals)
+            spread = np.array([measure(of_second) - measure(of_first) for of_first, of_second in resampled])
+            known = spread[~np.isnan(spread)]
             interval = "—" if not known.size else "{:+.3f} .. {:+.3f}".format(*np.percentile(known, [2.5, 97.5]))
             rows.append([split, len(records), name, a, b, b - a, interval])
     headers = ["test split", "images", "score", Path(args.weights[0]).name, Path(args.weights[1]).name, "B - A", "95 % interval of B - A"]
@@ -248,11 +246,16 @@ def paired(args: argparse.Namespace) -> None:
     )
 
 
+def class_iou(name: str):
+    """The IoU of class ``name`` in :func:`~facade3d.segment.metrics.scores` (NaN where the class is in neither)."""
+    return lambda s: float("nan") if s["iou"][name] is None else s["iou"][name]
+
+
 PAIRED_MEASURES = {
     "pixel accuracy": lambda s: s["pixel_accuracy"],
     "mean IoU": lambda s: s["mean_iou"],
-    "window IoU": lambda s: s["iou"]["window"] if s["iou"]["window"] is not None else float("nan"),
-    "door IoU": lambda s: s["iou"]["door"] if s["iou"]["door"] is not None else float("nan"),
+    "window IoU": class_iou("window"),
+    "door IoU": class_iou("door"),
 }
 
 

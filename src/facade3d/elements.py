@@ -154,9 +154,10 @@ def find_elements(
         blobs = (components == k for k in range(1, count + 1))
         if valley is not None:
             blobs = (part for blob in blobs for part in profile_cuts(blob, min_area_px, valley))
+        smallest = max(min_area_px, (class_min_area_px or {}).get(cls, 0))
         for mask in blobs:
             area = int(mask.sum())
-            if area < max(min_area_px, (class_min_area_px or {}).get(cls, 0)):
+            if area < smallest:
                 continue
             contours, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
             contour = max(contours, key=cv2.contourArea)
